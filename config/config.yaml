@@ -1,0 +1,64 @@
+# hctsweep configuration: the paper's parameters (Tsubota, Wada & Yamaguchi 2006), SI units.
+# Every key: meaning [unit]. Validated by workflow/schemas/config.schema.yaml (Snakemake) and by
+# hctsweep.config (the CLI): unknown keys, wrong types and out-of-range values are errors.
+# Threads and memory are not set here: they live in the rules and profiles/.
+
+geometry:  # Channel between parallel plates (paper Sec. 2.2, Fig. 3).
+  length: 9.0e-5  # channel length L (inlet to outlet) [m]
+  gap: 9.0e-6  # distance D between the plates [m]
+  spacing: 2.5e-7  # initial particle spacing d0 [m]
+  wall_layers: 1  # wall particle layers that take part in the pressure solve [1]
+  dummy_layers: 3  # dummy particle layers behind the wall (number density only) [1]
+
+fluid:  # Plasma and RBC inner fluid (Sec. 2.2).
+  density: 1.0e+3  # density rho of plasma and inner fluid [kg m-3]
+  viscosity: 1.0e-3  # dynamic viscosity mu of plasma [Pa s]
+  inner_viscosity_ratio: 1.0  # inner-fluid viscosity / plasma viscosity (paper gives no value) [1]
+  inlet_velocity: 1.1e-2  # uniform inlet velocity u0 (also the mean velocity of the periodic scene) [m s-1]
+
+membrane:  # RBC membrane spring network (Eqs. 1-4, Appendix).
+  n_particles: 76  # membrane particles per RBC (Appendix: N = 76) [1]
+  diameter: 6.0e-6  # diameter of the initial circle of the shape relaxation [m]
+  rest_length: 2.5e-7  # rest length l0 of the stretch springs (Eq. 1) [m]
+  k_l: 5.0e-8  # stretch/compression spring constant k_l (Eq. 1) [N m]
+  k_b: 5.0e-10  # bending spring constant k_b (Eq. 2) [N m]
+
+shape:  # Relaxation of the swollen circle to the biconcave rest shape (Appendix, Eqs. 9-11).
+  method: dynamics  # dynamics: damped motion Eq. 9 (paper); minimize: L-BFGS on E + Gamma_s (same equilibrium, faster)
+  mass: 2.0e-13  # representative mass m of Eq. 9 (2.0e-4 ug) [kg]
+  damping: 1.0e-2  # viscosity gamma of Eq. 9 [N s m-1]
+  k_s: 1.0e-5  # area penalty constant k_s (Eq. 11) [N m]
+  area_ratio: 0.7  # reference area s0 / area of the initial circle [1]
+  dt: 0.0  # time step of Eq. 9; 0 picks 0.8 x the stability limit 2 gamma / (4 (k_l + k_b) / l0**2) [s]
+  force_tol: 1.0e-6  # converged when max_i |F_i| < force_tol * k_b / l0 (the bending force scale; 2e-9 N at the paper's constants) [1]
+  max_steps: 50000000  # step limit of the Eq. 9 integration (error if reached) [1]
+  seed_perturbation: 0.001  # relative amplitude of the n=2 mode added to the circle to break its symmetry [1]
+
+sweep:  # The hematocrit sweep (Sec. 2.2).
+  hct: [0.10, 0.20, 0.30, 0.40, 0.49]  # hematocrit values Hct = s0 / (D d_RBC) [1]
+
+analysis:  # Time window of the averages (Sec. 3) and measurement regions (DESIGN.md Sec. 2).
+  t_start: 1.0  # start of the averaging window, in units of T0 = L/u0 [T0]
+  t_end: 3.0  # end of the simulated time and of the averaging window, in units of T0 [T0]
+  slab_width: 2.0  # width of the slabs at x = L/3 and 2L/3 over which pressure is averaged, in units of d0 [d0]
+
+mps:  # MPS operators (Koshizuka-Oka; Eqs. 5-6).
+  re_density: 2.1  # kernel radius for number density and gradient, in units of d0 [d0]
+  re_laplacian: 2.1  # kernel radius for the Laplacian, in units of d0 [d0]
+  relaxation: 0.01  # weight alpha of the number-density error in the mixed source term of the pressure Poisson equation (numerics.ppe_source = mixed) [1]
+
+numerics:  # Solver and time-step choices (named, so the benchmark can sweep them).
+  ppe_solver: amg  # pressure Poisson solver: amg (pyamg smoothed aggregation + CG), cg (Jacobi-CG), direct (sparse LU)
+  ppe_source: mixed  # source term of the pressure Poisson equation: density (Koshizuka-Oka, (n* - n0)/n0) or mixed (velocity divergence plus alpha x density error)
+  ppe_rtol: 1.0e-8  # relative residual tolerance of the pressure solve [1]
+  amg_reuse: 10  # steps an AMG hierarchy is reused before it is rebuilt [1]
+  viscosity: implicit  # viscous term: explicit (paper) or implicit (SPD solve)
+  visc_rtol: 1.0e-8  # relative residual tolerance of the implicit viscous solve [1]
+  cfl: 0.2  # Courant number: dt <= cfl * d0 / max|u| [1]
+  dt_max: 1.0e-5  # upper bound on the time step [s]
+  visc_safety: 0.5  # explicit viscosity limit: dt <= visc_safety * d0**2 / nu_max [1]
+
+output:  # What a run writes, and how often.
+  output_interval: 0.01  # interval of the time series written to the run dataset, in units of T0 [T0]
+  snapshot_interval: 0.5  # interval of full particle snapshots, in units of T0 (0: none) [T0]
+  log_interval: 10.0  # wall-clock seconds between progress lines in the log [s]

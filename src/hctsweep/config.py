@@ -1,0 +1,397 @@
+"""Typed, frozen, strict configuration.
+
+Every parameter of the model lives here once: its default, its SI unit, its meaning and
+the range it may take. ``config/config.yaml`` (the paper's values, with a comment on every
+key) and ``workflow/schemas/config.schema.yaml`` (JSON Schema, used by Snakemake's
+``validate``) are written against these definitions; the schema file is generated from
+them (``hctsweep schema``) and a test keeps it in sync.
+
+Units are SI throughout.  The model is two-dimensional with unit depth (1 m), so an
+"energy" such as k_l or k_b is in N·m (J per metre of depth, as the paper writes it), a
+force in N, an area in m², and a particle mass ``rho * d0**2`` is in kg per metre of depth,
+treated as kg.
+
+A user error (unknown key, wrong type, non-finite or out-of-range value) raises
+:class:`ConfigError` with a one-line message naming the key and what is allowed; the CLI
+turns it into that line on stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+from dataclasses import dataclass, field, fields
+from typing import Any, Mapping
+
+import yaml
+
+from .errors import UserError
+
+__all__ = [
+    "ConfigError",
+    "Config",
+    "load_config",
+    "config_from_dict",
+    "json_schema",
+    "apply_overrides",
+]
+
+
+class ConfigError(UserError, ValueError):
+    """A configuration value a user supplied is not allowed (one-line message)."""
+
+
+def param(default, unit: str, doc: str, *, gt=None, ge=None, lt=None, le=None,
+          choices=None, min_items: int | None = None):
+    """A config field: default, unit, one-line meaning and allowed range."""
+    meta = dict(unit=unit, doc=doc, gt=gt, ge=ge, lt=lt, le=le, choices=choices,
+                min_items=min_items)
+    if isinstance(default, (list, tuple)):
+        return field(default_factory=lambda d=tuple(default): d, metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+# --------------------------------------------------------------------------- sections
+@dataclass(frozen=True)
+class Geometry:
+    """Channel between parallel plates (paper Sec. 2.2, Fig. 3)."""
+
+    length: float = param(90.0e-6, "m", "channel length L (inlet to outlet)", gt=0.0)
+    gap: float = param(9.0e-6, "m", "distance D between the plates", gt=0.0)
+    spacing: float = param(0.25e-6, "m", "initial particle spacing d0", gt=0.0)
+    wall_layers: int = param(1, "1", "wall particle layers that take part in the pressure solve", ge=1, le=3)
+    dummy_layers: int = param(3, "1", "dummy particle layers behind the wall (number density only)", ge=1, le=6)
+
+
+@dataclass(frozen=True)
+class Fluid:
+    """Plasma and RBC inner fluid (Sec. 2.2)."""
+
+    density: float = param(1.0e3, "kg m-3", "density rho of plasma and inner fluid", gt=0.0)
+    viscosity: float = param(1.0e-3, "Pa s", "dynamic viscosity mu of plasma", gt=0.0)
+    inner_viscosity_ratio: float = param(1.0, "1", "inner-fluid viscosity / plasma viscosity (paper gives no value)", gt=0.0)
+    inlet_velocity: float = param(1.1e-2, "m s-1", "uniform inlet velocity u0 (also the mean velocity of the periodic scene)", gt=0.0)
+
+
+@dataclass(frozen=True)
+class Membrane:
+    """RBC membrane spring network (Eqs. 1-4, Appendix)."""
+
+    n_particles: int = param(76, "1", "membrane particles per RBC (Appendix: N = 76)", ge=8)
+    diameter: float = param(6.0e-6, "m", "diameter of the initial circle of the shape relaxation", gt=0.0)
+    rest_length: float = param(0.25e-6, "m", "rest length l0 of the stretch springs (Eq. 1)", gt=0.0)
+    k_l: float = param(5.0e-8, "N m", "stretch/compression spring constant k_l (Eq. 1)", gt=0.0)
+    k_b: float = param(5.0e-10, "N m", "bending spring constant k_b (Eq. 2)", gt=0.0)
+
+
+@dataclass(frozen=True)
+class Shape:
+    """Relaxation of the swollen circle to the biconcave rest shape (Appendix, Eqs. 9-11)."""
+
+    method: str = param("dynamics", "", "dynamics: damped motion Eq. 9 (paper); minimize: L-BFGS on E + Gamma_s (same equilibrium, faster)",
+                        choices=("dynamics", "minimize"))
+    mass: float = param(2.0e-13, "kg", "representative mass m of Eq. 9 (2.0e-4 ug)", gt=0.0)
+    damping: float = param(1.0e-2, "N s m-1", "viscosity gamma of Eq. 9", gt=0.0)
+    k_s: float = param(1.0e-5, "N m", "area penalty constant k_s (Eq. 11)", gt=0.0)
+    area_ratio: float = param(0.70, "1", "reference area s0 / area of the initial circle", gt=0.0, le=1.0)
+    dt: float = param(0.0, "s", "time step of Eq. 9; 0 picks 0.8 x the stability limit 2 gamma / (4 (k_l + k_b) / l0**2)", ge=0.0)
+    force_tol: float = param(1.0e-6, "1", "converged when max_i |F_i| < force_tol * k_b / l0 (the bending force scale; 2e-9 N at the paper's constants)", gt=0.0, lt=1.0)
+    max_steps: int = param(50_000_000, "1", "step limit of the Eq. 9 integration (error if reached)", ge=1)
+    seed_perturbation: float = param(1.0e-3, "1", "relative amplitude of the n=2 mode added to the circle to break its symmetry", ge=0.0, lt=0.1)
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """The hematocrit sweep (Sec. 2.2)."""
+
+    hct: tuple = param((0.10, 0.20, 0.30, 0.40, 0.49), "1",
+                       "hematocrit values Hct = s0 / (D d_RBC)", gt=0.0, lt=1.0, min_items=1)
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """Time window of the averages (Sec. 3) and measurement regions (DESIGN.md Sec. 2)."""
+
+    t_start: float = param(1.0, "T0", "start of the averaging window, in units of T0 = L/u0", ge=0.0)
+    t_end: float = param(3.0, "T0", "end of the simulated time and of the averaging window, in units of T0", gt=0.0)
+    slab_width: float = param(2.0, "d0", "width of the slabs at x = L/3 and 2L/3 over which pressure is averaged, in units of d0", gt=0.0)
+
+
+@dataclass(frozen=True)
+class MPS:
+    """MPS operators (Koshizuka-Oka; Eqs. 5-6)."""
+
+    re_density: float = param(2.1, "d0", "kernel radius for number density and gradient, in units of d0", gt=1.0, le=5.0)
+    re_laplacian: float = param(2.1, "d0", "kernel radius for the Laplacian, in units of d0", gt=1.0, le=5.0)
+    relaxation: float = param(0.01, "1", "weight alpha of the number-density error in the mixed source term of the pressure Poisson equation (numerics.ppe_source = mixed)", ge=0.0, le=1.0)
+
+
+@dataclass(frozen=True)
+class Numerics:
+    """Solver and time-step choices (named, so the benchmark can sweep them)."""
+
+    ppe_solver: str = param("amg", "", "pressure Poisson solver: amg (pyamg smoothed aggregation + CG), cg (Jacobi-CG), direct (sparse LU)",
+                            choices=("amg", "cg", "direct"))
+    ppe_source: str = param("mixed", "", "source term of the pressure Poisson equation: density (Koshizuka-Oka, (n* - n0)/n0) or mixed (velocity divergence plus alpha x density error)",
+                            choices=("density", "mixed"))
+    ppe_rtol: float = param(1.0e-8, "1", "relative residual tolerance of the pressure solve", gt=0.0, lt=1.0)
+    amg_reuse: int = param(10, "1", "steps an AMG hierarchy is reused before it is rebuilt", ge=1)
+    viscosity: str = param("implicit", "", "viscous term: explicit (paper) or implicit (SPD solve)", choices=("explicit", "implicit"))
+    visc_rtol: float = param(1.0e-8, "1", "relative residual tolerance of the implicit viscous solve", gt=0.0, lt=1.0)
+    cfl: float = param(0.2, "1", "Courant number: dt <= cfl * d0 / max|u|", gt=0.0, le=1.0)
+    dt_max: float = param(1.0e-5, "s", "upper bound on the time step", gt=0.0)
+    visc_safety: float = param(0.5, "1", "explicit viscosity limit: dt <= visc_safety * d0**2 / nu_max", gt=0.0, le=1.0)
+
+
+@dataclass(frozen=True)
+class Output:
+    """What a run writes, and how often."""
+
+    output_interval: float = param(0.01, "T0", "interval of the time series written to the run dataset, in units of T0", gt=0.0)
+    snapshot_interval: float = param(0.5, "T0", "interval of full particle snapshots, in units of T0 (0: none)", ge=0.0)
+    log_interval: float = param(10.0, "s", "wall-clock seconds between progress lines in the log", gt=0.0)
+
+
+SECTIONS: dict[str, type] = {
+    "geometry": Geometry,
+    "fluid": Fluid,
+    "membrane": Membrane,
+    "shape": Shape,
+    "sweep": Sweep,
+    "analysis": Analysis,
+    "mps": MPS,
+    "numerics": Numerics,
+    "output": Output,
+}
+
+
+@dataclass(frozen=True)
+class Config:
+    """The whole configuration: one frozen dataclass per section."""
+
+    geometry: Geometry = field(default_factory=Geometry)
+    fluid: Fluid = field(default_factory=Fluid)
+    membrane: Membrane = field(default_factory=Membrane)
+    shape: Shape = field(default_factory=Shape)
+    sweep: Sweep = field(default_factory=Sweep)
+    analysis: Analysis = field(default_factory=Analysis)
+    mps: MPS = field(default_factory=MPS)
+    numerics: Numerics = field(default_factory=Numerics)
+    output: Output = field(default_factory=Output)
+
+    # ------------------------------------------------------------------ derived
+    @property
+    def T0(self) -> float:
+        """Time scale T0 = L / u0 (s)."""
+        return self.geometry.length / self.fluid.inlet_velocity
+
+    @property
+    def s0(self) -> float:
+        """Reference RBC area s0 = area_ratio * pi * (diameter/2)**2 (m²)."""
+        return self.shape.area_ratio * math.pi * (0.5 * self.membrane.diameter) ** 2
+
+    def to_dict(self) -> dict[str, Any]:
+        out = {}
+        for name in SECTIONS:
+            sec = dataclasses.asdict(getattr(self, name))
+            out[name] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in sec.items()}
+        return out
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True)
+
+    def replace(self, **sections) -> "Config":
+        return dataclasses.replace(self, **sections)
+
+
+# ------------------------------------------------------------------------ validation
+def _bounds_text(meta) -> str:
+    parts = []
+    if meta["gt"] is not None:
+        parts.append(f"> {meta['gt']:g}")
+    if meta["ge"] is not None:
+        parts.append(f">= {meta['ge']:g}")
+    if meta["lt"] is not None:
+        parts.append(f"< {meta['lt']:g}")
+    if meta["le"] is not None:
+        parts.append(f"<= {meta['le']:g}")
+    return " and ".join(parts)
+
+
+def _check_number(key: str, value, kind: type, meta) -> float | int:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        # YAML reads 1e-6 (no dot) as a string; accept numeric strings like that
+        if isinstance(value, str) and kind is float:
+            try:
+                value = float(value)
+            except ValueError:
+                raise ConfigError(f"{key}: expected a number ({meta['unit']}), got {value!r}") from None
+        else:
+            what = "an integer" if kind is int else "a number"
+            raise ConfigError(f"{key}: expected {what}, got {type(value).__name__} {value!r}")
+    if kind is int:
+        if isinstance(value, float):
+            if not math.isfinite(value) or value != int(value):
+                raise ConfigError(f"{key}: expected an integer, got {value!r}")
+            value = int(value)
+    else:
+        value = float(value)
+        if not math.isfinite(value):
+            raise ConfigError(f"{key}: must be a finite number, got {value!r}")
+    ok = ((meta["gt"] is None or value > meta["gt"]) and (meta["ge"] is None or value >= meta["ge"])
+          and (meta["lt"] is None or value < meta["lt"]) and (meta["le"] is None or value <= meta["le"]))
+    if not ok:
+        raise ConfigError(f"{key}: {value!r} is out of range; allowed: {_bounds_text(meta)}")
+    return value
+
+
+def _check_value(key: str, value, f: dataclasses.Field):
+    meta = f.metadata
+    default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+    if meta["choices"] is not None:
+        if not isinstance(value, str) or value not in meta["choices"]:
+            raise ConfigError(f"{key}: {value!r} is not one of {', '.join(meta['choices'])}")
+        return value
+    if isinstance(default, tuple):
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{key}: expected a list of numbers, got {type(value).__name__} {value!r}")
+        if meta["min_items"] and len(value) < meta["min_items"]:
+            raise ConfigError(f"{key}: needs at least {meta['min_items']} value(s)")
+        items = tuple(_check_number(f"{key}[{i}]", v, float, meta) for i, v in enumerate(value))
+        if len(set(items)) != len(items):
+            raise ConfigError(f"{key}: values must be distinct, got {list(items)}")
+        return items
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"{key}: expected true or false, got {value!r}")
+        return value
+    return _check_number(key, value, type(default), meta)
+
+
+def _section_from_dict(name: str, cls: type, data) -> Any:
+    if data is None:
+        data = {}
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{name}: expected a mapping of keys to values, got {type(data).__name__}")
+    known = {f.name: f for f in fields(cls)}
+    kwargs = {}
+    for key, value in data.items():
+        if key not in known:
+            raise ConfigError(f"{name}.{key}: unknown key; allowed in '{name}': {', '.join(known)}")
+        kwargs[key] = _check_value(f"{name}.{key}", value, known[key])
+    return cls(**kwargs)
+
+
+def _cross_checks(cfg: Config) -> None:
+    g, m = cfg.geometry, cfg.membrane
+    if g.spacing * 8 > g.gap:
+        raise ConfigError(f"geometry.spacing: {g.spacing:g} m leaves fewer than 8 particles across the gap "
+                          f"{g.gap:g} m; allowed: <= {g.gap / 8:g}")
+    if g.gap >= g.length:
+        raise ConfigError(f"geometry.gap: {g.gap:g} m must be smaller than geometry.length {g.length:g} m")
+    if cfg.analysis.t_start >= cfg.analysis.t_end:
+        raise ConfigError(f"analysis.t_start: {cfg.analysis.t_start:g} must be < analysis.t_end {cfg.analysis.t_end:g}")
+    circ = math.pi * m.diameter
+    seg = circ / m.n_particles
+    if not 0.5 < seg / m.rest_length < 2.0:
+        raise ConfigError(f"membrane.rest_length: {m.rest_length:g} m is far from the circle's segment length "
+                          f"{seg:g} m (pi * diameter / n_particles); allowed: within a factor 2")
+
+
+def config_from_dict(data: Mapping | None) -> Config:
+    """Build and validate a :class:`Config` from a (partial) nested mapping."""
+    if data is None:
+        data = {}
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"config: expected a mapping of sections, got {type(data).__name__}")
+    for key in data:
+        if key not in SECTIONS:
+            raise ConfigError(f"{key}: unknown section; allowed: {', '.join(SECTIONS)}")
+    cfg = Config(**{name: _section_from_dict(name, cls, data.get(name)) for name, cls in SECTIONS.items()})
+    _cross_checks(cfg)
+    return cfg
+
+
+def apply_overrides(data: dict, overrides: list[str]) -> dict:
+    """Apply ``section.key=value`` overrides (values parsed as YAML) to a nested dict."""
+    data = json.loads(json.dumps(data or {}))
+    for item in overrides:
+        if "=" not in item:
+            raise ConfigError(f"--set {item!r}: expected section.key=value")
+        path, raw = item.split("=", 1)
+        parts = path.strip().split(".")
+        if len(parts) != 2 or not all(parts):
+            raise ConfigError(f"--set {item!r}: expected section.key=value")
+        try:
+            value = yaml.safe_load(raw)
+        except yaml.YAMLError:
+            raise ConfigError(f"--set {item!r}: value is not valid YAML") from None
+        sec = data.setdefault(parts[0], {})
+        if not isinstance(sec, dict):
+            raise ConfigError(f"{parts[0]}: expected a mapping of keys to values")
+        sec[parts[1]] = value
+    return data
+
+
+def load_config(path: str | os.PathLike | None = None, overrides: list[str] | None = None,
+                data: Mapping | None = None) -> Config:
+    """Load a YAML config file (or a mapping), apply overrides, validate."""
+    if path is not None and data is not None:
+        raise ValueError("give a path or a mapping, not both")
+    if path is not None:
+        try:
+            with open(path, encoding="utf-8") as fh:
+                data = yaml.safe_load(fh)
+        except FileNotFoundError:
+            raise ConfigError(f"config file {os.fspath(path)!r} not found") from None
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            where = f" (line {mark.line + 1})" if mark is not None else ""
+            raise ConfigError(f"config file {os.fspath(path)!r} is not valid YAML{where}") from None
+    if overrides:
+        data = apply_overrides(dict(data or {}), overrides)
+    return config_from_dict(data)
+
+
+# ----------------------------------------------------------------------- JSON Schema
+def _field_schema(f: dataclasses.Field) -> dict:
+    meta = f.metadata
+    default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+    desc = meta["doc"] + (f" [{meta['unit']}]" if meta["unit"] else "")
+    if meta["choices"] is not None:
+        return {"type": "string", "enum": list(meta["choices"]), "default": default, "description": desc}
+    bounds = {}
+    for k, js in (("gt", "exclusiveMinimum"), ("ge", "minimum"), ("lt", "exclusiveMaximum"), ("le", "maximum")):
+        if meta[k] is not None:
+            bounds[js] = meta[k]
+    if isinstance(default, tuple):
+        item = {"type": "number", **bounds}
+        s = {"type": "array", "items": item, "uniqueItems": True, "default": list(default), "description": desc}
+        if meta["min_items"]:
+            s["minItems"] = meta["min_items"]
+        return s
+    kind = "integer" if isinstance(default, int) and not isinstance(default, bool) else "number"
+    return {"type": kind, **bounds, "default": default, "description": desc}
+
+
+def json_schema() -> dict:
+    """JSON Schema of the config (the source of workflow/schemas/config.schema.yaml)."""
+    props = {}
+    for name, cls in SECTIONS.items():
+        props[name] = {
+            "type": "object",
+            "description": (cls.__doc__ or "").strip().splitlines()[0],
+            "additionalProperties": False,
+            "default": {},
+            "properties": {f.name: _field_schema(f) for f in fields(cls)},
+        }
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": "hctsweep configuration",
+        "description": "Generated from src/hctsweep/config.py by `hctsweep schema`; do not edit by hand.",
+        "type": "object",
+        "additionalProperties": False,
+        "properties": props,
+    }
