@@ -14,6 +14,7 @@ fluid:  # Plasma and RBC inner fluid (Sec. 2.2).
   density: 1.0e+3  # density rho of plasma and inner fluid [kg m-3]
   viscosity: 1.0e-3  # dynamic viscosity mu of plasma [Pa s]
   inner_viscosity_ratio: 1.0  # inner-fluid viscosity / plasma viscosity (paper gives no value) [1]
+  inlet_profile: uniform  # inlet velocity profile of the open channel: uniform (paper) or poiseuille (same flux, no corner singularity)
   inlet_velocity: 1.1e-2  # uniform inlet velocity u0 (also the mean velocity of the periodic scene) [m s-1]
 
 membrane:  # RBC membrane spring network (Eqs. 1-4, Appendix).
@@ -44,12 +45,14 @@ analysis:  # Time window of the averages (Sec. 3) and measurement regions (DESIG
 
 mps:  # MPS operators (Koshizuka-Oka; Eqs. 5-6).
   re_density: 2.1  # kernel radius for number density and gradient, in units of d0 [d0]
-  re_laplacian: 2.1  # kernel radius for the Laplacian, in units of d0 [d0]
+  re_laplacian: 3.1  # kernel radius of the viscous Laplacian, in units of d0 (3.1: measured Poiseuille flux error 0.7 % at d0 = 0.25 um, 2.1: 1.6 %) [d0]
+  re_pressure: 2.1  # kernel radius of the Laplacian of the pressure Poisson equation, in units of d0 [d0]
   relaxation: 0.01  # weight alpha of the number-density error in the mixed source term of the pressure Poisson equation (numerics.ppe_source = mixed) [1]
 
 numerics:  # Solver and time-step choices (named, so the benchmark can sweep them).
-  ppe_solver: amg  # pressure Poisson solver: amg (pyamg smoothed aggregation + CG), cg (Jacobi-CG), direct (sparse LU)
+  ppe_solver: amg  # pressure Poisson solver: amg (pyamg Ruge-Stueben AMG as the preconditioner of CG), cg (Jacobi-CG), direct (sparse LU)
   ppe_source: mixed  # source term of the pressure Poisson equation: density (Koshizuka-Oka, (n* - n0)/n0) or mixed (velocity divergence plus alpha x density error)
+  gradient: difference  # pressure gradient of Eq. 5: difference (p_j - p_i) or min (p_j - min p, the usual stability variant)
   ppe_rtol: 1.0e-8  # relative residual tolerance of the pressure solve [1]
   amg_reuse: 10  # steps an AMG hierarchy is reused before it is rebuilt [1]
   viscosity: implicit  # viscous term: explicit (paper) or implicit (SPD solve)

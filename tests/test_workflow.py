@@ -19,8 +19,12 @@ def snakemake(*args, cwd):
 def test_dry_run_of_default_target(root):
     proc = snakemake("-n", "--cores", "2", cwd=root)
     assert proc.returncode == 0, proc.stdout + proc.stderr
+    # the whole DAG, whatever results/ already holds
+    proc = snakemake("-n", "--cores", "2", "--forceall", "--quiet", "rules", cwd=root)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
     out = proc.stdout + proc.stderr
-    assert "shape" in out
+    for rule in ("shape", "all"):
+        assert rule in out
 
 
 def test_invalid_config_stops_the_workflow(root, tmp_path):

@@ -72,6 +72,8 @@ class Fluid:
     density: float = param(1.0e3, "kg m-3", "density rho of plasma and inner fluid", gt=0.0)
     viscosity: float = param(1.0e-3, "Pa s", "dynamic viscosity mu of plasma", gt=0.0)
     inner_viscosity_ratio: float = param(1.0, "1", "inner-fluid viscosity / plasma viscosity (paper gives no value)", gt=0.0)
+    inlet_profile: str = param("uniform", "", "inlet velocity profile of the open channel: uniform (paper) or poiseuille (same flux, no corner singularity)",
+                               choices=("uniform", "poiseuille"))
     inlet_velocity: float = param(1.1e-2, "m s-1", "uniform inlet velocity u0 (also the mean velocity of the periodic scene)", gt=0.0)
 
 
@@ -124,7 +126,8 @@ class MPS:
     """MPS operators (Koshizuka-Oka; Eqs. 5-6)."""
 
     re_density: float = param(2.1, "d0", "kernel radius for number density and gradient, in units of d0", gt=1.0, le=5.0)
-    re_laplacian: float = param(2.1, "d0", "kernel radius for the Laplacian, in units of d0", gt=1.0, le=5.0)
+    re_laplacian: float = param(3.1, "d0", "kernel radius of the viscous Laplacian, in units of d0", gt=1.0, le=5.0)
+    re_pressure: float = param(2.1, "d0", "kernel radius of the Laplacian of the pressure Poisson equation, in units of d0", gt=1.0, le=5.0)
     relaxation: float = param(0.01, "1", "weight alpha of the number-density error in the mixed source term of the pressure Poisson equation (numerics.ppe_source = mixed)", ge=0.0, le=1.0)
 
 
@@ -132,10 +135,12 @@ class MPS:
 class Numerics:
     """Solver and time-step choices (named, so the benchmark can sweep them)."""
 
-    ppe_solver: str = param("amg", "", "pressure Poisson solver: amg (pyamg smoothed aggregation + CG), cg (Jacobi-CG), direct (sparse LU)",
+    ppe_solver: str = param("amg", "", "pressure Poisson solver: amg (pyamg Ruge-Stueben AMG as the preconditioner of CG), cg (Jacobi-CG), direct (sparse LU)",
                             choices=("amg", "cg", "direct"))
     ppe_source: str = param("mixed", "", "source term of the pressure Poisson equation: density (Koshizuka-Oka, (n* - n0)/n0) or mixed (velocity divergence plus alpha x density error)",
                             choices=("density", "mixed"))
+    gradient: str = param("difference", "", "pressure gradient of Eq. 5: difference (p_j - p_i) or min (p_j - min p, the usual stability variant)",
+                          choices=("difference", "min"))
     ppe_rtol: float = param(1.0e-8, "1", "relative residual tolerance of the pressure solve", gt=0.0, lt=1.0)
     amg_reuse: int = param(10, "1", "steps an AMG hierarchy is reused before it is rebuilt", ge=1)
     viscosity: str = param("implicit", "", "viscous term: explicit (paper) or implicit (SPD solve)", choices=("explicit", "implicit"))

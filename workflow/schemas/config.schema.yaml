@@ -59,6 +59,14 @@ properties:
         exclusiveMinimum: 0.0
         default: 1.0
         description: inner-fluid viscosity / plasma viscosity (paper gives no value) [1]
+      inlet_profile:
+        type: string
+        enum:
+        - uniform
+        - poiseuille
+        default: uniform
+        description: 'inlet velocity profile of the open channel: uniform (paper) or poiseuille (same
+          flux, no corner singularity)'
       inlet_velocity:
         type: number
         exclusiveMinimum: 0.0
@@ -213,8 +221,14 @@ properties:
         type: number
         exclusiveMinimum: 1.0
         maximum: 5.0
+        default: 3.1
+        description: kernel radius of the viscous Laplacian, in units of d0 [d0]
+      re_pressure:
+        type: number
+        exclusiveMinimum: 1.0
+        maximum: 5.0
         default: 2.1
-        description: kernel radius for the Laplacian, in units of d0 [d0]
+        description: kernel radius of the Laplacian of the pressure Poisson equation, in units of d0 [d0]
       relaxation:
         type: number
         minimum: 0.0
@@ -235,8 +249,8 @@ properties:
         - cg
         - direct
         default: amg
-        description: 'pressure Poisson solver: amg (pyamg smoothed aggregation + CG), cg (Jacobi-CG),
-          direct (sparse LU)'
+        description: 'pressure Poisson solver: amg (pyamg Ruge-Stueben AMG as the preconditioner of CG),
+          cg (Jacobi-CG), direct (sparse LU)'
       ppe_source:
         type: string
         enum:
@@ -245,6 +259,14 @@ properties:
         default: mixed
         description: 'source term of the pressure Poisson equation: density (Koshizuka-Oka, (n* - n0)/n0)
           or mixed (velocity divergence plus alpha x density error)'
+      gradient:
+        type: string
+        enum:
+        - difference
+        - min
+        default: difference
+        description: 'pressure gradient of Eq. 5: difference (p_j - p_i) or min (p_j - min p, the usual
+          stability variant)'
       ppe_rtol:
         type: number
         exclusiveMinimum: 0.0

@@ -1,0 +1,114 @@
+"""Open boundaries of the channel: inflow buffer, outflow buffer, and their mass balance.
+
+Common particle-method practice (DESIGN.md §4; cf. the in/outflow buffers of SPHinXsys):
+
+- Inflow buffer, x < 0: particles move with the prescribed uniform velocity (u0, 0); they
+  are pressure unknowns but their velocity is not corrected.  A buffer particle that
+  crosses x = 0 becomes interior fluid.  New columns are spawned upstream so that the
+  buffer always holds at least ``n_buffer`` columns.
+- Outflow buffer, x >= L: an interior particle that crosses x = L joins it; its pressure is
+  held at 0 (Dirichlet outlet) and its velocity frozen (v set to 0); it is deleted once it
+  is ``n_buffer`` spacings past L.
+
+Particles are spawned and deleted when :func:`update` is called with ``topology=True``
+(the solver does so at steps where the pressure hierarchy is rebuilt anyway), so that the
+set of unknowns stays fixed in between; the inflow buffer holds 4 spare columns for that,
+and a change is forced only if a buffer would run short.  Transitions of zone
+(inflow -> interior -> outflow) happen every step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .state import INFLOW, INTERIOR, OUTFLOW, PLASMA, State
+
+__all__ = ["OpenBoundaries"]
+
+
+@dataclass
+class OpenBoundaries:
+    length: float  # L (m)
+    d0: float  # lattice spacing (m)
+    rows_y: np.ndarray  # y of the fluid rows (m)
+    u_in: float  # inlet velocity (m/s)
+    n_buffer: int  # minimum columns in each buffer
+    x_front: np.ndarray  # x of the most upstream inflow particle of each row (m)
+
+    @classmethod
+    def for_geometry(cls, geo, u_in: float, state: State, profile: str = "uniform") -> "OpenBoundaries":
+        inflow = (state.zone == INFLOW) & state.fluid
+        x_front = np.full(geo.ny, -0.5 * geo.d0)
+        if inflow.any():
+            row = np.clip((state.y[inflow] / geo.d0).astype(np.int64), 0, geo.ny - 1)
+            np.minimum.at(x_front, row, state.x[inflow])
+        return cls(geo.length, geo.d0, geo.rows_y, u_in, geo.n_buffer, x_front, profile, geo.gap)
+
+    profile: str = "uniform"  # inlet velocity profile: uniform (paper) or poiseuille (same flux)
+    gap: float = 0.0
+
+    def inlet_u(self, y: np.ndarray) -> np.ndarray:
+        if self.profile == "poiseuille":
+            return 6.0 * self.u_in * y * (self.gap - y) / self.gap**2
+        return np.full(y.shape, self.u_in)
+
+    def impose_inflow(self, s: State) -> None:
+        """Inflow-buffer particles move with the inlet profile (u(y), 0)."""
+        m = (s.zone == INFLOW) & s.fluid
+        s.u[m] = self.inlet_u(s.y[m])
+        s.v[m] = 0.0
+
+    def update(self, s: State, dt: float, topology: bool) -> tuple[int, int, bool]:
+        """Zone transitions after a step of length dt.
+
+        Every step: inflow-buffer particles past x = 0 become interior fluid (this does not
+        change the pressure unknowns).  When ``topology`` (or when a buffer would run
+        short): interior particles past x = L join the outflow buffer (Dirichlet), particles
+        past the outflow buffer are deleted, and inflow columns are spawned.
+
+        Returns (spawned, deleted, changed): ``changed`` tells whether the set of pressure
+        unknowns or Dirichlet particles changed.
+        """
+        self.x_front += self.inlet_u(self.rows_y) * dt
+        fluid = s.fluid
+        enter = fluid & (s.zone == INFLOW) & (s.x >= 0.0)
+        s.zone[enter] = INTERIOR
+        thin = bool(np.any(self.x_front > -(self.n_buffer - 0.5) * self.d0))
+        far = fluid & (s.zone == OUTFLOW) & (s.x >= self.length + (self.n_buffer + 10) * self.d0)
+        if not (topology or thin or far.any()):
+            return 0, 0, False
+        leave = fluid & (s.zone == INTERIOR) & (s.x >= self.length)
+        s.zone[leave] = OUTFLOW
+        s.v[leave] = 0.0
+        gone = fluid & (s.zone == OUTFLOW) & (s.x >= self.length + self.n_buffer * self.d0)
+        n_del = int(gone.sum())
+        if n_del:
+            s.keep(~gone)
+        n_new = self._spawn(s)
+        s.n_removed += n_del
+        s.n_spawned += n_new
+        return n_new, n_del, bool(n_new or n_del or leave.any())
+
+    def _spawn(self, s: State) -> int:
+        """Add particles upstream until each row reaches ``n_buffer + 4`` spacings behind x = 0."""
+        target = -(self.n_buffer + 3.5) * self.d0
+        xs, ys = [], []
+        for r in range(self.rows_y.shape[0]):
+            while self.x_front[r] - self.d0 >= target - 1e-9 * self.d0:
+                self.x_front[r] -= self.d0
+                xs.append(self.x_front[r])
+                ys.append(self.rows_y[r])
+        n = len(xs)
+        if not n:
+            return 0
+        y = np.array(ys)
+        new = State.from_arrays(np.array(xs), y, np.full(n, PLASMA, np.int8), u=self.inlet_u(y),
+                                zone=np.full(n, INFLOW, np.int8))
+        # the incremental pressure step needs a pressure on new particles: the buffer's mean
+        buf = (s.zone == INFLOW) & s.fluid
+        if buf.any():
+            new.p[:] = s.p[buf].mean()
+        s.append(new)
+        return n

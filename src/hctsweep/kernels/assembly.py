@@ -1,0 +1,412 @@
+"""Sparse-matrix kernels: MPS Laplacian systems in CSR form, and the Jacobi-CG that solves them.
+
+Everything here works on a particle neighbour list in CSR layout (``ptr``, ``idx``, ``r``:
+the neighbours j of particle i are ``idx[ptr[i]:ptr[i+1]]`` at distances ``r``), with the
+MPS kernel of Koshizuka & Oka, ``w_ij = re/r_ij - 1`` for ``r_ij < re`` and 0 otherwise.
+The list may have been built at a radius larger than ``re``: every kernel tests
+``r_ij < re`` itself.
+
+The operator is the MPS Laplacian (paper Eq. 6), with a per-pair coefficient,
+
+    lap(phi)_i = 2d/(n0 lambda) * sum_j s_ij (phi_j - phi_i) w_ij,   d = 2,
+
+where ``s_ij`` is the harmonic mean ``2 s_i s_j / (s_i + s_j)`` of a per-particle field
+``s`` (the kinematic viscosity in the viscous term; 1 in the pressure equation), which keeps
+the matrix symmetric.
+
+Each particle has a *role* (int8):
+
+- ``1`` unknown: a row and a column of the matrix;
+- ``2`` fixed: its value is prescribed (Dirichlet pressure, wall velocity); as a neighbour of
+  an unknown it adds ``s_i w_ij`` to the diagonal and its value to the right-hand side
+  (:func:`fixed_neighbour_sum`), never a column.  The pair coefficient of an
+  unknown-fixed pair is ``s_i`` (the fixed particle's own ``s`` is not used);
+- ``0`` excluded: invisible (dummy particles in both solves).
+
+The matrix built is ``A = shift * I - scale * L`` on the unknowns (``L`` the sum above
+without its 2d/(n0 lambda), i.e. ``scale`` carries that factor and any ``dt``), which is
+symmetric and, since ``w_ij >= 0``, a diagonally dominant M-matrix.  It is assembled in two
+passes (row counts, then fill) straight into CSR arrays with sorted column indices; the
+caller turns the counts into a row pointer with one ``cumsum``.
+
+The Jacobi-preconditioned conjugate-gradient kernels :func:`pcg_jacobi` (one right-hand
+side, the PPE) and :func:`pcg_jacobi2` (the two velocity components at once, each matrix
+row read once per iteration) live here because they consume those CSR arrays directly.  Pass column
+indices as ``uint32`` and the row pointer as an unsigned type (``.view`` of scipy's int32
+arrays is free): numba then needs no negative-index wraparound in the gathers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._jit import njit
+
+
+@njit
+def laplacian_row_counts(ptr, idx, r, role, rows, re, counts):
+    """Pass 1: ``counts[k]`` = entries of row k (1 diagonal + unknown neighbours in range).
+
+    ``rows[k]`` is the particle index of unknown k (role 1).
+    """
+    for k in range(rows.shape[0]):
+        i = rows[k]
+        c = 1
+        for a in range(ptr[i], ptr[i + 1]):
+            if r[a] < re and role[idx[a]] == 1:
+                c += 1
+        counts[k] = c
+
+
+@njit
+def laplacian_fill(ptr, idx, r, role, rows, row_of, s, re, scale, shift, indptr, indices, data):
+    """Pass 2: fill the CSR arrays of ``A = shift*I - scale*L`` (see the module docstring).
+
+    ``row_of[j]`` is the row of particle j (-1 unless role 1); ``indptr`` comes from the
+    counts of :func:`laplacian_row_counts`.  Rows come out with sorted column indices.
+    Returns the number of rows whose diagonal is zero (no neighbour in range, or only
+    excluded ones): such a matrix is singular.
+    """
+    n_empty = 0
+    for k in range(rows.shape[0]):
+        i = rows[k]
+        si = s[i]
+        start = indptr[k]
+        pos = start + 1
+        diag = 0.0
+        for a in range(ptr[i], ptr[i + 1]):
+            r_ij = r[a]
+            if r_ij >= re:
+                continue
+            j = idx[a]
+            rj = role[j]
+            if rj == 0:
+                continue
+            w_ij = re / r_ij - 1.0
+            if rj == 1:
+                sj = s[j]
+                c = scale * w_ij * (2.0 * si * sj / (si + sj))
+                indices[pos] = row_of[j]
+                data[pos] = -c
+                pos += 1
+            else:
+                c = scale * w_ij * si
+            diag += c
+        if diag == 0.0:
+            n_empty += 1
+        indices[start] = k
+        data[start] = shift + diag
+        # insertion sort of the row by column (rows are short: ~12-45 entries)
+        for p in range(start + 1, pos):
+            col = indices[p]
+            val = data[p]
+            q = p - 1
+            while q >= start and indices[q] > col:
+                indices[q + 1] = indices[q]
+                data[q + 1] = data[q]
+                q -= 1
+            indices[q + 1] = col
+            data[q + 1] = val
+    return n_empty
+
+
+@njit
+def fixed_neighbour_sum(ptr, idx, r, role, rows, s, re, scale, values, out):
+    """``out[k] = scale * sum_{j fixed} s_i w_ij values[j]`` for unknown k = particle rows[k].
+
+    The right-hand-side term that prescribed neighbour values (Dirichlet pressure, moving
+    walls, inflow particles) contribute to ``A x = b``.
+    """
+    for k in range(rows.shape[0]):
+        i = rows[k]
+        acc = 0.0
+        for a in range(ptr[i], ptr[i + 1]):
+            r_ij = r[a]
+            if r_ij < re:
+                j = idx[a]
+                if role[j] == 2:
+                    acc += (re / r_ij - 1.0) * values[j]
+        out[k] = scale * s[i] * acc
+
+
+@njit
+def pair_laplacian2(ptr, idx, r, role, s, re, scale, u, v, out_u, out_v):
+    """Explicit ``scale * sum_j s_ij (phi_j - phi_i) w_ij`` for two fields on role-1 particles.
+
+    Neighbours of role 1 and 2 take part with their values in ``u``, ``v`` (pair coefficient
+    as in :func:`laplacian_fill`); other particles get 0.
+    """
+    n = role.shape[0]
+    for i in range(n):
+        if role[i] != 1:
+            out_u[i] = 0.0
+            out_v[i] = 0.0
+            continue
+        si = s[i]
+        ui = u[i]
+        vi = v[i]
+        au = 0.0
+        av = 0.0
+        for a in range(ptr[i], ptr[i + 1]):
+            r_ij = r[a]
+            if r_ij >= re:
+                continue
+            j = idx[a]
+            rj = role[j]
+            if rj == 0:
+                continue
+            w_ij = re / r_ij - 1.0
+            if rj == 1:
+                sj = s[j]
+                c = w_ij * (2.0 * si * sj / (si + sj))
+            else:
+                c = w_ij * si
+            au += c * (u[j] - ui)
+            av += c * (v[j] - vi)
+        out_u[i] = scale * au
+        out_v[i] = scale * av
+
+
+@njit
+def csr_residual_norm(indptr, indices, data, b, x):
+    """``||b - A x||_2 / ||b||_2`` (0 if ``b`` is 0)."""
+    num = 0.0
+    den = 0.0
+    for i in range(b.shape[0]):
+        acc = 0.0
+        for a in range(indptr[i], indptr[i + 1]):
+            acc += data[a] * x[indices[a]]
+        d = b[i] - acc
+        num += d * d
+        den += b[i] * b[i]
+    return np.sqrt(num / den) if den > 0.0 else 0.0
+
+
+@njit
+def _inverse_diagonal(indptr, indices, data, dinv):
+    for i in range(dinv.shape[0]):
+        d = 0.0
+        for a in range(indptr[i], indptr[i + 1]):
+            if indices[a] == i:
+                d = data[a]
+        dinv[i] = 1.0 / d
+
+
+@njit
+def _restart(indptr, indices, data, b, x, dinv, r, z, p):
+    """r = b - A x, z = D^-1 r, p = z; returns (r.r, r.z)."""
+    rr = 0.0
+    rz = 0.0
+    for i in range(b.shape[0]):
+        acc = 0.0
+        for a in range(indptr[i], indptr[i + 1]):
+            acc += data[a] * x[indices[a]]
+        ri = b[i] - acc
+        r[i] = ri
+        zi = dinv[i] * ri
+        z[i] = zi
+        p[i] = zi
+        rr += ri * ri
+        rz += ri * zi
+    return rr, rz
+
+
+MAX_RESTARTS = 5
+
+
+@njit
+def pcg_jacobi(indptr, indices, data, b, x, rtol, maxiter, out):
+    """Jacobi-preconditioned CG for ``A x = b`` (``A`` CSR, symmetric positive definite).
+
+    ``x`` holds the initial guess and is overwritten.  Stops when ``||b - A x|| <= rtol ||b||``:
+    whenever the recursive residual meets the tolerance the true one is recomputed, and CG
+    restarts from it if it does not (at most ``MAX_RESTARTS`` times; a start far from the
+    solution makes the two drift apart).  ``out[0]`` gets the iterations, ``out[1]`` the true
+    relative residual.  Returns 1 if the tolerance was missed (``maxiter`` reached or
+    breakdown), else 0.
+    """
+    n = b.shape[0]
+    dinv = np.empty(n)
+    _inverse_diagonal(indptr, indices, data, dinv)
+    r = np.empty(n)
+    z = np.empty(n)
+    p = np.empty(n)
+    q = np.empty(n)
+    bb = 0.0
+    for i in range(n):
+        bb += b[i] * b[i]
+    if bb == 0.0:
+        x[:] = 0.0
+        out[0] = 0.0
+        out[1] = 0.0
+        return 0
+    rr, rz = _restart(indptr, indices, data, b, x, dinv, r, z, p)
+    tol2 = rtol * rtol * bb
+    conv = rr <= tol2
+    it = 0
+    restarts = 0
+    while not conv and it < maxiter:
+        it += 1
+        pq = 0.0
+        for i in range(n):
+            acc = 0.0
+            for a in range(indptr[i], indptr[i + 1]):
+                acc += data[a] * p[indices[a]]
+            q[i] = acc
+            pq += p[i] * acc
+        if not pq > 0.0:
+            break  # breakdown: A not positive definite
+        alpha = rz / pq
+        rr = 0.0
+        rz_new = 0.0
+        for i in range(n):
+            x[i] += alpha * p[i]
+            ri = r[i] - alpha * q[i]
+            r[i] = ri
+            zi = dinv[i] * ri
+            z[i] = zi
+            rr += ri * ri
+            rz_new += ri * zi
+        if rr <= tol2:
+            # the recursive residual drifts from the true one when the start was far off
+            # (||r0|| >> ||b||): check, and restart from the true residual if needed
+            rr, rz = _restart(indptr, indices, data, b, x, dinv, r, z, p)
+            if rr <= tol2 or restarts >= MAX_RESTARTS:
+                conv = rr <= tol2
+                break
+            restarts += 1
+            continue
+        beta = rz_new / rz
+        rz = rz_new
+        for i in range(n):
+            p[i] = z[i] + beta * p[i]
+    res = csr_residual_norm(indptr, indices, data, b, x)
+    out[0] = it
+    out[1] = res
+    return 0 if (conv and res <= rtol * (1.0 + 1e-9)) else 1
+
+
+@njit
+def pcg_jacobi2(indptr, indices, data, bu, bv, xu, xv, rtol, maxiter, out):
+    """:func:`pcg_jacobi` for two right-hand sides (velocity components) in one pass.
+
+    Each matrix row is read once per iteration for both components; a component that has
+    converged is frozen while the other goes on.  ``out`` = (iterations u, iterations v,
+    true residual u, true residual v).  Returns the number of components that missed the
+    tolerance.
+    """
+    n = bu.shape[0]
+    dinv = np.empty(n)
+    _inverse_diagonal(indptr, indices, data, dinv)
+    ru = np.empty(n)
+    rv = np.empty(n)
+    zu = np.empty(n)
+    zv = np.empty(n)
+    pu = np.empty(n)
+    pv = np.empty(n)
+    qu = np.empty(n)
+    qv = np.empty(n)
+    bbu = 0.0
+    bbv = 0.0
+    for i in range(n):
+        bbu += bu[i] * bu[i]
+        bbv += bv[i] * bv[i]
+    if bbu == 0.0:
+        xu[:] = 0.0
+    if bbv == 0.0:
+        xv[:] = 0.0
+    tolu = rtol * rtol * bbu
+    tolv = rtol * rtol * bbv
+    rru, rzu = _restart(indptr, indices, data, bu, xu, dinv, ru, zu, pu)
+    rrv, rzv = _restart(indptr, indices, data, bv, xv, dinv, rv, zv, pv)
+    conv_u = rru <= tolu
+    conv_v = rrv <= tolv
+    act_u = not conv_u
+    act_v = not conv_v
+    it = 0
+    it_u = 0
+    it_v = 0
+    restarts_u = 0
+    restarts_v = 0
+    while (act_u or act_v) and it < maxiter:
+        it += 1
+        pqu = 0.0
+        pqv = 0.0
+        for i in range(n):
+            au = 0.0
+            av = 0.0
+            for a in range(indptr[i], indptr[i + 1]):
+                j = indices[a]
+                a_ij = data[a]
+                au += a_ij * pu[j]
+                av += a_ij * pv[j]
+            qu[i] = au
+            qv[i] = av
+            pqu += pu[i] * au
+            pqv += pv[i] * av
+        if act_u:
+            it_u = it
+            if not pqu > 0.0:
+                act_u = False  # breakdown
+            else:
+                alpha = rzu / pqu
+                rru = 0.0
+                rz_new = 0.0
+                for i in range(n):
+                    xu[i] += alpha * pu[i]
+                    r1 = ru[i] - alpha * qu[i]
+                    ru[i] = r1
+                    z1 = dinv[i] * r1
+                    zu[i] = z1
+                    rru += r1 * r1
+                    rz_new += r1 * z1
+                if rru <= tolu:
+                    rru, rzu = _restart(indptr, indices, data, bu, xu, dinv, ru, zu, pu)
+                    if rru <= tolu or restarts_u >= MAX_RESTARTS:
+                        conv_u = rru <= tolu
+                        act_u = False
+                    restarts_u += 1
+                else:
+                    beta = rz_new / rzu
+                    rzu = rz_new
+                    for i in range(n):
+                        pu[i] = zu[i] + beta * pu[i]
+        if act_v:
+            it_v = it
+            if not pqv > 0.0:
+                act_v = False
+            else:
+                alpha = rzv / pqv
+                rrv = 0.0
+                rz_new = 0.0
+                for i in range(n):
+                    xv[i] += alpha * pv[i]
+                    r2 = rv[i] - alpha * qv[i]
+                    rv[i] = r2
+                    z2 = dinv[i] * r2
+                    zv[i] = z2
+                    rrv += r2 * r2
+                    rz_new += r2 * z2
+                if rrv <= tolv:
+                    rrv, rzv = _restart(indptr, indices, data, bv, xv, dinv, rv, zv, pv)
+                    if rrv <= tolv or restarts_v >= MAX_RESTARTS:
+                        conv_v = rrv <= tolv
+                        act_v = False
+                    restarts_v += 1
+                else:
+                    beta = rz_new / rzv
+                    rzv = rz_new
+                    for i in range(n):
+                        pv[i] = zv[i] + beta * pv[i]
+    res_u = csr_residual_norm(indptr, indices, data, bu, xu)
+    res_v = csr_residual_norm(indptr, indices, data, bv, xv)
+    out[0] = it_u
+    out[1] = it_v
+    out[2] = res_u
+    out[3] = res_v
+    n_fail = 0
+    if not (conv_u and res_u <= rtol * (1.0 + 1e-9)):
+        n_fail += 1
+    if not (conv_v and res_v <= rtol * (1.0 + 1e-9)):
+        n_fail += 1
+    return n_fail

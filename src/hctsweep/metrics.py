@@ -1,0 +1,66 @@
+"""Measurements on a particle state: pressure drop, flow rate, velocity profiles.
+
+Definitions (DESIGN.md §2): the middle part is x in [L/3, 2L/3]; the pressure drop is the
+mean pressure of fluid particles in a slab of width ``slab_width * d0`` at x = L/3 minus
+the same at x = 2L/3; the flow rate per unit depth is the volume average of u over the
+middle part times D; the profile u(y) is the mean u of the fluid particles in the middle
+part binned by y into rows of height d0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .state import INTERIOR, MEMBRANE, State
+
+__all__ = ["slab_mean_pressure", "pressure_drop", "flow_rate", "velocity_profile", "poiseuille_dp"]
+
+
+def _fluid_interior(s: State) -> np.ndarray:
+    return (s.kind <= MEMBRANE) & (s.zone == INTERIOR)
+
+
+def slab_mean_pressure(s: State, x_c: float, width: float, period: float | None = None) -> float:
+    m = _fluid_interior(s)
+    dx = s.x[m] - x_c
+    if period:
+        dx = (dx + 0.5 * period) % period - 0.5 * period
+    sel = np.abs(dx) < 0.5 * width
+    if not sel.any():
+        raise ValueError(f"no fluid particle within {width:g} m of x = {x_c:g} m")
+    return float(s.p[m][sel].mean())
+
+
+def pressure_drop(s: State, length: float, width: float, period: float | None = None) -> float:
+    """p(L/3) - p(2L/3) over slabs of the given width (Pa)."""
+    return (slab_mean_pressure(s, length / 3, width, period)
+            - slab_mean_pressure(s, 2 * length / 3, width, period))
+
+
+def _middle(s: State, length: float) -> np.ndarray:
+    m = _fluid_interior(s)
+    return m & (s.x >= length / 3) & (s.x < 2 * length / 3)
+
+
+def flow_rate(s: State, length: float, gap: float, d0: float) -> float:
+    """Flow rate per unit depth through the middle part (m²/s): D * volume-mean of u."""
+    sel = _middle(s, length)
+    return float(s.u[sel].sum() * d0 * d0 / (length / 3))
+
+
+def velocity_profile(s: State, length: float, gap: float, d0: float, kinds=None):
+    """(y_centres, mean u per row, counts) over the middle part; NaN-free (empty rows -> 0)."""
+    sel = _middle(s, length)
+    if kinds is not None:
+        sel &= np.isin(s.kind, kinds)
+    ny = int(round(gap / d0))
+    k = np.clip((s.y[sel] / d0).astype(np.int64), 0, ny - 1)
+    cnt = np.bincount(k, minlength=ny)
+    tot = np.bincount(k, weights=s.u[sel], minlength=ny)
+    mean = np.divide(tot, cnt, out=np.zeros(ny), where=cnt > 0)
+    return (np.arange(ny) + 0.5) * d0, mean, cnt
+
+
+def poiseuille_dp(mu: float, u0: float, length: float, gap: float) -> float:
+    """Plane-Poiseuille pressure drop over a length: 12 mu u0 length / D² (Pa)."""
+    return 12.0 * mu * u0 * length / gap**2

@@ -1,0 +1,388 @@
+"""Pressure Poisson equation (PPE) of the MPS projection step: assembly and solvers.
+
+Owns the linear system of the pressure step of the semi-implicit MPS algorithm (paper
+Sec. 2.1; Koshizuka & Oka 1996) and the solvers for it.  The pressure gradient that uses
+the result lives with the other MPS operators, not here.
+
+Equation (paper Eq. 6 for the Laplacian, d = 2)::
+
+    lap(p)_i = 2d/(n0 lambda) * sum_j (p_j - p_i) w_ij,   w_ij = re/r_ij - 1  (r_ij < re)
+
+with one of two sources:
+
+- ``source="density"`` (Koshizuka-Oka):  lap(p)_i = -(rho/dt**2) (n*_i - n0)/n0;
+- ``source="mixed"`` (Tanaka-Masunaga type):
+  lap(p)_i = (rho/dt) div(u*)_i - alpha (rho/dt**2) (n*_i - n0)/n0,
+
+n*_i the particle number density at the predicted positions and div(u*) the MPS divergence
+of the predicted velocity (both computed by the caller for every particle).
+
+Unknowns are the particles of kind 0-3 (plasma, RBC inner fluid, membrane, wall) that are
+not Dirichlet; wall particles get the same equation as fluid, with their own n*, as usual
+in MPS.  A Dirichlet neighbour (outlet buffer, p prescribed, 0 by default) adds to the
+diagonal only (its value to the right-hand side); dummy particles (kind 4) are excluded
+entirely.  The system ``A p = b`` has ``A = -lap`` restricted to the unknowns, symmetric
+positive definite when at least one Dirichlet particle is connected to every group of
+unknowns.  Units: A in m^-2, b in Pa m^-2, p in Pa.
+
+Periodic channels without a Dirichlet particle give a singular ``A`` (constant null space).
+``pin_mean=True`` makes them solvable without distorting the solution: since the rows (and,
+by symmetry, the columns) of the singular operator sum to zero, its range is orthogonal to
+the constant vector, so ``b`` is first projected onto the range (its mean over the unknowns
+is subtracted; this removes exactly the part no pressure field can produce), then the
+unknown with the lowest particle index is fixed to p = 0 (it leaves ``unknowns`` and acts
+as a Dirichlet particle).  With a compatible ``b`` the dropped equation is satisfied
+automatically, so the result is the exact solution of the projected singular system, shifted
+by a constant; pressure gradients, the only thing the momentum equation uses, are unchanged.
+A caller who wants zero mean subtracts it afterwards.  (This assumes the unknowns form one
+connected group, as in a channel.)
+
+Solvers (``PressureSolver``, method by name through :data:`PPE_SOLVERS`):
+
+- ``amg``: pyamg algebraic multigrid as the preconditioner of scipy's CG: Ruge-Stueben
+  (``amg_kind="rs"``, the default: measured faster) or smoothed aggregation (``"sa"``).
+  The hierarchy is rebuilt every ``amg_reuse`` calls, and whenever the matrix size
+  changes; in between, the hierarchy of an earlier matrix preconditions CG on the current
+  one (still SPD, so CG converges; the benchmark measures what the reuse costs).
+- ``cg``: Jacobi-preconditioned CG, a numba kernel (:mod:`hctsweep.kernels.assembly`).
+- ``direct``: sparse LU (SuperLU, symmetric mode); ``x0`` is accepted and ignored.
+
+Measured on this machine (``benchmarks/bench_solvers.py``: 10:1 channel, 13 644 unknowns,
+re = 2.1 d0, rtol 1e-8, one thread).  One solve from scratch: RS-AMG + CG 6 iterations,
+14 ms setup + 11 ms solve; SA-AMG + CG 12 iterations, 24 + 25 ms; Jacobi-CG 539
+iterations, 50 ms; SuperLU 47 ms factor (symmetric mode, MMD(A'+A) ordering; COLAMD: 97 ms)
++ 3 ms solve.  Over 20 perturbed steps, RS with the hierarchy reused for 10 steps and the
+previous pressure as x0: 6.5 iterations, ~14 ms per step; a hierarchy 20 steps old still
+needs no more iterations than a fresh one.  A warm start saves only 1.5-3 iterations with
+AMG (the tolerance is on the residual, which the rough part of b dominates).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .errors import SimulationError
+from .kernels import assembly as _k
+
+__all__ = [
+    "SolverError",
+    "PressureSolver",
+    "PPE_SOLVERS",
+    "PPE_SOURCES",
+    "DEFAULT_METHOD",
+    "DEFAULT_AMG_KIND",
+    "FLUID_KINDS",
+    "WALL",
+    "DUMMY",
+    "assemble_ppe",
+    "laplacian_coefficient",
+    "csr_from_roles",
+    "jacobi_cg",
+    "jacobi_cg2",
+]
+
+# particle kinds (int8 ``kind`` array)
+PLASMA, INNER, MEMBRANE, WALL, DUMMY = 0, 1, 2, 3, 4
+FLUID_KINDS = (PLASMA, INNER, MEMBRANE)
+
+PPE_SOURCES = ("density", "mixed")
+
+#: the default method and AMG flavour, from the benchmark: RS-AMG-preconditioned CG with a
+#: hierarchy reused for 10 steps and a warm start (~14 ms/step) beats SA (~28 ms),
+#: Jacobi-CG (~51 ms) and a fresh LU per step (~68 ms).
+DEFAULT_METHOD = "amg"
+DEFAULT_AMG_KIND = "rs"
+AMG_KINDS = ("rs", "sa")
+
+
+class SolverError(SimulationError):
+    """A linear solve did not reach its tolerance (message: residual reached, iterations)."""
+
+
+# ------------------------------------------------------------------------ assembly
+def laplacian_coefficient(n0: float, lam: float, dim: int = 2) -> float:
+    """The factor 2d/(n0 lambda) of the MPS Laplacian (paper Eq. 6), in m^-2."""
+    return 2.0 * dim / (n0 * lam)
+
+
+def csr_from_roles(nl, role: np.ndarray, s: np.ndarray, re: float, scale: float, shift: float):
+    """``A = shift*I - scale*L_s`` on the role-1 particles, as a CSR matrix (two-pass numba build).
+
+    ``L_s`` is the MPS Laplacian sum with harmonic-mean pair coefficients of ``s`` (see
+    :mod:`hctsweep.kernels.assembly`).  Returns ``(A, rows, n_empty)`` with ``rows`` the
+    particle index of each row and ``n_empty`` the rows with a zero off-shift diagonal.
+    """
+    role = np.ascontiguousarray(role, dtype=np.int8)
+    rows = np.flatnonzero(role == 1).astype(np.int64)
+    m = rows.shape[0]
+    row_of = np.full(role.shape[0], -1, dtype=np.int32)
+    row_of[rows] = np.arange(m, dtype=np.int32)
+    counts = np.empty(m, dtype=np.int32)
+    _k.laplacian_row_counts(nl.ptr, nl.idx, nl.r, role, rows, re, counts)
+    indptr = np.zeros(m + 1, dtype=np.int32)
+    np.cumsum(counts, out=indptr[1:])
+    nnz = int(indptr[-1])
+    indices = np.empty(nnz, dtype=np.int32)
+    data = np.empty(nnz, dtype=np.float64)
+    n_empty = _k.laplacian_fill(nl.ptr, nl.idx, nl.r, role, rows, row_of,
+                                np.ascontiguousarray(s, dtype=np.float64), re, scale, shift,
+                                indptr, indices, data)
+    A = sp.csr_matrix((data, indices, indptr), shape=(m, m))
+    A.has_sorted_indices = True
+    A.has_canonical_format = True
+    return A, rows, int(n_empty)
+
+
+def assemble_ppe(nl, kind, dirichlet, re, n0, lam, rho, dt, n_star, div_u=None, alpha=0.0,
+                 source="density", pin_mean=False, p_dirichlet=None):
+    """Assemble the PPE ``A p = b`` (module docstring).  Returns ``(A, b, unknowns)``.
+
+    Parameters
+    ----------
+    nl : neighbour list (``ptr``, ``idx``, ``r``; symmetric, possibly built at radius > re)
+    kind : int8 (n,) particle kinds; ``dirichlet`` : bool (n,) prescribed-pressure particles
+    re : m, Laplacian kernel radius; n0, lam : lattice number density (1) and lambda (m^2)
+    rho : kg m^-3; dt : s; n_star : (n,) number density at the predicted positions (1)
+    div_u : (n,) s^-1, MPS divergence of the predicted velocity (``source="mixed"``)
+    alpha : weight of the density error in the mixed source (1)
+    pin_mean : make a system without Dirichlet particles solvable (module docstring)
+    p_dirichlet : (n,) Pa, prescribed pressures of the Dirichlet particles (default 0)
+
+    ``A`` is a CSR matrix (m^-2) on the particles ``unknowns`` (int64, increasing), ``b`` in
+    Pa m^-2.  Scatter the solution with ``p[unknowns] = x``; other particles keep their
+    prescribed values (dummy pressure is not defined by the PPE).
+    """
+    if source not in PPE_SOURCES:
+        raise ValueError(f"source {source!r} is not one of {', '.join(PPE_SOURCES)}")
+    kind = np.asarray(kind)
+    n = kind.shape[0]
+    dirichlet = np.asarray(dirichlet, dtype=bool)
+    if dirichlet.shape != (n,) or np.asarray(n_star).shape != (n,):
+        raise ValueError("kind, dirichlet and n_star must all have one entry per particle")
+    in_solve = kind != DUMMY
+    role = np.zeros(n, dtype=np.int8)
+    role[in_solve & ~dirichlet] = 1
+    role[in_solve & dirichlet] = 2
+    # right-hand side on every would-be unknown: b = -lap(p) target
+    n_star = np.asarray(n_star, dtype=np.float64)
+    dens = (rho / dt**2) * (n_star - n0) / n0
+    if source == "density":
+        rhs = -dens
+    else:
+        if div_u is None:
+            raise ValueError("source='mixed' needs div_u (MPS divergence of the predicted velocity)")
+        rhs = (rho / dt) * np.asarray(div_u, dtype=np.float64) - alpha * dens
+    pinned = -1
+    if pin_mean:
+        if np.any(role == 2):
+            raise ValueError("pin_mean=True is for systems without Dirichlet particles; "
+                             f"{int(np.count_nonzero(role == 2))} are marked")
+        cand = np.flatnonzero(role == 1)
+        if cand.size == 0:
+            raise ValueError("no pressure unknowns")
+        b_all = -rhs[cand]
+        b_all -= b_all.mean()  # projection onto the range of the singular operator
+        pinned = int(cand[0])
+        role[pinned] = 2
+    coef = laplacian_coefficient(n0, lam)
+    ones = np.ones(n)
+    A, unknowns, n_empty = csr_from_roles(nl, role, ones, re, coef, 0.0)
+    if n_empty:
+        raise ValueError(f"{n_empty} pressure unknown(s) have no neighbour within re = {re:g} m "
+                         "that takes part in the solve: the PPE is singular")
+    if pin_mean:
+        b = b_all[1:].copy()
+    else:
+        b = -rhs[unknowns]
+    if p_dirichlet is not None and not pin_mean and np.any(role == 2):
+        vals = np.where(role == 2, np.asarray(p_dirichlet, dtype=np.float64), 0.0)
+        bd = np.empty(unknowns.shape[0])
+        _k.fixed_neighbour_sum(nl.ptr, nl.idx, nl.r, role, unknowns, ones, re, coef, vals, bd)
+        b += bd
+    return A, b, unknowns
+
+
+# ------------------------------------------------------------------------- solvers
+def _rel_residual(A, b, x) -> float:
+    nb = float(np.linalg.norm(b))
+    if nb == 0.0:
+        return 0.0
+    return float(np.linalg.norm(b - A @ x)) / nb
+
+
+def _csr_views(A):
+    """CSR arrays with unsigned index types (free ``.view``; faster numba gathers)."""
+    A = A.tocsr()
+    ind = A.indices.view(np.uint32 if A.indices.dtype == np.int32 else np.uint64)
+    ptr = A.indptr.view(np.uint32 if A.indptr.dtype == np.int32 else np.uint64)
+    return ptr, ind, A.data
+
+
+def jacobi_cg(A, b, x, rtol: float, maxiter: int):
+    """Jacobi-CG (numba) for ``A x = b`` from the guess ``x`` (float64, overwritten).
+
+    Returns ``(iterations, true relative residual, converged)``.
+    """
+    ptr, ind, data = _csr_views(A)
+    out = np.zeros(2)
+    n_fail = _k.pcg_jacobi(ptr, ind, data, b, x, float(rtol), int(maxiter), out)
+    return int(out[0]), float(out[1]), n_fail == 0
+
+
+def jacobi_cg2(A, bu, bv, xu, xv, rtol: float, maxiter: int):
+    """Jacobi-CG for two right-hand sides sharing ``A`` (``xu``, ``xv`` overwritten).
+
+    Returns ``(iterations (u, v), true relative residuals (u, v), n_failed)``.
+    """
+    ptr, ind, data = _csr_views(A)
+    out = np.zeros(4)
+    n_fail = _k.pcg_jacobi2(ptr, ind, data, bu, bv, xu, xv, float(rtol), int(maxiter), out)
+    return (int(out[0]), int(out[1])), (float(out[2]), float(out[3])), int(n_fail)
+
+
+class _Backend:
+    """One solver method; ``solve`` returns ``(x, iterations, residual, setup_s, rebuilt, ok)``."""
+
+    def __init__(self, rtol, maxiter, amg_reuse, amg_kind):
+        self.rtol = rtol
+        self.maxiter = maxiter
+        self.amg_reuse = amg_reuse
+        self.amg_kind = amg_kind
+
+    def reset(self):
+        pass
+
+
+class _JacobiCG(_Backend):
+    def solve(self, A, b, x0):
+        n = b.shape[0]
+        x = np.zeros(n) if x0 is None else np.array(x0, dtype=np.float64)
+        maxiter = self.maxiter if self.maxiter is not None else max(1000, 10 * n)
+        iters, res, ok = jacobi_cg(A, b, x, self.rtol, maxiter)
+        return x, iters, res, 0.0, False, ok
+
+
+def _amg_builder(kind: str):
+    import pyamg
+
+    if kind == "sa":
+        # a larger coarsest level (solved by pinv) saved ~3 iterations over pyamg's default
+        return lambda A: pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=500)
+    if kind == "rs":
+        # pyamg's defaults (classical strength 0.25, RS splitting, coarsest 10 unknowns) were
+        # the fastest of the variants tried (max_coarse 500, theta 0.5, CLJP)
+        return lambda A: pyamg.ruge_stuben_solver(A)
+    raise ValueError(f"amg_kind {kind!r} is not one of sa, rs")
+
+
+class _AMGCG(_Backend):
+    def __init__(self, *args):
+        super().__init__(*args)
+        self._build = _amg_builder(self.amg_kind)
+        self.reset()
+
+    def reset(self):
+        self.ml = None
+        self.M = None
+        self.uses = 0
+        self.shape = None
+
+    def solve(self, A, b, x0):
+        rebuilt = False
+        setup_s = 0.0
+        if self.ml is None or self.uses >= self.amg_reuse or A.shape != self.shape:
+            t = time.perf_counter()
+            self.ml = self._build(A)
+            self.M = self.ml.aspreconditioner(cycle="V")
+            setup_s = time.perf_counter() - t
+            self.uses = 0
+            self.shape = A.shape
+            rebuilt = True
+        self.uses += 1
+        count = [0]
+
+        def cb(_xk):
+            count[0] += 1
+
+        maxiter = self.maxiter if self.maxiter is not None else 1000
+        x, info = spla.cg(A, b, x0=x0, rtol=self.rtol, atol=0.0, maxiter=maxiter, M=self.M,
+                          callback=cb)
+        res = _rel_residual(A, b, x)
+        ok = info == 0 and np.isfinite(res) and res <= 10.0 * self.rtol
+        return x, count[0], res, setup_s, rebuilt, ok
+
+
+class _Direct(_Backend):
+    def solve(self, A, b, x0):
+        t = time.perf_counter()
+        lu = spla.splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                       options=dict(SymmetricMode=True))
+        setup_s = time.perf_counter() - t
+        x = lu.solve(b)
+        res = _rel_residual(A, b, x)
+        ok = bool(np.isfinite(res) and res <= max(10.0 * self.rtol, 1e-10))
+        return x, 0, res, setup_s, True, ok
+
+
+#: registry of the PPE solver methods (config ``numerics.ppe_solver``)
+PPE_SOLVERS: dict[str, type] = {"amg": _AMGCG, "cg": _JacobiCG, "direct": _Direct}
+
+
+class PressureSolver:
+    """Solve PPE systems ``A p = b`` step after step with one named method.
+
+    ``method`` is a key of :data:`PPE_SOLVERS`; ``rtol`` the relative residual
+    ``||b - A p|| / ||b||`` to reach; ``amg_reuse`` how many calls an AMG hierarchy serves
+    before it is rebuilt (1: rebuild every call).  ``maxiter`` defaults to 1000 for amg and
+    max(1000, 10 n) for cg; ``amg_kind`` is ``"rs"`` (Ruge-Stueben, default) or ``"sa"``
+    (smoothed aggregation).
+
+    ``solve(A, b, x0=None)`` returns ``(x, info)``, info = {"iterations", "residual"
+    (true relative residual), "setup_s", "solve_s", "rebuilt", "method"}, and raises
+    :class:`SolverError` if the tolerance is not reached.  Pass the previous step's pressure
+    (on the same unknowns) as ``x0``: it cuts the iterations.  Call :meth:`reset` when the
+    particle set or its order changes at constant size (the size check cannot see that).
+    """
+
+    def __init__(self, method: str = DEFAULT_METHOD, rtol: float = 1e-8, amg_reuse: int = 10, *,
+                 maxiter: int | None = None, amg_kind: str = DEFAULT_AMG_KIND):
+        if method not in PPE_SOLVERS:
+            raise ValueError(f"PPE solver {method!r} is unknown; allowed: {', '.join(PPE_SOLVERS)}")
+        if not 0.0 < rtol < 1.0:
+            raise ValueError(f"rtol must be in (0, 1), got {rtol!r}")
+        if int(amg_reuse) < 1:
+            raise ValueError(f"amg_reuse must be >= 1, got {amg_reuse!r}")
+        if amg_kind not in AMG_KINDS:
+            raise ValueError(f"amg_kind {amg_kind!r} is unknown; allowed: {', '.join(AMG_KINDS)}")
+        if maxiter is not None and int(maxiter) < 1:
+            raise ValueError(f"maxiter must be >= 1, got {maxiter!r}")
+        self.method = method
+        self.rtol = float(rtol)
+        self._backend = PPE_SOLVERS[method](self.rtol, None if maxiter is None else int(maxiter),
+                                            int(amg_reuse), amg_kind)
+
+    def reset(self) -> None:
+        """Forget any stored hierarchy (the next call rebuilds)."""
+        self._backend.reset()
+
+    def solve(self, A, b, x0=None):
+        b = np.ascontiguousarray(b, dtype=np.float64)
+        if A.shape[0] != A.shape[1] or A.shape[0] != b.shape[0]:
+            raise ValueError(f"matrix {A.shape} and right-hand side {b.shape} do not match")
+        if x0 is not None:
+            x0 = np.asarray(x0, dtype=np.float64)
+            if x0.shape != b.shape:
+                raise ValueError(f"x0 has shape {x0.shape}, expected {b.shape}")
+        t = time.perf_counter()
+        x, iters, res, setup_s, rebuilt, ok = self._backend.solve(A, b, x0)
+        total = time.perf_counter() - t
+        info = {"iterations": int(iters), "residual": float(res), "setup_s": float(setup_s),
+                "solve_s": float(total - setup_s), "rebuilt": bool(rebuilt), "method": self.method}
+        if not ok:
+            raise SolverError(f"pressure solve ({self.method}) did not converge: relative residual "
+                              f"{res:.3e} after {iters} iterations, tolerance {self.rtol:.1e}")
+        return x, info

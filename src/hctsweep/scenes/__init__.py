@@ -1,0 +1,1 @@
+"""Scene builders: pure functions from a config to an initial particle state."""

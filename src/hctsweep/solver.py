@@ -1,0 +1,309 @@
+"""One time step of the semi-implicit MPS method, and the loop around it.
+
+The order of a step (Koshizuka & Oka 1996; paper Sec. 2.1, Eq. 7 without the membrane term
+here), readable as a recipe in :meth:`Simulation.step`:
+
+1. time step: dt = min(cfl d0 / max|u|, dt_max [, visc_safety d0²/nu if explicit]);
+2. neighbour list at the positions r^n;
+3. viscous (and body-force) predictor u*: explicit ``u + dt nu lap u`` (the paper's scheme)
+   or implicit ``(I - dt nu lap) u* = u + dt g`` (SPD solve); inflow/outflow-buffer
+   particles keep their prescribed velocity;
+4. predicted positions r* = r + dt u*, a neighbour list there, number density n*;
+5. pressure Poisson equation at r* (source: density or mixed), Dirichlet p = 0 in the
+   outflow buffer; solved by the named PPE solver with warm start and hierarchy reuse;
+6. correction u^{n+1} = u* - dt/rho grad p (Eq. 5, minimum-pressure variant),
+   r^{n+1} = r* + dt (u^{n+1} - u*);
+7. open boundaries: zone changes, spawning and deletion (batched with hierarchy rebuilds).
+
+Drives: ``open`` (inlet velocity u0, outlet p = 0), ``body_force`` (periodic, a constant
+acceleration g along x) and ``flow_rate`` (periodic, g chosen every step so that the mean
+fluid velocity after the predictor equals u0).
+
+Per-phase wall-clock timers and solver iteration counts are kept in :attr:`Simulation.timers`
+and :attr:`Simulation.counters`.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections import defaultdict
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from . import mps, neighbors
+from .boundaries import OpenBoundaries
+from .config import Config
+from .errors import SimulationError
+from .kernels import walls as _walls
+from .pressure import PressureSolver, assemble_ppe, laplacian_coefficient
+from .state import DUMMY, INTERIOR, INFLOW, MEMBRANE, OUTFLOW, WALL, State
+from .viscosity import (WALL_KINDS, ViscousSolver, assemble_viscous, explicit_viscous_acceleration, explicit_viscous_dt_limit,
+                        viscous_boundary_rhs)
+
+log = logging.getLogger(__name__)
+
+__all__ = ["Simulation", "StepInfo"]
+
+PHASES = ("neighbours", "viscous", "ppe_assembly", "ppe_solve", "rest")
+
+
+@dataclass
+class StepInfo:
+    dt: float
+    limit: str  # which criterion set dt
+    ppe_iterations: int
+    visc_iterations: int
+    body_force: float  # acceleration along x (m/s²)
+
+
+class Simulation:
+    """Advance a particle state with the MPS method (module docstring)."""
+
+    def __init__(self, cfg: Config, state: State, geo, *, drive: str = "open", body_force: float = 0.0):
+        if drive not in ("open", "body_force", "flow_rate"):
+            raise ValueError(f"unknown drive {drive!r}; allowed: open, body_force, flow_rate")
+        if (drive == "open") == geo.periodic:
+            raise ValueError("drive 'open' needs an open channel, body_force/flow_rate a periodic one")
+        self.cfg, self.state, self.geo, self.drive = cfg, state, geo, drive
+        self.g = float(body_force)
+        d0 = geo.d0
+        self.d0 = d0
+        self.re_n = cfg.mps.re_density * d0
+        self.re_l = cfg.mps.re_laplacian * d0
+        self.re_p = cfg.mps.re_pressure * d0
+        self.radius = max(self.re_n, self.re_l, self.re_p)
+        self.n0_n, _ = mps.lattice_constants(cfg.mps.re_density, d0)
+        self.n0_l, self.lam_l = mps.lattice_constants(cfg.mps.re_laplacian, d0)
+        self.coef_l = laplacian_coefficient(self.n0_l, self.lam_l)
+        self.n0_p, self.lam_p = mps.lattice_constants(cfg.mps.re_pressure, d0)
+        self.beta_max = 1.0 + 2.0 * cfg.mps.re_laplacian
+        self.rho = cfg.fluid.density
+        nu_p = cfg.fluid.viscosity / cfg.fluid.density
+        self.nu_plasma = nu_p
+        self.nu_inner = nu_p * cfg.fluid.inner_viscosity_ratio
+        num = cfg.numerics
+        # the solver rebuilds its hierarchy when we say so (at topology steps)
+        self.ppe = PressureSolver(num.ppe_solver, num.ppe_rtol, amg_reuse=10**9)
+        self.visc = ViscousSolver(num.visc_rtol)
+        self.bounds = (OpenBoundaries.for_geometry(geo, cfg.fluid.inlet_velocity, state, cfg.fluid.inlet_profile)
+                       if drive == "open" else None)
+        self.timers = defaultdict(float)
+        self.counters = defaultdict(int)
+        self._since_rebuild = 0
+        self._force_rebuild = True
+
+    # ------------------------------------------------------------------ helpers
+    def _build(self, x, y) -> neighbors.NeighborList:
+        g = self.geo
+        if g.periodic:
+            return neighbors.build(x, y, self.radius, periodic_x=True, x_min=g.x_min, x_max=g.x_max)
+        return neighbors.build(x, y, self.radius)
+
+    def _wall_extra(self, nl) -> np.ndarray:
+        """Per-particle extra viscous wall coefficient (kernels/walls.py: no-slip at the plates)."""
+        out = np.empty(self.state.n)
+        _walls.wall_extra_diagonal(nl.ptr, nl.idx, nl.r, self.state.y, self.state.kind, WALL, DUMMY, 0.0,
+                                   self.geo.gap, self.re_l, self.beta_max, out)
+        return out
+
+    def _ppe_roles(self, nl) -> tuple[np.ndarray, np.ndarray]:
+        """Who takes part in the pressure step: (kind with excluded particles as DUMMY, dirichlet mask).
+
+        Unknowns: interior fluid, and wall particles with an interior-fluid neighbour
+        within re (walls far from any fluid would form blocks without a boundary
+        condition).  Dirichlet p = 0: the outflow buffer and the walls past x = L.
+        Excluded (zero-flux, Neumann-like): dummies, the inflow buffer (its velocity is
+        prescribed, so the pressure increment has no condition to enforce there), walls
+        without fluid.  Excluded particles carry p = 0 and are left out of gradients.
+        """
+        s = self.state
+        fluid = s.fluid
+        interior = fluid & (s.zone == INTERIOR)
+        rows = np.repeat(np.arange(s.n), np.diff(nl.ptr))
+        near = np.bincount(rows, weights=(interior[nl.idx] & (nl.r < self.re_p)), minlength=s.n) > 0
+        kind = s.kind.copy()
+        wall = s.kind == WALL
+        if self.geo.periodic:
+            dirichlet = np.zeros(s.n, bool)
+            kind[wall & ~near] = DUMMY
+            return kind, dirichlet
+        out_wall = wall & (s.x >= self.geo.length)
+        dirichlet = (fluid & (s.zone == OUTFLOW)) | (out_wall & near)
+        kind[(wall & ~near) | (fluid & (s.zone == INFLOW))] = DUMMY
+        return kind, dirichlet
+
+    def _gradient_mask(self, nl, kind_ppe=None) -> np.ndarray:
+        """Particles whose pressure enters gradients: PPE unknowns, Dirichlet, inflow buffer."""
+        s = self.state
+        if kind_ppe is None:
+            kind_ppe, _ = self._ppe_roles(nl)
+        return (kind_ppe != DUMMY) | (s.fluid & (s.zone == INFLOW))
+
+    def nu(self) -> np.ndarray:
+        s = self.state
+        return np.where(s.rbc >= 0, self.nu_inner, self.nu_plasma)
+
+    def choose_dt(self) -> tuple[float, str]:
+        s = self.state
+        fl = s.fluid
+        umax = float(np.sqrt(s.u[fl] ** 2 + s.v[fl] ** 2).max()) if fl.any() else 0.0
+        umax = max(umax, self.cfg.fluid.inlet_velocity)
+        num = self.cfg.numerics
+        cands = {"cfl": num.cfl * self.d0 / umax, "dt_max": num.dt_max}
+        if num.viscosity == "explicit":
+            cands["viscous"] = explicit_viscous_dt_limit(max(self.nu_plasma, self.nu_inner), self.d0,
+                                                         num.visc_safety)
+        limit = min(cands, key=cands.get)
+        return cands[limit], limit
+
+    # --------------------------------------------------------------------- step
+    def step(self, dt: float | None = None) -> StepInfo:
+        s, cfg, T = self.state, self.cfg, self.timers
+        t0 = time.perf_counter()
+        if dt is None:
+            dt, limit = self.choose_dt()
+        else:
+            limit = "given"
+        rebuild = self._force_rebuild or self._since_rebuild >= cfg.numerics.amg_reuse
+        if self.bounds is not None:
+            self.bounds.impose_inflow(s)
+        fluid = s.fluid
+        mobile = fluid & (s.zone == INTERIOR)
+        prescribed = fluid & (s.zone != INTERIOR)
+        t1 = time.perf_counter()
+        T["rest"] += t1 - t0
+
+        # 2. neighbours at r^n
+        nl = self._build(s.x, s.y)
+        t2 = time.perf_counter()
+        T["neighbours"] += t2 - t1
+
+        # 3. predictor: viscous term, body force and the pressure gradient of step n
+        #    (incremental pressure correction: the PPE then solves for dp = p^{n+1} - p^n,
+        #    so that a steady state satisfies nu L u = grad p / rho - g exactly)
+        solve_mask = s.kind != DUMMY
+        gpx, gpy = mps.gradient(nl, s.p, self.re_n, self.n0_n, min_variant=self.cfg.numerics.gradient == "min",
+                                mask=self._gradient_mask(nl))
+        gpx /= self.rho
+        gpy /= self.rho
+        nu = self.nu()
+        us, vs = s.u.copy(), s.v.copy()
+        visc_it = 0
+        g = self.g if self.drive != "open" else 0.0
+        if cfg.numerics.viscosity == "implicit":
+            # backward Euler with the body force on the right-hand side:
+            # (I - dt nu L) u* = u + dt g, whose steady state is -nu L u = g exactly
+            A, unk = assemble_viscous(nl, s.kind, self.re_l, self.n0_l, self.lam_l, nu, dt, wall_kinds=WALL_KINDS,
+                                      prescribed=prescribed)
+            bu, bv = viscous_boundary_rhs(nl, s.kind, s.u, s.v, self.re_l, self.n0_l, self.lam_l, nu, dt,
+                                          wall_kinds=WALL_KINDS, prescribed=prescribed)
+            extra = self._wall_extra(nl)
+            A = A + sp.diags(dt * self.coef_l * nu[unk] * extra[unk], format="csr")
+            ru = s.u[unk] + bu + dt * (g - gpx[unk])
+            rv = s.v[unk] + bv - dt * gpy[unk]
+            uu, vv, info = self.visc.solve(A, ru, rv, x0_u=s.u[unk], x0_v=s.v[unk])
+            us[unk], vs[unk] = uu, vv
+            visc_it = info["iterations"]
+        else:
+            au, av = np.zeros(s.n), np.zeros(s.n)
+            explicit_viscous_acceleration(nl, s.kind, s.u, s.v, self.re_l, self.n0_l, self.lam_l, nu, au, av,
+                                          wall_kinds=WALL_KINDS)
+            extra = self.coef_l * nu * self._wall_extra(nl)
+            au -= extra * s.u
+            av -= extra * s.v
+            us[mobile] += dt * (au[mobile] + g - gpx[mobile])
+            vs[mobile] += dt * (av[mobile] - gpy[mobile])
+        if self.drive == "flow_rate":
+            # fixed flow rate: correct g by the deficit of the mean velocity; the correction
+            # is applied uniformly, which is exact once g has converged (dg -> 0)
+            dg = (cfg.fluid.inlet_velocity - float(us[mobile].mean())) / dt
+            us[mobile] += dt * dg
+            self.g += dg
+        t3 = time.perf_counter()
+        T["viscous"] += t3 - t2
+
+        # 4. predicted positions and number density
+        move = fluid
+        xs, ys = s.x.copy(), s.y.copy()
+        xs[move] += dt * us[move]
+        ys[move] += dt * vs[move]
+        if self.geo.periodic:
+            xs[move] = self.geo.x_min + np.mod(xs[move] - self.geo.x_min, self.geo.x_max - self.geo.x_min)
+        t4 = time.perf_counter()
+        T["rest"] += t4 - t3
+        nl2 = self._build(xs, ys)
+        t5 = time.perf_counter()
+        T["neighbours"] += t5 - t4
+
+        # 5. pressure Poisson equation for the increment dp
+        n_star = mps.number_density(nl2, self.re_n)
+        div = None
+        if cfg.numerics.ppe_source == "mixed":
+            div = mps.divergence(nl2, us, vs, self.re_n, self.n0_n, mask=solve_mask)
+        kind_ppe, dirichlet = self._ppe_roles(nl2)
+        periodic = self.geo.periodic
+        A, b, unk = assemble_ppe(nl2, kind_ppe, dirichlet, self.re_p, self.n0_p, self.lam_p, self.rho, dt, n_star,
+                                 div_u=div, alpha=cfg.mps.relaxation, source=cfg.numerics.ppe_source,
+                                 pin_mean=periodic)
+        t6 = time.perf_counter()
+        T["ppe_assembly"] += t6 - t5
+        if rebuild:
+            self.ppe.reset()
+            self._since_rebuild = 0
+            self._force_rebuild = False
+        dp, info = self.ppe.solve(A, b)
+        self._since_rebuild += 1
+        t7 = time.perf_counter()
+        T["ppe_solve"] += t7 - t6
+        p_old = s.p.copy()
+        dpa = np.zeros(s.n)
+        dpa[unk] = dp
+        if periodic:
+            dpa[solve_mask] -= dpa[fluid].mean()
+        s.p += dpa
+        inactive = kind_ppe == DUMMY
+        s.p[dirichlet | inactive] = 0.0
+        if self.bounds is not None:
+            # the inflow buffer takes the pressure of the first interior columns, so that the
+            # gradient near x = 0 sees a full stencil and entering particles bring a sensible p
+            inlet = fluid & (s.zone == INTERIOR) & (s.x < 2.0 * self.d0)
+            if inlet.any():
+                s.p[fluid & (s.zone == INFLOW)] = s.p[inlet].mean()
+        dpa = s.p - p_old
+        solve_mask = self._gradient_mask(nl2, kind_ppe)
+
+        # 6. correction with the increment
+        gx, gy = mps.gradient(nl2, dpa, self.re_n, self.n0_n, min_variant=self.cfg.numerics.gradient == "min",
+                              mask=solve_mask)
+        un, vn = us.copy(), vs.copy()
+        un[mobile] -= dt / self.rho * gx[mobile]
+        vn[mobile] -= dt / self.rho * gy[mobile]
+        xs[mobile] += dt * (un[mobile] - us[mobile])
+        ys[mobile] += dt * (vn[mobile] - vs[mobile])
+        if periodic:
+            xs[mobile] = self.geo.x_min + np.mod(xs[mobile] - self.geo.x_min, self.geo.x_max - self.geo.x_min)
+        s.x, s.y, s.u, s.v = xs, ys, un, vn
+        s.t += dt
+        s.step += 1
+
+        # 7. open boundaries (topology changes only together with a hierarchy rebuild)
+        if self.bounds is not None:
+            _, _, changed = self.bounds.update(s, dt, topology=self._since_rebuild >= cfg.numerics.amg_reuse)
+            if changed:
+                self._force_rebuild = True
+        self.counters["steps"] += 1
+        self.counters["ppe_iterations"] += info["iterations"]
+        self.counters["visc_iterations"] += visc_it
+        self.counters["ppe_rebuilds"] += int(info["rebuilt"])
+        self.counters["fluid_particle_steps"] += int(fluid.sum())
+        T["rest"] += time.perf_counter() - t7
+        return StepInfo(dt, limit, info["iterations"], visc_it, self.g)
+
+    # ------------------------------------------------------------------ summary
+    def timing_table(self) -> dict:
+        n = max(self.counters["steps"], 1)
+        return {k: 1e3 * self.timers[k] / n for k in PHASES}

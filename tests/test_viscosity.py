@@ -1,0 +1,304 @@
+"""Viscous term: matrix identities, implicit vs explicit step, boundedness, stability limit.
+
+The implicit matrix equals a brute-force dense build (harmonic pair viscosity, wall
+neighbours on the diagonal), is consistent with the explicit operator to round-off
+(A u - u = -dt nu lap u), one backward-Euler step differs from the forward-Euler one by
+exactly (dt nu L)^2 u to leading order, and it obeys the maximum principle at any dt.
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from scipy.spatial import cKDTree
+
+from hctsweep.pressure import SolverError
+from hctsweep.viscosity import (LATTICE_EXPLICIT_LIMIT, WALL_KINDS, ViscousSolver,
+                                assemble_viscous, explicit_viscous_acceleration,
+                                explicit_viscous_dt_limit, viscous_boundary_rhs)
+
+D0 = 0.25e-6
+NU = 1.0e-6  # plasma: mu / rho, m^2/s
+
+
+# ------------------------------------------------------------------ private helpers
+def _neighbours(x, y, radius, box=None):
+    """Symmetric CSR neighbour list (the hctsweep.neighbors layout) via cKDTree."""
+    n = x.shape[0]
+    if box is None:
+        tree = cKDTree(np.c_[x, y])
+    else:
+        lx = box[0] if box[0] is not None else 1e3 * (np.ptp(x) + radius)
+        ly = box[1] if box[1] is not None else 1e3 * (np.ptp(y) + radius)
+        tree = cKDTree(np.c_[np.mod(x - x.min(), lx), np.mod(y - y.min(), ly)], boxsize=[lx, ly])
+    pairs = tree.query_pairs(radius, output_type="ndarray")
+    i = np.r_[pairs[:, 0], pairs[:, 1]]
+    j = np.r_[pairs[:, 1], pairs[:, 0]]
+    order = np.lexsort((j, i))
+    i, j = i[order], j[order]
+    dx = x[j] - x[i]
+    dy = y[j] - y[i]
+    if box is not None and box[0] is not None:
+        dx -= box[0] * np.round(dx / box[0])
+    if box is not None and box[1] is not None:
+        dy -= box[1] * np.round(dy / box[1])
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(i, minlength=n), out=ptr[1:])
+    return SimpleNamespace(ptr=ptr, idx=j.astype(np.int32), dx=dx, dy=dy, r=np.hypot(dx, dy),
+                           radius=radius)
+
+
+def _lattice_constants(re_d0):
+    k = int(np.ceil(re_d0))
+    a, b = np.meshgrid(np.arange(-k, k + 1), np.arange(-k, k + 1))
+    r = np.hypot(a, b).ravel()
+    r = r[(r > 0) & (r < re_d0)]
+    w = re_d0 / r - 1.0
+    return w.sum(), (r * r * w).sum() / w.sum()
+
+
+def _channel(nx=24, ny=10, wall=1, dummy=3, jitter=0.05, seed=0, re_d0=2.1, periodic=True,
+             list_radius_d0=None):
+    rng = np.random.default_rng(seed)
+    ix, iy = np.meshgrid(np.arange(nx), np.arange(-(wall + dummy), ny + wall + dummy), indexing="ij")
+    ix, iy = ix.ravel(), iy.ravel()
+    x = (ix + 0.5) * D0
+    y = (iy + 0.5) * D0
+    kind = np.zeros(x.shape[0], dtype=np.int8)
+    kind[(iy < 0) | (iy >= ny)] = 3
+    kind[(iy < -wall) | (iy >= ny + wall)] = 4
+    fluid = kind == 0
+    x[fluid] += jitter * D0 * rng.uniform(-1, 1, fluid.sum())
+    y[fluid] += jitter * D0 * rng.uniform(-1, 1, fluid.sum())
+    re = re_d0 * D0
+    n0, lam = _lattice_constants(re_d0)
+    nl = _neighbours(x, y, (list_radius_d0 or re_d0) * D0, box=(nx * D0, None) if periodic else None)
+    return SimpleNamespace(x=x, y=y, kind=kind, re=re, n0=n0, lam=lam * D0 * D0, nl=nl, ix=ix, iy=iy)
+
+
+def _velocity(s, seed=1):
+    """A smooth profile plus a rough part; zero on walls and dummies."""
+    rng = np.random.default_rng(seed)
+    u = 1e-2 * np.sin(np.pi * s.y / s.y[s.kind == 0].max()) + 1e-3 * rng.standard_normal(s.x.size)
+    v = 1e-3 * rng.standard_normal(s.x.size)
+    u[s.kind >= 3] = 0.0
+    v[s.kind >= 3] = 0.0
+    return u, v
+
+
+def _explicit(s, u, v, nu, wall_kinds=WALL_KINDS):
+    au, av = np.empty_like(u), np.empty_like(v)
+    return explicit_viscous_acceleration(s.nl, s.kind, u, v, s.re, s.n0, s.lam, nu, au, av,
+                                         wall_kinds=wall_kinds)
+
+
+# ----------------------------------------------------------------------------- tests
+@pytest.mark.parametrize("wall_kinds", [(3,), (3, 4)])
+def test_matrix_equals_brute_force(wall_kinds):
+    s = _channel(nx=10, ny=5, periodic=False, list_radius_d0=3.0)
+    rng = np.random.default_rng(2)
+    nu = np.where(rng.random(s.x.size) < 0.3, 5 * NU, NU)  # inner fluid 5x more viscous
+    dt = 3.0 * D0**2 / NU
+    A, unk = assemble_viscous(s.nl, s.kind, s.re, s.n0, s.lam, nu, dt, wall_kinds=wall_kinds)
+    np.testing.assert_array_equal(unk, np.flatnonzero(s.kind < 3))
+    coef = 4.0 / (s.n0 * s.lam)
+    ref = np.eye(unk.size)
+    col = {p: k for k, p in enumerate(unk)}
+    for k, i in enumerate(unk):
+        for j in range(s.x.size):
+            r = np.hypot(s.x[j] - s.x[i], s.y[j] - s.y[i])
+            if j == i or r >= s.re:
+                continue
+            w = s.re / r - 1.0
+            if s.kind[j] < 3:
+                c = dt * coef * w * 2 * nu[i] * nu[j] / (nu[i] + nu[j])
+                ref[k, k] += c
+                ref[k, col[j]] -= c
+            elif s.kind[j] in wall_kinds:
+                ref[k, k] += dt * coef * w * nu[i]
+    np.testing.assert_allclose(A.toarray(), ref, rtol=1e-12, atol=1e-14)
+
+
+def test_spd_m_matrix():
+    s = _channel(nx=12, ny=6)
+    nu = np.full(s.x.size, NU)
+    A, _ = assemble_viscous(s.nl, s.kind, s.re, s.n0, s.lam, nu, 40 * D0**2 / NU)
+    dense = A.toarray()
+    assert np.abs(dense - dense.T).max() <= 1e-15 * np.abs(dense).max()
+    assert np.linalg.eigvalsh(dense)[0] >= 1.0 - 1e-12  # I plus a positive semidefinite part
+    off = dense - np.diag(np.diag(dense))
+    assert off.max() <= 0.0 and np.all(dense.sum(axis=1) >= 1.0 - 1e-12)
+
+
+@pytest.mark.parametrize("wall_kinds", [(3,), (3, 4)])
+def test_implicit_operator_is_the_explicit_one(wall_kinds):
+    """(A u - u) = -dt * nu lap(u) on the fluid, walls at rest: the same operator to round-off."""
+    s = _channel()
+    nu = np.where(s.iy % 4 == 1, 3 * NU, NU)
+    u, v = _velocity(s)
+    dt = 2.0 * D0**2 / NU
+    A, unk = assemble_viscous(s.nl, s.kind, s.re, s.n0, s.lam, nu, dt, wall_kinds=wall_kinds)
+    au, av = _explicit(s, u, v, nu, wall_kinds)
+    np.testing.assert_allclose(A @ u[unk] - u[unk], -dt * au[unk], rtol=0, atol=1e-12 * np.abs(u).max())
+    np.testing.assert_allclose(A @ v[unk] - v[unk], -dt * av[unk], rtol=0, atol=1e-12 * np.abs(v).max())
+    assert not au[s.kind >= 3].any()
+
+
+def test_moving_wall_rhs_matches_explicit():
+    s = _channel()
+    nu = np.full(s.x.size, NU)
+    u, v = _velocity(s)
+    u[s.kind == 3] = np.where(s.y[s.kind == 3] > 0, 1e-2, 0.0)  # sliding top plate (Couette)
+    dt = D0**2 / NU
+    A, unk = assemble_viscous(s.nl, s.kind, s.re, s.n0, s.lam, nu, dt)
+    bu, bv = viscous_boundary_rhs(s.nl, s.kind, u, v, s.re, s.n0, s.lam, nu, dt)
+    au, _ = _explicit(s, u, v, nu)
+    np.testing.assert_allclose(A @ u[unk] - bu - u[unk], -dt * au[unk], rtol=0, atol=1e-12 * 1e-2)
+    assert not bv.any()
+    # prescribed fluid particles (an inflow buffer: the first columns) act like walls
+    nu = np.where(s.iy % 3 == 0, 4 * NU, NU)
+    pres = (s.kind < 3) & (s.ix < 3)
+    A, unk = assemble_viscous(s.nl, s.kind, s.re, s.n0, s.lam, nu, dt, prescribed=pres)
+    assert not pres[unk].any() and unk.size == np.count_nonzero(s.kind < 3) - pres.sum()
+    bu, bv = viscous_boundary_rhs(s.nl, s.kind, u, v, s.re, s.n0, s.lam, nu, dt, prescribed=pres)
+    au, av = np.empty_like(u), np.empty_like(v)
+    explicit_viscous_acceleration(s.nl, s.kind, u, v, s.re, s.n0, s.lam, nu, au, av, prescribed=pres)
+    np.testing.assert_allclose(A @ u[unk] - bu - u[unk], -dt * au[unk], rtol=0, atol=1e-12 * 1e-2)
+    np.testing.assert_allclose(A @ v[unk] - bv - v[unk], -dt * av[unk], rtol=0, atol=1e-12 * 1e-2)
+    assert not au[pres].any()
+
+
+def _steps(s, u, v, nu, ratio):
+    dt = ratio * D0**2 / NU
+    A, unk = assemble_viscous(s.nl, s.kind, s.re, s.n0, s.lam, nu, dt)
+    ui, vi, info = ViscousSolver(1e-13).solve(A, u[unk], v[unk])
+    au, av = _explicit(s, u, v, nu)
+    return unk, ui, vi, u[unk] + dt * au[unk], v[unk] + dt * av[unk], dt
+
+
+def test_small_step_matches_explicit_to_second_order():
+    s = _channel()
+    nu = np.full(s.x.size, NU)
+    u, v = _velocity(s)
+    diffs = []
+    for ratio in (2e-3, 1e-3):
+        unk, ui, vi, ue, ve, dt = _steps(s, u, v, nu, ratio)
+        # leading term of backward minus forward Euler: (dt nu L)^2 u
+        l1u, l1v = _explicit(s, u, v, nu)
+        l2u, l2v = _explicit(s, dt * l1u, dt * l1v, nu)
+        pred = np.r_[dt * l2u[unk], dt * l2v[unk]]
+        diff = np.r_[ui - ue, vi - ve]
+        assert np.linalg.norm(diff - pred) <= 2e-2 * np.linalg.norm(pred)
+        diffs.append(np.linalg.norm(diff))
+        assert np.linalg.norm(diff) <= 1e-2 * np.linalg.norm(np.r_[ue - u[unk], ve - v[unk]])
+    assert diffs[0] / diffs[1] == pytest.approx(4.0, rel=2e-2)
+
+
+def test_large_step_stays_bounded():
+    s = _channel(nx=16, ny=10)
+    nu = np.full(s.x.size, NU)
+    u, v = _velocity(s)
+    u += np.where(s.kind < 3, 1e-3 * (-1.0) ** (s.ix + s.iy), 0.0)  # checkerboard: stiffest mode
+    ratio = 40.0
+    dt = ratio * D0**2 / NU
+    A, unk = assemble_viscous(s.nl, s.kind, s.re, s.n0, s.lam, nu, dt)
+    solver = ViscousSolver(1e-10)
+    ui, vi = u[unk], v[unk]
+    for _ in range(5):
+        peak = max(np.abs(ui).max(), np.abs(vi).max())
+        ui, vi, info = solver.solve(A, ui, vi)
+        assert max(np.abs(ui).max(), np.abs(vi).max()) <= peak * (1 + 1e-8)  # maximum principle
+    # the explicit step at the same dt blows up (the case is stiff)
+    ue, ve = u.copy(), v.copy()
+    for _ in range(3):
+        au, av = _explicit(s, ue, ve, nu)
+        ue, ve = ue + dt * au, ve + dt * av
+    assert np.abs(ue).max() > 1e3 * np.abs(u).max()
+
+
+def _symbol(kx, ky, re_d0=2.1):
+    """Fourier symbol of -lap*d0^2/(2d/(n0 lambda)) on a perfect lattice: sum_j w_j (1 - cos k.r_j)."""
+    k = int(np.ceil(re_d0))
+    a, b = np.meshgrid(np.arange(-k, k + 1), np.arange(-k, k + 1))
+    a, b = a.ravel(), b.ravel()
+    r = np.hypot(a, b)
+    keep = (r > 0) & (r < re_d0)
+    return sum((re_d0 / rj - 1.0) * (1.0 - np.cos(kx * aj + ky * bj))
+               for aj, bj, rj in zip(a[keep], b[keep], r[keep]))
+
+
+def test_explicit_limit_on_perfect_lattice():
+    """Spectrum of -lap on a periodic perfect lattice = its Fourier symbol; the stability limit."""
+    n = 16
+    ix, iy = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    x, y = ix.ravel() * D0, iy.ravel() * D0
+    kind = np.zeros(x.size, dtype=np.int8)
+    n0, lam = _lattice_constants(2.1)
+    nl = _neighbours(x, y, 2.1 * D0, box=(n * D0, n * D0))
+    dt = D0**2 / NU
+    A, _ = assemble_viscous(nl, kind, 2.1 * D0, n0, lam * D0**2, NU, dt)
+    eig = np.linalg.eigvalsh(A.toarray() - np.eye(x.size))  # dt nu eig(-lap), dt nu = d0^2
+    kk = 2 * np.pi * np.arange(n) / n
+    kx, ky = np.meshgrid(kk, kk)
+    expected = np.sort((4.0 / (n0 * lam) * _symbol(kx, ky)).ravel())
+    np.testing.assert_allclose(eig, expected, rtol=1e-10, atol=1e-12)
+    # forward Euler is stable while nu dt lambda_max <= 2; the continuum maximum of the symbol
+    # sits near k = (pi, 0.73 pi), slightly above the checkerboard's 8.8
+    t = np.linspace(0.0, np.pi, 801)
+    s_max = _symbol(*np.meshgrid(t, t)).max()
+    assert 8.8 < s_max < 8.83
+    limit = 2.0 / (4.0 / (n0 * lam) * s_max)
+    assert limit == pytest.approx(LATTICE_EXPLICIT_LIMIT, abs=5e-4)
+    assert explicit_viscous_dt_limit(NU, D0, 0.5) == pytest.approx(0.5 * D0**2 / NU, rel=1e-15)
+    with pytest.raises(ValueError):
+        explicit_viscous_dt_limit(0.0, D0, 0.5)
+
+
+def test_viscous_solver_error_and_warm_start():
+    s = _channel()
+    nu = np.full(s.x.size, NU)
+    u, v = _velocity(s)
+    A, unk = assemble_viscous(s.nl, s.kind, s.re, s.n0, s.lam, nu, 10 * D0**2 / NU)
+    with pytest.raises(SolverError, match="residuals"):
+        ViscousSolver(1e-15, maxiter=1).solve(A, u[unk], v[unk])
+    uu, vv, info = ViscousSolver(1e-8).solve(A, u[unk], v[unk])
+    assert info["residual"] <= 1e-8 and info["iterations"] == max(info["iterations_u"], info["iterations_v"])
+    _, _, warm = ViscousSolver(1e-8).solve(A, u[unk], v[unk], x0_u=uu, x0_v=vv)
+    assert warm["iterations"] < info["iterations"]
+    zero = ViscousSolver(1e-8).solve(A, np.zeros(unk.size), v[unk])
+    assert not zero[0].any() and zero[2]["iterations_u"] == 0
+
+
+def _poiseuille_flow_rate_error(ny, wall_kinds):
+    """Steady -nu L u = g, periodic strip, wall rows on the plate surfaces y = 0, D = ny d0."""
+    nx = 8
+    ix, iy = np.meshgrid(np.arange(nx), np.arange(-3, ny + 4), indexing="ij")
+    ix, iy = ix.ravel(), iy.ravel()
+    x, y = (ix + 0.5) * D0, iy * D0
+    kind = np.zeros(x.size, dtype=np.int8)
+    kind[(iy <= 0) | (iy >= ny)] = 3
+    kind[(iy < 0) | (iy > ny)] = 4
+    n0, lam = _lattice_constants(2.1)
+    nl = _neighbours(x, y, 2.1 * D0, box=(nx * D0, None))
+    dt = 1.0
+    A, unk = assemble_viscous(nl, kind, 2.1 * D0, n0, lam * D0**2, NU, dt, wall_kinds=wall_kinds)
+    g = 1.0
+    # the steady state of repeated backward-Euler steps: (A - I) u = dt g, solved to 1e-12
+    K = (A - sp.identity(A.shape[0], format="csr")).tocsr()
+    u, _, _ = ViscousSolver(1e-12).solve(K, np.full(unk.size, dt * g), np.zeros(unk.size))
+    depth = ny * D0
+    q = D0 * u.sum() / nx  # trapezoid rule across the gap (u = 0 on the surfaces)
+    return q / (g * depth**3 / (12 * NU)) - 1.0
+
+
+def test_poiseuille_flow_rate_converges_with_d0():
+    """Measured: +0.30 % at D = 36 d0 with dummies counted (+0.67 % without); the error falls
+    by 1.48 from D/d0 = 18 to 36 and by 1.77 from 36 to 72 (towards first order)."""
+    e18, e36, e72 = (_poiseuille_flow_rate_error(ny, (3, 4)) for ny in (18, 36, 72))
+    assert 0.0 < e36 < 0.005
+    assert e18 > e36 > e72 > 0.0
+    assert 1.6 < e36 / e72 < 2.1
+    assert _poiseuille_flow_rate_error(36, (3,)) > 1.8 * e36  # dummies halve the slip error
