@@ -8,9 +8,11 @@ configfile: "config/config.yaml"
 
 include: "workflow/rules/common.smk"
 include: "workflow/rules/shape.smk"
+include: "workflow/rules/plasma.smk"
 
 
 rule all:
     input:
         rules.shape.output,
+        rules.plot_plasma.output,
     default_target: True

@@ -78,11 +78,28 @@ def cmd_shape(args) -> int:
     return 0
 
 
+def cmd_run(args) -> int:
+    from .run import run_and_write
+
+    cfg = _load(args)
+    _set_threads(args)
+    ds = run_and_write(cfg, args.scene, args.out, t_end=args.t_end)
+    a = ds.attrs
+    print(f"{args.scene}: {a['steps']} steps, {a['wall_time']:.1f} s, steady={bool(a['steady'])}, "
+          f"dp = {a['dp_final']:.4g} Pa ({a['dp_error'] * 100:+.2f} % of Poiseuille {a['dp0_poiseuille']:.4g} Pa), "
+          f"profile L2 error {a['profile_l2_error'] * 100:.2f} %, "
+          f"{a['fluid_particle_steps_per_s']:.3g} fluid-particle-steps/s")
+    log.info("wrote %s", args.out)
+    return 0
+
+
 def cmd_plot(args) -> int:
     from . import plots
 
     if args.what == "shape":
         plots.plot_shape_relaxation(args.inputs[0], args.out)
+    elif args.what == "plasma":
+        plots.plot_plasma(args.inputs[0], args.out)
     log.info("wrote %s", args.out)
     return 0
 
@@ -149,8 +166,21 @@ def build_parser() -> argparse.ArgumentParser:
                    help="dynamics: Eq. 9 (paper); minimize: L-BFGS (faster); default: shape.method")
     s.set_defaults(func=cmd_shape)
 
+    from .run import SCENES
+
+    s = sub.add_parser("run", help="run a flow scene and write its dataset",
+                       description="Run a scene (plasma: the paper's channel without RBCs; plasma-periodic: "
+                                   "periodic channel at fixed flow rate) and write the run dataset (netCDF).")
+    s.add_argument("scene", choices=sorted(SCENES), help="scene name")
+    _add_config_args(s)
+    _add_threads(s)
+    s.add_argument("--out", required=True, metavar="NC", help="output netCDF file")
+    s.add_argument("--t-end", type=float, default=None, metavar="T",
+                   help="stop at this time in units of T0 (default: analysis.t_end; steady scenes stop earlier)")
+    s.set_defaults(func=cmd_run)
+
     s = sub.add_parser("plot", help="draw a figure from datasets", description="Draw a figure from datasets only.")
-    s.add_argument("what", choices=("shape",), help="which figure")
+    s.add_argument("what", choices=("shape", "plasma"), help="which figure")
     s.add_argument("inputs", nargs="+", metavar="NC", help="input dataset(s)")
     s.add_argument("--out", required=True, metavar="PNG", help="output image")
     s.set_defaults(func=cmd_plot)

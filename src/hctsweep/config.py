@@ -118,6 +118,8 @@ class Analysis:
 
     t_start: float = param(1.0, "T0", "start of the averaging window, in units of T0 = L/u0", ge=0.0)
     t_end: float = param(3.0, "T0", "end of the simulated time and of the averaging window, in units of T0", gt=0.0)
+    steady_window: float = param(0.05, "T0", "steady-scene stop test: window over which Δp and flux means are compared, in units of T0", gt=0.0)
+    steady_tol: float = param(2.0e-3, "1", "steady when the means over the last two windows differ by less than this (relative)", gt=0.0, lt=1.0)
     slab_width: float = param(2.0, "d0", "width of the slabs at x = L/3 and 2L/3 over which pressure is averaged, in units of d0", gt=0.0)
 
 
@@ -159,6 +161,14 @@ class Output:
     log_interval: float = param(10.0, "s", "wall-clock seconds between progress lines in the log", gt=0.0)
 
 
+@dataclass(frozen=True)
+class Workflow:
+    """Choices of the Snakemake workflow (which scenes its rules run)."""
+
+    plasma_scene: str = param("plasma", "", "scene of the plasma run: plasma (the paper's open channel) or plasma-periodic (periodic, fixed flow rate)",
+                              choices=("plasma", "plasma-periodic"))
+
+
 SECTIONS: dict[str, type] = {
     "geometry": Geometry,
     "fluid": Fluid,
@@ -169,6 +179,7 @@ SECTIONS: dict[str, type] = {
     "mps": MPS,
     "numerics": Numerics,
     "output": Output,
+    "workflow": Workflow,
 }
 
 
@@ -185,6 +196,7 @@ class Config:
     mps: MPS = field(default_factory=MPS)
     numerics: Numerics = field(default_factory=Numerics)
     output: Output = field(default_factory=Output)
+    workflow: Workflow = field(default_factory=Workflow)
 
     # ------------------------------------------------------------------ derived
     @property

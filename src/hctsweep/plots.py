@@ -14,7 +14,7 @@ import xarray as xr  # noqa: E402
 
 from .io import atomic_path  # noqa: E402
 
-__all__ = ["plot_shape_relaxation"]
+__all__ = ["plot_shape_relaxation", "plot_plasma"]
 
 UM = 1e6
 
@@ -59,5 +59,35 @@ def plot_shape_relaxation(shape_nc, out) -> None:
     ax2.set_ylabel("force residual max |F_i| [N]", color="C1")
     ax1.set_title(f"relaxation ({a['method']}): {a['steps']} steps, area {a['area'] / a['s0'] * 100:.2f} % of s0",
                   fontsize=10)
+    fig.tight_layout()
+    _save(fig, out)
+
+
+def plot_plasma(run_nc, out) -> None:
+    """Plasma verification: Δp(t) against plane Poiseuille, and the middle-part profile."""
+    with xr.open_dataset(run_nc) as ds:
+        t = ds.t_T0.values
+        dp = ds.dp.values
+        dp0 = ds.attrs["dp0_poiseuille"]
+        y = ds.y.values
+        n_win = max(1, min(5, t.size // 4))
+        prof = ds.u_profile.values[-n_win:].mean(axis=0)
+        ua = ds.u_poiseuille.values
+        a = ds.attrs
+        u0 = float(np.sum(ua) / ua.size) if ua.size else 1.0
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(10, 4))
+    ax0.plot(t, dp / dp0, color="C0", label="simulation")
+    ax0.axhline(1.0, color="k", lw=0.8, ls="--", label=f"plane Poiseuille, {dp0:.1f} Pa")
+    ax0.set_xlabel("t / T0")
+    ax0.set_ylabel("Δp / (12 µ u0 (L/3) / D²)")
+    ax0.set_ylim(0.8, 1.2)
+    ax0.legend(frameon=False)
+    ax0.set_title(f"{a['scene']}: Δp = {a['dp_final']:.2f} Pa ({a['dp_error'] * 100:+.2f} %)", fontsize=10)
+    ax1.plot(ua / u0, y * UM, "k--", lw=0.8, label="Poiseuille")
+    ax1.plot(prof / u0, y * UM, "o", ms=3, color="C3", label="simulation (middle third)")
+    ax1.set_xlabel("u / u0")
+    ax1.set_ylabel("y [µm]")
+    ax1.legend(frameon=False, loc="center left")
+    ax1.set_title(f"profile: relative L2 error {a['profile_l2_error'] * 100:.2f} %", fontsize=10)
     fig.tight_layout()
     _save(fig, out)

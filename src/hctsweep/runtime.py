@@ -47,4 +47,24 @@ def warm_up() -> list[str]:
     km.relax_dynamics(x.copy(), y.copy(), idx, ptr, 1e-6, 1.0, 1.0, 1e-12, 1.0, 1.0, 1.0, 1e-9, 0.0, 2, 1, e, f)
     names += ["membrane." + s for s in ("stretch_forces", "bending_forces", "area_penalty_forces", "ring_areas",
                                         "segment_lengths", "relax_dynamics")]
+    names += _warm_fluid()
     return names
+
+
+def _warm_fluid() -> list[str]:
+    """A few steps of tiny fluid scenes: compiles neighbour, operator, assembly and CG kernels."""
+    from .config import load_config
+    from .scenes.channel import open_channel, periodic_channel
+    from .solver import Simulation
+
+    cfg = load_config(overrides=["geometry.spacing=1.0e-6", "geometry.gap=9.0e-6", "geometry.length=20.0e-6"])
+    st, geo = periodic_channel(cfg, 10e-6)
+    sim = Simulation(cfg, st, geo, drive="flow_rate")
+    sim.step()
+    for visc in ("implicit", "explicit"):
+        c = load_config(overrides=["geometry.spacing=1.0e-6", "geometry.length=20.0e-6", "numerics.dt_max=1e-7",
+                                   f"numerics.viscosity={visc}"])
+        st, geo = open_channel(c)
+        sim = Simulation(c, st, geo, drive="open")
+        sim.step()
+    return ["neighbors.*", "mps.*", "assembly.*", "walls.*"]

@@ -95,6 +95,7 @@ class Simulation:
         self.counters = defaultdict(int)
         self._since_rebuild = 0
         self._force_rebuild = True
+        self._role_cache = None
 
     # ------------------------------------------------------------------ helpers
     def _build(self, x, y) -> neighbors.NeighborList:
@@ -136,12 +137,20 @@ class Simulation:
         kind[(wall & ~near) | (fluid & (s.zone == INFLOW))] = DUMMY
         return kind, dirichlet
 
-    def _gradient_mask(self, nl, kind_ppe=None) -> np.ndarray:
-        """Particles whose pressure enters gradients: PPE unknowns, Dirichlet, inflow buffer."""
+    def _roles(self, nl, refresh: bool):
+        """(kind for the PPE, Dirichlet mask, gradient mask), recomputed only at rebuild steps.
+
+        Between rebuilds the particle set and zones are fixed (see boundaries.py), so the
+        roles change only through walls gaining or losing fluid neighbours, which the next
+        rebuild picks up; keeping them fixed keeps the AMG hierarchy valid.  The gradient
+        sees PPE unknowns, Dirichlet particles and the inflow buffer.
+        """
         s = self.state
-        if kind_ppe is None:
-            kind_ppe, _ = self._ppe_roles(nl)
-        return (kind_ppe != DUMMY) | (s.fluid & (s.zone == INFLOW))
+        if refresh or self._role_cache is None or self._role_cache[0].shape[0] != s.n:
+            kind_ppe, dirichlet = self._ppe_roles(nl)
+            grad = (kind_ppe != DUMMY) | (s.fluid & (s.zone == INFLOW))
+            self._role_cache = (kind_ppe, dirichlet, grad)
+        return self._role_cache
 
     def nu(self) -> np.ndarray:
         s = self.state
@@ -161,13 +170,13 @@ class Simulation:
         return cands[limit], limit
 
     # --------------------------------------------------------------------- step
-    def step(self, dt: float | None = None) -> StepInfo:
+    def step(self, dt: float | None = None, limit: str = "given") -> StepInfo:
         s, cfg, T = self.state, self.cfg, self.timers
         t0 = time.perf_counter()
+        if s.step == 0 or self._force_rebuild:
+            self.check_finite()
         if dt is None:
             dt, limit = self.choose_dt()
-        else:
-            limit = "given"
         rebuild = self._force_rebuild or self._since_rebuild >= cfg.numerics.amg_reuse
         if self.bounds is not None:
             self.bounds.impose_inflow(s)
@@ -187,7 +196,7 @@ class Simulation:
         #    so that a steady state satisfies nu L u = grad p / rho - g exactly)
         solve_mask = s.kind != DUMMY
         gpx, gpy = mps.gradient(nl, s.p, self.re_n, self.n0_n, min_variant=self.cfg.numerics.gradient == "min",
-                                mask=self._gradient_mask(nl))
+                                mask=self._roles(nl, rebuild)[2])
         gpx /= self.rho
         gpy /= self.rho
         nu = self.nu()
@@ -235,7 +244,16 @@ class Simulation:
             xs[move] = self.geo.x_min + np.mod(xs[move] - self.geo.x_min, self.geo.x_max - self.geo.x_min)
         t4 = time.perf_counter()
         T["rest"] += t4 - t3
-        nl2 = self._build(xs, ys)
+        # the pairs at r* come from the list at r^n when its radius leaves room for the motion
+        disp = float(np.sqrt(((xs - s.x)[move] ** 2 + (ys - s.y)[move] ** 2).max())) if move.any() else 0.0
+        if self.geo.periodic:
+            disp = min(disp, float(np.abs(ys - s.y).max()) + dt * float(np.abs(us[move]).max()))
+        if 2.0 * disp < self.radius - max(self.re_n, self.re_p):
+            g = self.geo
+            nl2 = neighbors.moved(nl, xs, ys, periodic_x=g.periodic, x_min=g.x_min, x_max=g.x_max)
+            self.counters["list_reuse"] += 1
+        else:
+            nl2 = self._build(xs, ys)
         t5 = time.perf_counter()
         T["neighbours"] += t5 - t4
 
@@ -244,7 +262,7 @@ class Simulation:
         div = None
         if cfg.numerics.ppe_source == "mixed":
             div = mps.divergence(nl2, us, vs, self.re_n, self.n0_n, mask=solve_mask)
-        kind_ppe, dirichlet = self._ppe_roles(nl2)
+        kind_ppe, dirichlet, _ = self._roles(nl2, False)
         periodic = self.geo.periodic
         A, b, unk = assemble_ppe(nl2, kind_ppe, dirichlet, self.re_p, self.n0_p, self.lam_p, self.rho, dt, n_star,
                                  div_u=div, alpha=cfg.mps.relaxation, source=cfg.numerics.ppe_source,
@@ -274,7 +292,7 @@ class Simulation:
             if inlet.any():
                 s.p[fluid & (s.zone == INFLOW)] = s.p[inlet].mean()
         dpa = s.p - p_old
-        solve_mask = self._gradient_mask(nl2, kind_ppe)
+        solve_mask = self._roles(nl2, False)[2]
 
         # 6. correction with the increment
         gx, gy = mps.gradient(nl2, dpa, self.re_n, self.n0_n, min_variant=self.cfg.numerics.gradient == "min",
@@ -295,6 +313,7 @@ class Simulation:
             _, _, changed = self.bounds.update(s, dt, topology=self._since_rebuild >= cfg.numerics.amg_reuse)
             if changed:
                 self._force_rebuild = True
+        self.check_guards(dt)
         self.counters["steps"] += 1
         self.counters["ppe_iterations"] += info["iterations"]
         self.counters["visc_iterations"] += visc_it
@@ -302,6 +321,35 @@ class Simulation:
         self.counters["fluid_particle_steps"] += int(fluid.sum())
         T["rest"] += time.perf_counter() - t7
         return StepInfo(dt, limit, info["iterations"], visc_it, self.g)
+
+    # ------------------------------------------------------------------- guards
+    def check_finite(self) -> None:
+        s = self.state
+        where = f"step {s.step}, t = {s.t:.6g} s"
+        for name in ("x", "y", "u", "v", "p"):
+            a = getattr(s, name)
+            bad = ~np.isfinite(a)
+            if bad.any():
+                i = int(np.flatnonzero(bad)[0])
+                raise SimulationError(f"{where}: non-finite {name} at particle {i} (kind {s.kind[i]}); "
+                                      "try a smaller numerics.cfl or dt_max")
+
+    def check_guards(self, dt: float) -> None:
+        """Cheap per-step checks; each failure names the step, time, check and particle."""
+        s = self.state
+        fl = s.fluid
+        where = f"step {s.step}, t = {s.t:.6g} s"
+        self.check_finite()
+        speed = np.sqrt(s.u[fl] ** 2 + s.v[fl] ** 2)
+        i = int(np.argmax(speed)) if speed.size else 0
+        if speed.size and speed[i] * dt > 0.5 * self.d0:
+            j = int(np.flatnonzero(fl)[i])
+            raise SimulationError(f"{where}: CFL exceeded, particle {j} moved {speed[i] * dt / self.d0:.2f} d0 "
+                                  f"in one step (|u| = {speed[i]:.3g} m/s at x = {s.x[j]:.4g}, y = {s.y[j]:.4g} m)")
+        out = fl & ((s.y < -0.5 * self.d0) | (s.y > self.geo.gap + 0.5 * self.d0))
+        if out.any():
+            j = int(np.flatnonzero(out)[0])
+            raise SimulationError(f"{where}: fluid particle {j} crossed a wall (x = {s.x[j]:.4g}, y = {s.y[j]:.4g} m)")
 
     # ------------------------------------------------------------------ summary
     def timing_table(self) -> dict:

@@ -18,6 +18,8 @@ validate(config, schema="../schemas/config.schema.yaml")
 RESULTS = "results"
 LOGS = "logs"
 VERSION = hctsweep.__version__
+# the plasma run: the paper's open channel, or the periodic channel (`--config plasma_scene=...`)
+PLASMA_SCENE = config["workflow"]["plasma_scene"]
 
 
 def config_json(*sections):

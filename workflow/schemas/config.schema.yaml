@@ -199,6 +199,19 @@ properties:
         exclusiveMinimum: 0.0
         default: 3.0
         description: end of the simulated time and of the averaging window, in units of T0 [T0]
+      steady_window:
+        type: number
+        exclusiveMinimum: 0.0
+        default: 0.05
+        description: 'steady-scene stop test: window over which Δp and flux means are compared, in units
+          of T0 [T0]'
+      steady_tol:
+        type: number
+        exclusiveMinimum: 0.0
+        exclusiveMaximum: 1.0
+        default: 0.002
+        description: steady when the means over the last two windows differ by less than this (relative)
+          [1]
       slab_width:
         type: number
         exclusiveMinimum: 0.0
@@ -329,3 +342,17 @@ properties:
         exclusiveMinimum: 0.0
         default: 10.0
         description: wall-clock seconds between progress lines in the log [s]
+  workflow:
+    type: object
+    description: Choices of the Snakemake workflow (which scenes its rules run).
+    additionalProperties: false
+    default: {}
+    properties:
+      plasma_scene:
+        type: string
+        enum:
+        - plasma
+        - plasma-periodic
+        default: plasma
+        description: 'scene of the plasma run: plasma (the paper''s open channel) or plasma-periodic (periodic,
+          fixed flow rate)'

@@ -1,0 +1,92 @@
+"""Per-step cost of the MPS fluid solver at the paper's resolution, by solver choice.
+
+Prints ms/step split into neighbour search, viscous solve, pressure assembly, pressure
+solve and the rest, mean iteration counts and fluid-particle-steps per second, measured on
+a real run of the scene (after a warm-up), and the numba compile time cold and from cache.
+
+    OPENBLAS_NUM_THREADS=1 python benchmarks/bench_step.py [--scene plasma-periodic] [--steps 60]
+
+Compare rows as ratios within one run: the machine is shared and noisy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+from hctsweep.config import load_config  # noqa: E402
+from hctsweep.run import SCENES  # noqa: E402
+from hctsweep.runtime import set_threads  # noqa: E402
+from hctsweep.solver import PHASES  # noqa: E402
+
+
+def compile_times() -> tuple[float, float]:
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        out = []
+        for _ in range(2):
+            t = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "hctsweep", "-q", "warmup"], env=env, check=True)
+            out.append(time.perf_counter() - t)
+    return out[0], out[1]
+
+
+def bench(scene: str, overrides: list[str], steps: int, warm: int) -> dict:
+    cfg = load_config(overrides=overrides)
+    build, _ = SCENES[scene]
+    sim = build(cfg)
+    for _ in range(warm):
+        sim.step()
+    sim.timers.clear()
+    sim.counters.clear()
+    t = time.perf_counter()
+    for _ in range(steps):
+        sim.step()
+    wall = time.perf_counter() - t
+    c = sim.counters
+    row = {k: v for k, v in sim.timing_table().items()}
+    row.update(total=1e3 * wall / steps, ppe_it=c["ppe_iterations"] / steps, visc_it=c["visc_iterations"] / steps,
+               fps=c["fluid_particle_steps"] / wall, n_fluid=int(sim.state.fluid.sum()))
+    return row
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scene", default="plasma-periodic", choices=sorted(SCENES))
+    ap.add_argument("--steps", type=int, default=60)
+    ap.add_argument("--warm", type=int, default=15)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--no-compile", action="store_true", help="skip the numba compile-time measurement")
+    args = ap.parse_args()
+    set_threads(args.threads)
+    if not args.no_compile:
+        cold, cached = compile_times()
+        print(f"numba kernels (hctsweep warmup, incl. interpreter start): cold {cold:.1f} s, from cache {cached:.1f} s")
+    variants = [
+        ("amg (RS) + CG, rtol 1e-8", ["numerics.ppe_solver=amg"]),
+        ("amg (RS) + CG, rtol 1e-6", ["numerics.ppe_solver=amg", "numerics.ppe_rtol=1e-6"]),
+        ("amg, no hierarchy reuse", ["numerics.ppe_solver=amg", "numerics.amg_reuse=1"]),
+        ("cg (Jacobi)", ["numerics.ppe_solver=cg"]),
+        ("direct (SuperLU)", ["numerics.ppe_solver=direct"]),
+        ("amg, visc_rtol 1e-6", ["numerics.ppe_solver=amg", "numerics.visc_rtol=1e-6"]),
+    ]
+    head = f"{'variant':28s} " + " ".join(f"{p:>11s}" for p in PHASES) + \
+        f" {'total':>8s} {'ppe it':>7s} {'visc it':>7s} {'fluid-particle-steps/s':>23s}"
+    print(f"scene {args.scene}, d0 = 0.25 um, {args.steps} steps after {args.warm} warm-up steps, "
+          f"{args.threads} numba thread(s); ms per step:")
+    print(head)
+    for name, ov in variants:
+        r = bench(args.scene, ov, args.steps, args.warm)
+        print(f"{name:28s} " + " ".join(f"{r[p]:11.2f}" for p in PHASES) +
+              f" {r['total']:8.1f} {r['ppe_it']:7.1f} {r['visc_it']:7.1f} {r['fps']:23.3g}", flush=True)
+    print(f"({r['n_fluid']} fluid particles)")
+
+
+if __name__ == "__main__":
+    main()
