@@ -55,7 +55,7 @@ numerics:  # Solver and time-step choices (named, so the benchmark can sweep the
   ppe_solver: amg  # pressure Poisson solver: amg (pyamg Ruge-Stueben AMG as the preconditioner of CG), cg (Jacobi-CG), direct (sparse LU)
   ppe_source: mixed  # source term of the pressure Poisson equation: density (Koshizuka-Oka, (n* - n0)/n0) or mixed (velocity divergence plus alpha x density error)
   gradient: difference  # pressure gradient of Eq. 5: difference (p_j - p_i) or min (p_j - min p, the usual stability variant)
-  ppe_rtol: 1.0e-8  # relative residual tolerance of the pressure solve [1]
+  ppe_rtol: 1.0e-6  # relative residual tolerance of the pressure solve (of the increment: 1e-6 and 1e-8 give the same Δp to 4 digits) [1]
   amg_reuse: 10  # steps an AMG hierarchy is reused before it is rebuilt [1]
   viscosity: implicit  # viscous term: explicit (paper) or implicit (SPD solve)
   visc_rtol: 1.0e-8  # relative residual tolerance of the implicit viscous solve [1]

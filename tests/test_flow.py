@@ -48,7 +48,7 @@ def startup_implicit():
 
 
 def test_periodic_startup_matches_analytic_series(startup_implicit):
-    # tolerance 2 % (issue); measured at d0 = 0.5 um, dt = 4e-8 s: <= 1.2 % (wall slip O(d0^2)
+    # tolerance 2 % (issue); measured at d0 = 0.5 um, dt = 4e-8 s: 1.39, 0.82, 0.64, 0.82 % (wall slip O(d0^2)
     # of the extrapolated no-slip condition and the first-order time error)
     out, _ = startup_implicit
     for tc, u, ua in out:
@@ -98,3 +98,29 @@ def test_guard_catches_blow_up():
     sim.state.u[3] = np.nan
     with pytest.raises(SimulationError, match="non-finite u at particle 3"):
         sim.step(1e-7)
+
+
+def test_cli_plasma_periodic_dataset(tmp_path):
+    """The plasma-periodic scene end to end at d0 = 0.5 um: steady stop, dataset contract, accuracy.
+
+    Convergence (plasma-periodic, steady Δp vs 12 mu u0 (L/3)/D^2, profile L2 vs the parabola;
+    `hctsweep run plasma-periodic --set geometry.spacing=...`): d0 = 0.5 um: -1.45 %, 0.51 %;
+    d0 = 0.25 um: -0.57 %, 0.13 %.  Tolerances here: 2 % and 1 %.
+    """
+    import xarray as xr
+
+    from conftest import run_cli
+
+    out = tmp_path / "pp.nc"
+    proc = run_cli("run", "plasma-periodic", "--set", "geometry.spacing=0.5e-6", "--out", out, check=True)
+    assert "steady=True" in proc.stdout
+    with xr.open_dataset(out) as ds:
+        assert abs(ds.attrs["dp_error"]) < 0.02
+        assert ds.attrs["profile_l2_error"] < 0.01
+        assert ds.attrs["steady"] == 1 and 0 < ds.attrs["steady_time"] < 0.5 * 8.18e-3
+        for name, var in ds.variables.items():
+            if name not in ds.dims:
+                assert "units" in var.attrs and "long_name" in var.attrs, name
+        assert int(ds.snapshot_count.sum()) == ds.sizes["obs"]
+        assert ds.sizes["snapshot"] >= 2
+        assert ds.dp.dims == ("time",) and ds.u_profile.dims == ("time", "y")

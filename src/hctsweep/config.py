@@ -143,7 +143,7 @@ class Numerics:
                             choices=("density", "mixed"))
     gradient: str = param("difference", "", "pressure gradient of Eq. 5: difference (p_j - p_i) or min (p_j - min p, the usual stability variant)",
                           choices=("difference", "min"))
-    ppe_rtol: float = param(1.0e-8, "1", "relative residual tolerance of the pressure solve", gt=0.0, lt=1.0)
+    ppe_rtol: float = param(1.0e-6, "1", "relative residual tolerance of the pressure solve (of the increment: 1e-6 and 1e-8 give the same Δp to 4 digits)", gt=0.0, lt=1.0)
     amg_reuse: int = param(10, "1", "steps an AMG hierarchy is reused before it is rebuilt", ge=1)
     viscosity: str = param("implicit", "", "viscous term: explicit (paper) or implicit (SPD solve)", choices=("explicit", "implicit"))
     visc_rtol: float = param(1.0e-8, "1", "relative residual tolerance of the implicit viscous solve", gt=0.0, lt=1.0)

@@ -284,8 +284,9 @@ properties:
         type: number
         exclusiveMinimum: 0.0
         exclusiveMaximum: 1.0
-        default: 1.0e-08
-        description: relative residual tolerance of the pressure solve [1]
+        default: 1.0e-06
+        description: 'relative residual tolerance of the pressure solve (of the increment: 1e-6 and 1e-8
+          give the same Δp to 4 digits) [1]'
       amg_reuse:
         type: integer
         minimum: 1
