@@ -12,8 +12,8 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from kdtree_lists import kdtree_neighbours, lattice_sums
 import scipy.sparse as sp
-from scipy.spatial import cKDTree
 
 from hctsweep.pressure import (PPE_SOLVERS, PressureSolver, SolverError, assemble_ppe,
                                laplacian_coefficient)
@@ -24,45 +24,6 @@ DT = 2.5e-6
 
 
 # ------------------------------------------------------------------ private helpers
-def _neighbours(x, y, radius, box=None):
-    """Symmetric CSR neighbour list (the hctsweep.neighbors layout), brute-force-free via cKDTree.
-
-    ``box``: optional (Lx, Ly) periods; ``None`` entries (or no box) are not periodic.
-    """
-    n = x.shape[0]
-    if box is None:
-        tree = cKDTree(np.c_[x, y])
-    else:
-        lx = box[0] if box[0] is not None else 1e3 * (np.ptp(x) + radius)
-        ly = box[1] if box[1] is not None else 1e3 * (np.ptp(y) + radius)
-        tree = cKDTree(np.c_[np.mod(x - x.min(), lx), np.mod(y - y.min(), ly)], boxsize=[lx, ly])
-    pairs = tree.query_pairs(radius, output_type="ndarray")
-    i = np.r_[pairs[:, 0], pairs[:, 1]]
-    j = np.r_[pairs[:, 1], pairs[:, 0]]
-    order = np.lexsort((j, i))
-    i, j = i[order], j[order]
-    dx = x[j] - x[i]
-    dy = y[j] - y[i]
-    if box is not None and box[0] is not None:
-        dx -= box[0] * np.round(dx / box[0])
-    if box is not None and box[1] is not None:
-        dy -= box[1] * np.round(dy / box[1])
-    ptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(np.bincount(i, minlength=n), out=ptr[1:])
-    return SimpleNamespace(ptr=ptr, idx=j.astype(np.int32), dx=dx, dy=dy, r=np.hypot(dx, dy),
-                           radius=radius)
-
-
-def _lattice_constants(re_d0):
-    """n0 = sum w and lambda/d0^2 = sum r^2 w / sum w on a perfect square lattice."""
-    k = int(np.ceil(re_d0))
-    a, b = np.meshgrid(np.arange(-k, k + 1), np.arange(-k, k + 1))
-    r = np.hypot(a, b).ravel()
-    r = r[(r > 0) & (r < re_d0)]
-    w = re_d0 / r - 1.0
-    return w.sum(), (r * r * w).sum() / w.sum()
-
-
 def _channel(nx, ny, wall=1, dummy=3, jitter=0.05, seed=0, outlet_cols=1):
     """Fluid lattice nx x ny between a wall layer and dummy layers; last columns Dirichlet."""
     rng = np.random.default_rng(seed)
@@ -91,8 +52,8 @@ def _number_density(nl, re, n):
 def _setup(nx=40, ny=12, re_d0=2.1, list_radius_d0=None, seed=0, **kw):
     x, y, kind, dirichlet = _channel(nx, ny, seed=seed, **kw)
     re = re_d0 * D0
-    n0, lam = _lattice_constants(re_d0)
-    nl = _neighbours(x, y, (list_radius_d0 or re_d0) * D0)
+    n0, lam = lattice_sums(re_d0)
+    nl = kdtree_neighbours(x, y, (list_radius_d0 or re_d0) * D0)
     n_star = _number_density(nl, re, x.shape[0])
     return SimpleNamespace(x=x, y=y, kind=kind, dirichlet=dirichlet, re=re, n0=n0,
                            lam=lam * D0 * D0, nl=nl, n_star=n_star)
@@ -121,9 +82,9 @@ def _dense_reference(x, y, kind, dirichlet, re, n0, lam):
 
 # ----------------------------------------------------------------------------- tests
 def test_lattice_constants_match_design_table():
-    n0, lam = _lattice_constants(2.1)
+    n0, lam = lattice_sums(2.1)
     assert n0 == pytest.approx(6.540, abs=5e-4) and lam == pytest.approx(1.388, abs=5e-4)
-    n0, lam = _lattice_constants(4.0)
+    n0, lam = lattice_sums(4.0)
     assert n0 == pytest.approx(35.609, abs=5e-4) and lam == pytest.approx(3.707, abs=5e-4)
 
 
@@ -188,9 +149,9 @@ def test_manufactured_quadratic_exact(method):
     edge = np.minimum.reduce([ix.ravel(), iy.ravel(), m - 1 - ix.ravel(), m - 1 - iy.ravel()])
     dirichlet = edge < 2
     re = 2.1 * D0
-    n0, lam = _lattice_constants(2.1)
+    n0, lam = lattice_sums(2.1)
     lam *= D0 * D0
-    nl = _neighbours(x, y, re)
+    nl = kdtree_neighbours(x, y, re)
     exact = x * x + y * y
     div_u = np.full(x.shape[0], 4.0 * DT / RHO)  # (rho/dt) div_u = 4 = lap p
     A, b, unk = assemble_ppe(nl, kind, dirichlet, re, n0, lam, RHO, DT,
@@ -226,7 +187,7 @@ def _perturbed(s, amount, seed):
     fluid = s.kind < 3
     x[fluid] += amount * D0 * rng.uniform(-1, 1, fluid.sum())
     y[fluid] += amount * D0 * rng.uniform(-1, 1, fluid.sum())
-    nl = _neighbours(x, y, s.re)
+    nl = kdtree_neighbours(x, y, s.re)
     return SimpleNamespace(**{**vars(s), "x": x, "y": y, "nl": nl,
                               "n_star": _number_density(nl, s.re, x.shape[0])})
 
@@ -290,7 +251,7 @@ def test_zero_rhs_and_isolated_particle():
         assert not p.any() and info["residual"] == 0.0
     x, y = np.r_[s.x, 1.0], np.r_[s.y, 1.0]  # a lone particle far away: singular PPE
     kind, dirichlet = np.r_[s.kind, np.int8(0)], np.r_[s.dirichlet, False]
-    nl = _neighbours(x, y, s.re)
+    nl = kdtree_neighbours(x, y, s.re)
     with pytest.raises(ValueError, match="no neighbour"):
         assemble_ppe(nl, kind, dirichlet, s.re, s.n0, s.lam, RHO, DT, _number_density(nl, s.re, x.size))
 
@@ -301,9 +262,9 @@ def test_pin_mean_periodic_channel():
     x, y, kind, _ = _channel(nx, ny, seed=7, outlet_cols=0)
     dirichlet = np.zeros(x.shape[0], dtype=bool)
     re = 2.1 * D0
-    n0, lam = _lattice_constants(2.1)
+    n0, lam = lattice_sums(2.1)
     lam *= D0 * D0
-    nl = _neighbours(x, y, re, box=(nx * D0, None))
+    nl = kdtree_neighbours(x, y, re, box=(nx * D0, None))
     n_star = _number_density(nl, re, x.shape[0])
     args = (nl, kind, dirichlet, re, n0, lam, RHO, DT, n_star)
     A_sing, b_sing, unk_all = assemble_ppe(*args)

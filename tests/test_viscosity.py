@@ -12,8 +12,8 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from kdtree_lists import kdtree_neighbours, lattice_sums
 import scipy.sparse as sp
-from scipy.spatial import cKDTree
 
 from hctsweep.pressure import SolverError
 from hctsweep.viscosity import (LATTICE_EXPLICIT_LIMIT, WALL_KINDS, ViscousSolver,
@@ -25,41 +25,6 @@ NU = 1.0e-6  # plasma: mu / rho, m^2/s
 
 
 # ------------------------------------------------------------------ private helpers
-def _neighbours(x, y, radius, box=None):
-    """Symmetric CSR neighbour list (the hctsweep.neighbors layout) via cKDTree."""
-    n = x.shape[0]
-    if box is None:
-        tree = cKDTree(np.c_[x, y])
-    else:
-        lx = box[0] if box[0] is not None else 1e3 * (np.ptp(x) + radius)
-        ly = box[1] if box[1] is not None else 1e3 * (np.ptp(y) + radius)
-        tree = cKDTree(np.c_[np.mod(x - x.min(), lx), np.mod(y - y.min(), ly)], boxsize=[lx, ly])
-    pairs = tree.query_pairs(radius, output_type="ndarray")
-    i = np.r_[pairs[:, 0], pairs[:, 1]]
-    j = np.r_[pairs[:, 1], pairs[:, 0]]
-    order = np.lexsort((j, i))
-    i, j = i[order], j[order]
-    dx = x[j] - x[i]
-    dy = y[j] - y[i]
-    if box is not None and box[0] is not None:
-        dx -= box[0] * np.round(dx / box[0])
-    if box is not None and box[1] is not None:
-        dy -= box[1] * np.round(dy / box[1])
-    ptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(np.bincount(i, minlength=n), out=ptr[1:])
-    return SimpleNamespace(ptr=ptr, idx=j.astype(np.int32), dx=dx, dy=dy, r=np.hypot(dx, dy),
-                           radius=radius)
-
-
-def _lattice_constants(re_d0):
-    k = int(np.ceil(re_d0))
-    a, b = np.meshgrid(np.arange(-k, k + 1), np.arange(-k, k + 1))
-    r = np.hypot(a, b).ravel()
-    r = r[(r > 0) & (r < re_d0)]
-    w = re_d0 / r - 1.0
-    return w.sum(), (r * r * w).sum() / w.sum()
-
-
 def _channel(nx=24, ny=10, wall=1, dummy=3, jitter=0.05, seed=0, re_d0=2.1, periodic=True,
              list_radius_d0=None):
     rng = np.random.default_rng(seed)
@@ -74,8 +39,8 @@ def _channel(nx=24, ny=10, wall=1, dummy=3, jitter=0.05, seed=0, re_d0=2.1, peri
     x[fluid] += jitter * D0 * rng.uniform(-1, 1, fluid.sum())
     y[fluid] += jitter * D0 * rng.uniform(-1, 1, fluid.sum())
     re = re_d0 * D0
-    n0, lam = _lattice_constants(re_d0)
-    nl = _neighbours(x, y, (list_radius_d0 or re_d0) * D0, box=(nx * D0, None) if periodic else None)
+    n0, lam = lattice_sums(re_d0)
+    nl = kdtree_neighbours(x, y, (list_radius_d0 or re_d0) * D0, box=(nx * D0, None) if periodic else None)
     return SimpleNamespace(x=x, y=y, kind=kind, re=re, n0=n0, lam=lam * D0 * D0, nl=nl, ix=ix, iy=iy)
 
 
@@ -236,8 +201,8 @@ def test_explicit_limit_on_perfect_lattice():
     ix, iy = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
     x, y = ix.ravel() * D0, iy.ravel() * D0
     kind = np.zeros(x.size, dtype=np.int8)
-    n0, lam = _lattice_constants(2.1)
-    nl = _neighbours(x, y, 2.1 * D0, box=(n * D0, n * D0))
+    n0, lam = lattice_sums(2.1)
+    nl = kdtree_neighbours(x, y, 2.1 * D0, box=(n * D0, n * D0))
     dt = D0**2 / NU
     A, _ = assemble_viscous(nl, kind, 2.1 * D0, n0, lam * D0**2, NU, dt)
     eig = np.linalg.eigvalsh(A.toarray() - np.eye(x.size))  # dt nu eig(-lap), dt nu = d0^2
@@ -281,8 +246,8 @@ def _poiseuille_flow_rate_error(ny, wall_kinds):
     kind = np.zeros(x.size, dtype=np.int8)
     kind[(iy <= 0) | (iy >= ny)] = 3
     kind[(iy < 0) | (iy > ny)] = 4
-    n0, lam = _lattice_constants(2.1)
-    nl = _neighbours(x, y, 2.1 * D0, box=(nx * D0, None))
+    n0, lam = lattice_sums(2.1)
+    nl = kdtree_neighbours(x, y, 2.1 * D0, box=(nx * D0, None))
     dt = 1.0
     A, unk = assemble_viscous(nl, kind, 2.1 * D0, n0, lam * D0**2, NU, dt, wall_kinds=wall_kinds)
     g = 1.0

@@ -26,7 +26,6 @@ and :attr:`Simulation.counters`.
 from __future__ import annotations
 
 import logging
-import math
 import time
 from collections import defaultdict
 from dataclasses import dataclass
@@ -40,7 +39,7 @@ from .config import Config
 from .errors import SimulationError
 from .kernels import walls as _walls
 from .pressure import PressureSolver, assemble_ppe, laplacian_coefficient
-from .state import DUMMY, INTERIOR, INFLOW, MEMBRANE, OUTFLOW, WALL, State
+from .state import DUMMY, INTERIOR, INFLOW, OUTFLOW, WALL, State
 from .viscosity import (WALL_KINDS, ViscousSolver, assemble_viscous, explicit_viscous_acceleration, explicit_viscous_dt_limit,
                         viscous_boundary_rhs)
 

@@ -9,7 +9,7 @@ Units: positions in m, velocities in m/s, pressure in Pa, time in s.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 
 import numpy as np
 

@@ -15,7 +15,6 @@ to add on top of the plain zero-velocity wall term.
 
 from __future__ import annotations
 
-import numpy as np
 
 from ._jit import njit
 
