@@ -9,6 +9,9 @@ geometry:  # Channel between parallel plates (paper Sec. 2.2, Fig. 3).
   spacing: 2.5e-7  # initial particle spacing d0 [m]
   wall_layers: 1  # wall particle layers that take part in the pressure solve [1]
   dummy_layers: 3  # dummy particle layers behind the wall (number density only) [1]
+  rbc_carving: area  # RBC scenes: which lattice particles the membranes displace: area (nearest to a membrane, inside and outside separately, until the counts match the RBC and channel areas) or clearance (closer than rbc_clearance)
+  rbc_clearance: 0.6  # RBC scenes, rbc_carving = clearance: removal distance from a membrane segment, in units of d0 [d0]
+  rbc_packing_iterations: 100  # RBC scenes: smoothing iterations of the carved lattice near the membranes (0: none) [1]
 
 fluid:  # Plasma and RBC inner fluid (Sec. 2.2).
   density: 1.0e+3  # density rho of plasma and inner fluid [kg m-3]
@@ -23,6 +26,7 @@ membrane:  # RBC membrane spring network (Eqs. 1-4, Appendix).
   rest_length: 2.5e-7  # rest length l0 of the stretch springs (Eq. 1) [m]
   k_l: 5.0e-8  # stretch/compression spring constant k_l (Eq. 1) [N m]
   k_b: 5.0e-10  # bending spring constant k_b (Eq. 2) [N m]
+  k_area: 1.0e-5  # flow scenes: area penalty k_a/2 ((s - s_ref)/s_ref)**2 per RBC (Eq. 11 form, s_ref the initial area) -- not in the paper's Eq. 4; 0: off (the paper's model) [N m]
 
 shape:  # Relaxation of the swollen circle to the biconcave rest shape (Appendix, Eqs. 9-11).
   method: dynamics  # dynamics: damped motion Eq. 9 (paper); minimize: L-BFGS on E + Gamma_s (same equilibrium, faster)
@@ -54,7 +58,7 @@ mps:  # MPS operators (Koshizuka-Oka; Eqs. 5-6).
 numerics:  # Solver and time-step choices (named, so the benchmark can sweep them).
   ppe_solver: amg  # pressure Poisson solver: amg (pyamg Ruge-Stueben AMG as the preconditioner of CG), cg (Jacobi-CG), direct (sparse LU)
   ppe_source: mixed  # source term of the pressure Poisson equation: density (Koshizuka-Oka, (n* - n0)/n0) or mixed (velocity divergence plus alpha x density error)
-  gradient: difference  # pressure gradient of Eq. 5: difference (p_j - p_i) or min (p_j - min p, the usual stability variant)
+  gradient: min  # pressure gradient of Eq. 5: difference (p_j - p_i) or min (p_j - min p, the usual stability variant; needed with RBCs: with difference, fluid particles are drawn into the membranes)
   ppe_rtol: 1.0e-6  # relative residual tolerance of the pressure solve (of the increment: 1e-6 and 1e-8 give the same Δp to 4 digits) [1]
   amg_reuse: 10  # steps an AMG hierarchy is reused before it is rebuilt [1]
   viscosity: implicit  # viscous term: explicit (paper) or implicit (SPD solve)
@@ -62,6 +66,14 @@ numerics:  # Solver and time-step choices (named, so the benchmark can sweep the
   cfl: 0.2  # Courant number: dt <= cfl * d0 / max|u| [1]
   dt_max: 1.0e-5  # upper bound on the time step [s]
   visc_safety: 0.5  # explicit viscosity limit: dt <= visc_safety * d0**2 / nu_max [1]
+  integrator: implicit  # membrane springs (Eq. 7 external force): explicit (paper; dt limited by the springs) or implicit (backward-Euler springs folded into the implicit viscous solve; needs viscosity = implicit)
+  initial_pressure: equilibrium  # RBC scenes: pressure at t = 0: zero, or equilibrium (solve lap p = rho div(F/m) once, the pressure jump that balances the membrane forces at rest)
+  initial_pressure_iterations: 10  # initial_pressure = equilibrium: defect-correction passes of the pressure solve [1]
+  membrane_correction: filtered  # implicit integrator: pressure-correction velocity of membrane particles: plain (as any fluid particle) or filtered (through (I + dt**2/m K)^-1, the springs' resistance)
+  spring_safety: 0.5  # explicit springs: dt <= spring_safety * l0 * sqrt(m / (k_l + k_b)), m = rho d0**2 (the symplectic-Euler bound of the zig-zag mode) [1]
+  guard_strain: 0.2  # guard: stop when a membrane segment's strain |l/l0 - 1| exceeds this [1]
+  guard_bend_angle: 1.5  # guard: stop when a membrane turning angle |theta| exceeds this [rad]
+  guard_area_drift: 0.05  # guard: stop when an RBC's area drifts from its initial value by more than this (relative) [1]
 
 output:  # What a run writes, and how often.
   output_interval: 0.01  # interval of the time series written to the run dataset, in units of T0 [T0]

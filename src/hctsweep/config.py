@@ -63,6 +63,10 @@ class Geometry:
     spacing: float = param(0.25e-6, "m", "initial particle spacing d0", gt=0.0)
     wall_layers: int = param(1, "1", "wall particle layers that take part in the pressure solve", ge=1, le=3)
     dummy_layers: int = param(3, "1", "dummy particle layers behind the wall (number density only)", ge=1, le=6)
+    rbc_carving: str = param("area", "", "RBC scenes: which lattice particles the membranes displace: area (the ones nearest to a membrane, inside and outside separately, until the particle counts match the RBC area and the channel area) or clearance (those closer than rbc_clearance to a membrane segment)",
+                             choices=("area", "clearance"))
+    rbc_clearance: float = param(0.6, "d0", "RBC scenes, rbc_carving = clearance: lattice particles closer than this to a membrane segment are removed, in units of d0", gt=0.0, lt=1.5)
+    rbc_packing_iterations: int = param(100, "1", "RBC scenes: smoothing iterations of the carved lattice near the membranes (0: none)", ge=0)
 
 
 @dataclass(frozen=True)
@@ -86,6 +90,7 @@ class Membrane:
     rest_length: float = param(0.25e-6, "m", "rest length l0 of the stretch springs (Eq. 1)", gt=0.0)
     k_l: float = param(5.0e-8, "N m", "stretch/compression spring constant k_l (Eq. 1)", gt=0.0)
     k_b: float = param(5.0e-10, "N m", "bending spring constant k_b (Eq. 2)", gt=0.0)
+    k_area: float = param(1.0e-5, "N m", "flow scenes: area penalty k_a/2 ((s - s_ref)/s_ref)**2 per RBC (Eq. 11 form, s_ref the initial area), added to E of Eq. 3 -- not in the paper's Eq. 4; 0: off (the paper's model)", ge=0.0)
 
 
 @dataclass(frozen=True)
@@ -141,7 +146,7 @@ class Numerics:
                             choices=("amg", "cg", "direct"))
     ppe_source: str = param("mixed", "", "source term of the pressure Poisson equation: density (Koshizuka-Oka, (n* - n0)/n0) or mixed (velocity divergence plus alpha x density error)",
                             choices=("density", "mixed"))
-    gradient: str = param("difference", "", "pressure gradient of Eq. 5: difference (p_j - p_i) or min (p_j - min p, the usual stability variant)",
+    gradient: str = param("min", "", "pressure gradient of Eq. 5: difference (p_j - p_i) or min (p_j - min p, the usual stability variant; needed with RBCs: with difference, fluid particles are drawn into the membranes)",
                           choices=("difference", "min"))
     ppe_rtol: float = param(1.0e-6, "1", "relative residual tolerance of the pressure solve (of the increment: 1e-6 and 1e-8 give the same Δp to 4 digits)", gt=0.0, lt=1.0)
     amg_reuse: int = param(10, "1", "steps an AMG hierarchy is reused before it is rebuilt", ge=1)
@@ -150,6 +155,17 @@ class Numerics:
     cfl: float = param(0.2, "1", "Courant number: dt <= cfl * d0 / max|u|", gt=0.0, le=1.0)
     dt_max: float = param(1.0e-5, "s", "upper bound on the time step", gt=0.0)
     visc_safety: float = param(0.5, "1", "explicit viscosity limit: dt <= visc_safety * d0**2 / nu_max", gt=0.0, le=1.0)
+    integrator: str = param("implicit", "", "membrane springs (Eq. 7 external force): explicit (paper; dt limited by the springs) or implicit (backward-Euler springs folded into the implicit viscous solve; needs viscosity = implicit)",
+                            choices=("explicit", "implicit"))
+    initial_pressure: str = param("equilibrium", "", "RBC scenes: pressure at t = 0: zero, or equilibrium (solve lap p = rho div(F/m) once, the pressure jump that balances the membrane forces at rest)",
+                                  choices=("zero", "equilibrium"))
+    initial_pressure_iterations: int = param(10, "1", "initial_pressure = equilibrium: defect-correction passes of the pressure solve", ge=1)
+    membrane_correction: str = param("filtered", "", "implicit integrator: pressure-correction velocity of membrane particles: plain (as any fluid particle) or filtered (through (I + dt**2/m K)^-1, the springs' resistance)",
+                                     choices=("plain", "filtered"))
+    spring_safety: float = param(0.5, "1", "explicit springs: dt <= spring_safety * l0 * sqrt(m / (k_l + k_b)), m = rho d0**2 (the symplectic-Euler bound of the zig-zag mode)", gt=0.0, le=1.0)
+    guard_strain: float = param(0.2, "1", "guard: stop when a membrane segment's strain |l/l0 - 1| exceeds this", gt=0.0)
+    guard_bend_angle: float = param(1.5, "rad", "guard: stop when a membrane turning angle |theta| exceeds this", gt=0.0, lt=3.14159)
+    guard_area_drift: float = param(0.05, "1", "guard: stop when an RBC's area drifts from its initial value by more than this (relative)", gt=0.0, lt=1.0)
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ import numpy as np
 
 from .state import INTERIOR, MEMBRANE, State
 
-__all__ = ["slab_mean_pressure", "pressure_drop", "flow_rate", "velocity_profile", "poiseuille_dp"]
+__all__ = ["slab_mean_pressure", "pressure_drop", "flow_rate", "velocity_profile", "poiseuille_dp", "rbc_measures"]
 
 
 def _fluid_interior(s: State) -> np.ndarray:
@@ -64,3 +64,33 @@ def velocity_profile(s: State, length: float, gap: float, d0: float, kinds=None)
 def poiseuille_dp(mu: float, u0: float, length: float, gap: float) -> float:
     """Plane-Poiseuille pressure drop over a length: 12 mu u0 length / D² (Pa)."""
     return 12.0 * mu * u0 * length / gap**2
+
+
+def rbc_measures(s: State, h0: float, period: float = 0.0) -> dict:
+    """Per-RBC measures (arrays over rings, SI): ``xc``, ``yc`` (area centroid, m; x wrapped
+    into the period when periodic), ``h`` (m), ``eps`` (1), ``area`` (m²), ``u``, ``v`` (m/s)."""
+    from .coupling import unwrapped_rings
+
+    rings = s.rings
+    if rings is None or rings.n_rings == 0:
+        z = np.zeros(0)
+        return dict(xc=z, yc=z, h=z, eps=z, area=z, u=z, v=z)
+    xm, ym = unwrapped_rings(s.x, s.y, rings, period)
+    nr = rings.n_rings
+    out = {k: np.empty(nr) for k in ("xc", "yc", "h", "eps", "area", "u", "v")}
+    for r in range(nr):
+        a, b = rings.ptr[r], rings.ptr[r + 1]
+        x, y = xm[a:b], ym[a:b]
+        xs, ys = np.roll(x, -1), np.roll(y, -1)
+        cross = x * ys - xs * y
+        area = 0.5 * cross.sum()
+        xc = ((x + xs) * cross).sum() / (6.0 * area)
+        out["yc"][r] = ((y + ys) * cross).sum() / (6.0 * area)
+        out["xc"][r] = xc % period if period else xc
+        out["area"][r] = area
+        out["h"][r] = y.max() - y.min()
+        sel = s.rbc == r
+        out["u"][r] = s.u[sel].mean()
+        out["v"][r] = s.v[sel].mean()
+    out["eps"] = np.abs(out["h"] - h0) / h0
+    return out

@@ -67,4 +67,14 @@ def _warm_fluid() -> list[str]:
         st, geo = open_channel(c)
         sim = Simulation(c, st, geo, drive="open")
         sim.step()
-    return ["neighbors.*", "mps.*", "assembly.*", "walls.*"]
+    # RBC coupling kernels (kernels/coupling.py): one step of a coarse RBC scene per integrator
+    from .scenes.rbc import periodic_rbc_channel
+
+    for integ, visc in (("implicit", "implicit"), ("explicit", "explicit")):
+        c = load_config(overrides=["geometry.spacing=0.5e-6", "membrane.n_particles=38", "membrane.rest_length=0.5e-6",
+                                   "geometry.rbc_packing_iterations=2", f"numerics.integrator={integ}",
+                                   f"numerics.viscosity={visc}"])
+        st, geo, _ = periodic_rbc_channel(c, 0.3)
+        sim = Simulation(c, st, geo, drive="flow_rate")
+        sim.step(1e-8)
+    return ["neighbors.*", "mps.*", "assembly.*", "walls.*", "coupling.*"]

@@ -15,6 +15,15 @@ here), readable as a recipe in :meth:`Simulation.step`:
    r^{n+1} = r* + dt (u^{n+1} - u*);
 7. open boundaries: zone changes, spawning and deletion (batched with hierarchy rebuilds).
 
+RBC membranes (:mod:`hctsweep.coupling`, only when the state has rings): in step 3 the
+membrane particles also get the spring force of Eq. 4 (plus the optional area term) as the
+external force of Eq. 7, either explicitly (``numerics.integrator = explicit``, the paper;
+adds the ``springs`` time-step limit) or by linearised backward Euler folded into the
+implicit viscous solve (``implicit``: one coupled SPD solve instead of the two viscous
+ones; in step 6 the membrane particles' share of the correction then goes through the same
+spring stiffness).  At step 0 the pressure that balances the membrane forces at rest is
+solved for once (``numerics.initial_pressure``).  The membrane guards run with the others.
+
 Drives: ``open`` (inlet velocity u0, outlet p = 0), ``body_force`` (periodic, a constant
 acceleration g along x) and ``flow_rate`` (periodic, g chosen every step so that the mean
 fluid velocity after the predictor equals u0).
@@ -36,6 +45,7 @@ import scipy.sparse as sp
 from . import mps, neighbors
 from .boundaries import OpenBoundaries
 from .config import Config
+from .coupling import MembraneCoupling
 from .errors import SimulationError
 from .kernels import walls as _walls
 from .pressure import PressureSolver, assemble_ppe, laplacian_coefficient
@@ -47,7 +57,7 @@ log = logging.getLogger(__name__)
 
 __all__ = ["Simulation", "StepInfo"]
 
-PHASES = ("neighbours", "viscous", "ppe_assembly", "ppe_solve", "rest")
+PHASES = ("neighbours", "membrane", "viscous", "ppe_assembly", "ppe_solve", "rest")
 
 
 @dataclass
@@ -95,6 +105,8 @@ class Simulation:
         self._since_rebuild = 0
         self._force_rebuild = True
         self._role_cache = None
+        # RBC membranes: spring forces (Eq. 4) as the external force of Eq. 7; None without RBCs
+        self.membrane = MembraneCoupling.for_state(cfg, state, geo)
 
     # ------------------------------------------------------------------ helpers
     def _build(self, x, y) -> neighbors.NeighborList:
@@ -165,8 +177,41 @@ class Simulation:
         if num.viscosity == "explicit":
             cands["viscous"] = explicit_viscous_dt_limit(max(self.nu_plasma, self.nu_inner), self.d0,
                                                          num.visc_safety)
+        if self.membrane is not None:
+            cands.update(self.membrane.dt_limits())
         limit = min(cands, key=cands.get)
         return cands[limit], limit
+
+    def equilibrium_pressure(self) -> None:
+        """Set p to the pressure that balances the membrane forces at rest: lap p = rho div(F/m).
+
+        The relaxed shape holds a pressure jump across the membrane (~4 Pa at the paper's
+        constants, the Lagrange multiplier of its area); starting from p = 0 the first steps
+        expand the RBCs until it has built up (measured: +1 % area in 25 µs at rest).  A few
+        defect-correction passes with the PPE operator make the gradient of the step itself
+        balance the forces.
+        """
+        s = self.state
+        nl = self._build(s.x, s.y)
+        ax, ay, _ = self.membrane.accelerations(s)
+        kind_ppe, dirichlet, grad_mask = self._roles(nl, True)
+        mask = s.kind != DUMMY
+        fl = s.fluid
+        s.p[:] = 0.0
+        for _ in range(self.cfg.numerics.initial_pressure_iterations):
+            gx, gy = mps.gradient(nl, s.p, self.re_n, self.n0_n, min_variant=self.cfg.numerics.gradient == "min",
+                                  mask=grad_mask)
+            rx, ry = ax - gx / self.rho, ay - gy / self.rho
+            rx[~fl] = 0.0
+            ry[~fl] = 0.0
+            div = mps.divergence(nl, rx, ry, self.re_n, self.n0_n, mask=mask)
+            A, b, unk = assemble_ppe(nl, kind_ppe, dirichlet, self.re_p, self.n0_p, self.lam_p, self.rho, 1.0,
+                                     np.full(s.n, self.n0_p), div_u=div, alpha=0.0, source="mixed",
+                                     pin_mean=self.geo.periodic)
+            dp, _ = self.ppe.solve(A, b)
+            s.p[unk] += dp
+            s.p[fl] -= s.p[fl].mean()
+        self.ppe.reset()
 
     # --------------------------------------------------------------------- step
     def step(self, dt: float | None = None, limit: str = "given") -> StepInfo:
@@ -174,6 +219,9 @@ class Simulation:
         t0 = time.perf_counter()
         if s.step == 0 or self._force_rebuild:
             self.check_finite()
+        if s.step == 0 and self.membrane is not None and cfg.numerics.initial_pressure == "equilibrium" \
+                and not s.p.any():
+            self.equilibrium_pressure()
         if dt is None:
             dt, limit = self.choose_dt()
         rebuild = self._force_rebuild or self._since_rebuild >= cfg.numerics.amg_reuse
@@ -202,6 +250,13 @@ class Simulation:
         us, vs = s.u.copy(), s.v.copy()
         visc_it = 0
         g = self.g if self.drive != "open" else 0.0
+        # --- membrane: spring accelerations F_i/m_i at r^n (Eq. 7), zero off the membranes
+        mem = self.membrane
+        if mem is not None:
+            tm = time.perf_counter()
+            fax, fay, _ = mem.accelerations(s)
+            T["membrane"] += time.perf_counter() - tm
+        # ---
         if cfg.numerics.viscosity == "implicit":
             # backward Euler with the body force on the right-hand side:
             # (I - dt nu L) u* = u + dt g, whose steady state is -nu L u = g exactly
@@ -213,7 +268,14 @@ class Simulation:
             A = A + sp.diags(dt * self.coef_l * nu[unk] * extra[unk], format="csr")
             ru = s.u[unk] + bu + dt * (g - gpx[unk])
             rv = s.v[unk] + bv - dt * gpy[unk]
-            uu, vv, info = self.visc.solve(A, ru, rv, x0_u=s.u[unk], x0_v=s.v[unk])
+            if mem is not None:  # --- membrane: F(r^n)/m on the right-hand side ...
+                ru += dt * fax[unk]
+                rv += dt * fay[unk]
+            if mem is not None and mem.implicit:  # ... and dt²/m K in the matrix (coupled solve)
+                uu, vv, info = mem.solve_coupled(A, unk, ru, rv, dt, x0_u=s.u[unk], x0_v=s.v[unk])
+                self.counters["coupled_solves"] += 1
+            else:
+                uu, vv, info = self.visc.solve(A, ru, rv, x0_u=s.u[unk], x0_v=s.v[unk])
             us[unk], vs[unk] = uu, vv
             visc_it = info["iterations"]
         else:
@@ -223,6 +285,9 @@ class Simulation:
             extra = self.coef_l * nu * self._wall_extra(nl)
             au -= extra * s.u
             av -= extra * s.v
+            if mem is not None:  # --- membrane: explicit spring force (the paper's scheme)
+                au += fax
+                av += fay
             us[mobile] += dt * (au[mobile] + g - gpx[mobile])
             vs[mobile] += dt * (av[mobile] - gpy[mobile])
         if self.drive == "flow_rate":
@@ -296,9 +361,12 @@ class Simulation:
         # 6. correction with the increment
         gx, gy = mps.gradient(nl2, dpa, self.re_n, self.n0_n, min_variant=self.cfg.numerics.gradient == "min",
                               mask=solve_mask)
+        cu, cv = -dt / self.rho * gx, -dt / self.rho * gy
+        if mem is not None and mem.implicit and cfg.numerics.membrane_correction == "filtered":
+            mem.filter_correction(cu, cv)  # --- membrane: the springs resist the correction too
         un, vn = us.copy(), vs.copy()
-        un[mobile] -= dt / self.rho * gx[mobile]
-        vn[mobile] -= dt / self.rho * gy[mobile]
+        un[mobile] += cu[mobile]
+        vn[mobile] += cv[mobile]
         xs[mobile] += dt * (un[mobile] - us[mobile])
         ys[mobile] += dt * (vn[mobile] - vs[mobile])
         if periodic:
@@ -339,6 +407,8 @@ class Simulation:
         fl = s.fluid
         where = f"step {s.step}, t = {s.t:.6g} s"
         self.check_finite()
+        if self.membrane is not None:  # strain, bending angle, area drift (coupling.py)
+            self.membrane.check(s, where)
         speed = np.sqrt(s.u[fl] ** 2 + s.v[fl] ** 2)
         i = int(np.argmax(speed)) if speed.size else 0
         if speed.size and speed[i] * dt > 0.5 * self.d0:

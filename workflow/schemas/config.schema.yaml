@@ -38,6 +38,28 @@ properties:
         maximum: 6
         default: 3
         description: dummy particle layers behind the wall (number density only) [1]
+      rbc_carving:
+        type: string
+        enum:
+        - area
+        - clearance
+        default: area
+        description: 'RBC scenes: which lattice particles the membranes displace: area (the ones nearest
+          to a membrane, inside and outside separately, until the particle counts match the RBC area and
+          the channel area) or clearance (those closer than rbc_clearance to a membrane segment)'
+      rbc_clearance:
+        type: number
+        exclusiveMinimum: 0.0
+        exclusiveMaximum: 1.5
+        default: 0.6
+        description: 'RBC scenes, rbc_carving = clearance: lattice particles closer than this to a membrane
+          segment are removed, in units of d0 [d0]'
+      rbc_packing_iterations:
+        type: integer
+        minimum: 0
+        default: 100
+        description: 'RBC scenes: smoothing iterations of the carved lattice near the membranes (0: none)
+          [1]'
   fluid:
     type: object
     description: Plasma and RBC inner fluid (Sec. 2.2).
@@ -103,6 +125,13 @@ properties:
         exclusiveMinimum: 0.0
         default: 5.0e-10
         description: bending spring constant k_b (Eq. 2) [N m]
+      k_area:
+        type: number
+        minimum: 0.0
+        default: 1.0e-05
+        description: 'flow scenes: area penalty k_a/2 ((s - s_ref)/s_ref)**2 per RBC (Eq. 11 form, s_ref
+          the initial area), added to E of Eq. 3 -- not in the paper''s Eq. 4; 0: off (the paper''s model)
+          [N m]'
   shape:
     type: object
     description: Relaxation of the swollen circle to the biconcave rest shape (Appendix, Eqs. 9-11).
@@ -277,9 +306,9 @@ properties:
         enum:
         - difference
         - min
-        default: difference
+        default: min
         description: 'pressure gradient of Eq. 5: difference (p_j - p_i) or min (p_j - min p, the usual
-          stability variant)'
+          stability variant; needed with RBCs: with difference, fluid particles are drawn into the membranes)'
       ppe_rtol:
         type: number
         exclusiveMinimum: 0.0
@@ -322,6 +351,61 @@ properties:
         maximum: 1.0
         default: 0.5
         description: 'explicit viscosity limit: dt <= visc_safety * d0**2 / nu_max [1]'
+      integrator:
+        type: string
+        enum:
+        - explicit
+        - implicit
+        default: implicit
+        description: 'membrane springs (Eq. 7 external force): explicit (paper; dt limited by the springs)
+          or implicit (backward-Euler springs folded into the implicit viscous solve; needs viscosity
+          = implicit)'
+      initial_pressure:
+        type: string
+        enum:
+        - zero
+        - equilibrium
+        default: equilibrium
+        description: 'RBC scenes: pressure at t = 0: zero, or equilibrium (solve lap p = rho div(F/m)
+          once, the pressure jump that balances the membrane forces at rest)'
+      initial_pressure_iterations:
+        type: integer
+        minimum: 1
+        default: 10
+        description: 'initial_pressure = equilibrium: defect-correction passes of the pressure solve [1]'
+      membrane_correction:
+        type: string
+        enum:
+        - plain
+        - filtered
+        default: filtered
+        description: 'implicit integrator: pressure-correction velocity of membrane particles: plain (as
+          any fluid particle) or filtered (through (I + dt**2/m K)^-1, the springs'' resistance)'
+      spring_safety:
+        type: number
+        exclusiveMinimum: 0.0
+        maximum: 1.0
+        default: 0.5
+        description: 'explicit springs: dt <= spring_safety * l0 * sqrt(m / (k_l + k_b)), m = rho d0**2
+          (the symplectic-Euler bound of the zig-zag mode) [1]'
+      guard_strain:
+        type: number
+        exclusiveMinimum: 0.0
+        default: 0.2
+        description: 'guard: stop when a membrane segment''s strain |l/l0 - 1| exceeds this [1]'
+      guard_bend_angle:
+        type: number
+        exclusiveMinimum: 0.0
+        exclusiveMaximum: 3.14159
+        default: 1.5
+        description: 'guard: stop when a membrane turning angle |theta| exceeds this [rad]'
+      guard_area_drift:
+        type: number
+        exclusiveMinimum: 0.0
+        exclusiveMaximum: 1.0
+        default: 0.05
+        description: 'guard: stop when an RBC''s area drifts from its initial value by more than this
+          (relative) [1]'
   output:
     type: object
     description: What a run writes, and how often.

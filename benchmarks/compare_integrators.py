@@ -1,0 +1,237 @@
+"""Explicit (paper) vs implicit (production) membrane integrators on a shared window.
+
+One RBC per pitch in a short periodic channel, flow-rate driven at the mean velocity u0
+from rest, run with both integrators over the same window (default 0.05 T0, T0 = L/u0 =
+8.18 ms); printed at the end of the window: the deformation index eps = |h - h0|/h0, the
+RBC centroid velocity (mean velocity of its membrane and inner particles), the equivalent
+pressure drop rho g L/3 (L = 90 µm) and the RBC area drift, their relative differences,
+dt, step counts and wall times.
+
+Resolution: ``--resolution coarse`` (default) is d0 = l0 = 0.5 µm with a 38-node membrane
+relaxed with the continuum-equivalent constants k_l = 2 x 5e-8 = 1e-7 N m and
+k_b = 5e-10 / 2 = 2.5e-10 N m (same stretch modulus k_l/l0 and bending modulus k_b l0/4 as
+the paper's model at l0 = 0.25 µm), where the explicit reference costs ~3 ms a step;
+``paper`` is d0 = 0.25 µm, 76 nodes, the paper's constants (the reference then needs
+~1e5 steps: use a shorter ``--window``).
+
+The same continuous model for both runs: the density-error relaxation of the mixed PPE
+source acts on the time scale tau = dt/alpha, so both runs use alpha = dt/tau with one
+``--relaxation-time`` tau (default 12.5 µs: alpha = 0.2 at dt = 2.5 µs, 0.001 at the
+reference's 1.25e-8 s).  With the project default alpha = 0.01 at 2.5 µs (tau = 250 µs)
+the small-dt runs, explicit or implicit alike, develop a membrane kink after ~40 µs (the
+two integrators agree step for step at equal dt until then), so no reference exists there.
+
+eps, u_RBC and dp are printed at the end of the window and as means over its last tenth
+(the flow-rate drive sets g from the velocity deficit of each step, which is noisy at
+small dt); the relative differences use the means.
+
+Caveat (measured, coarse, Hct 0.245, window 0.05 T0): the explicit reference is not
+converged in its own dt -- halving it from 1.25e-8 to 6.25e-9 s changes eps_mean from
+0.123 to 0.086, u_RBC_mean from 0.01205 to 0.01113 m/s and dp_mean from 80.7 to 66.8 Pa,
+more than the targets; ``--reference-dt`` reruns it at another dt to show that spread.
+
+    OPENBLAS_NUM_THREADS=1 NUMBA_NUM_THREADS=1 python benchmarks/compare_integrators.py
+        [--resolution coarse|paper] [--window 0.05] [--dt 2.5e-6] [--hct 0.245 0.49]
+        [--relaxation-time 12.5e-6] [--reference-dt DT] [--stability] [--solver-stats]
+
+``--stability`` measures the explicit limits instead (bisection on dt: stable = no guard
+tripped in the first ``--probe`` seconds of the same flow): springs explicit with
+implicit viscosity, and the paper's fully explicit scheme; ``--solver-stats`` times the
+coupled viscous-spring solve at the paper's resolution.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+from hctsweep import metrics  # noqa: E402
+from hctsweep.config import load_config  # noqa: E402
+from hctsweep.coupling import explicit_spring_dt_limit  # noqa: E402
+from hctsweep.errors import SimulationError  # noqa: E402
+from hctsweep.scenes.rbc import periodic_rbc_channel  # noqa: E402
+from hctsweep.solver import Simulation  # noqa: E402
+
+SHAPE = os.path.join(os.path.dirname(__file__), "..", "results", "shape", "rbc_shape.nc")
+RESOLUTIONS = {
+    "coarse": ["geometry.spacing=0.5e-6", "membrane.n_particles=38", "membrane.rest_length=0.5e-6",
+               "membrane.k_l=1.0e-7", "membrane.k_b=2.5e-10"],
+    "paper": [],
+}
+
+
+def config(resolution, integrator, extra=(), dt=None, tau=None):
+    visc = "implicit" if integrator == "implicit" else "explicit"
+    ov = RESOLUTIONS[resolution] + [f"numerics.integrator={integrator}", f"numerics.viscosity={visc}",
+                                    "numerics.ppe_solver=cg"] + list(extra)
+    if dt is not None and tau is not None:
+        ov.append(f"mps.relaxation={min(dt / tau, 1.0):.6g}")
+    return load_config(overrides=ov)
+
+
+def build(cfg, resolution, hct):
+    shape_path = SHAPE if resolution == "paper" and os.path.exists(SHAPE) else None
+    st, geo, info = periodic_rbc_channel(cfg, hct, shape_path=shape_path)
+    return Simulation(cfg, st, geo, drive="flow_rate"), info
+
+
+def run(cfg, resolution, hct, dt, t_end, record_every=None):
+    sim, info = build(cfg, resolution, hct)
+    n = int(round(t_end / dt))
+    t0 = time.perf_counter()
+    tail = []
+    for k in range(n):
+        sim.step(dt)
+        if k >= n - max(n // 10, 1):
+            tail.append(summary(sim, info, cfg, full=False))
+    wall = time.perf_counter() - t0
+    out = summary(sim, info, cfg)
+    for key in ("eps", "u_rbc", "dp"):
+        out[key + "_mean"] = float(np.mean([r[key] for r in tail]))
+    out.update(steps=n, dt=dt, wall=wall, coupled_it=sim.counters["visc_iterations"] / max(n, 1))
+    return out
+
+
+def summary(sim, info, cfg, full=True):
+    s = sim.state
+    if not full:
+        ym = s.y[s.rings.idx[: s.rings.ptr[1]]]
+        return dict(eps=abs(ym.max() - ym.min() - info.h0) / info.h0, u_rbc=float(s.u[s.rbc == 0].mean()),
+                    dp=cfg.fluid.density * sim.g * cfg.geometry.length / 3.0)
+    m = metrics.rbc_measures(s, info.h0, sim.geo.length)
+    return dict(t=s.t, eps=float(m["eps"].mean()), u_rbc=float(m["u"].mean()),
+                dp=cfg.fluid.density * sim.g * cfg.geometry.length / 3.0,
+                area_drift=float(np.abs(m["area"] / info.area0 - 1.0).max()))
+
+
+def compare(args):
+    T0 = load_config().T0
+    t_end = args.window * T0
+    for hct in args.hct:
+        tau = args.relaxation_time
+        cfg_i = config(args.resolution, "implicit", dt=args.dt, tau=tau)
+        probe = config(args.resolution, "explicit")
+        sim, _ = build(probe, args.resolution, hct)
+        dt_ref = args.reference_dt or min(sim.choose_dt()[0], args.dt)
+        cfg_e = config(args.resolution, "explicit", dt=dt_ref, tau=tau)
+        print(f"\n== Hct {hct}, {args.resolution} resolution, window {args.window} T0 = {t_end * 1e3:.4g} ms, from rest, "
+              f"flow rate u0 = {cfg_i.fluid.inlet_velocity} m/s, density relaxation time {tau:.3g} s "
+              f"(alpha {cfg_i.mps.relaxation:.3g} / {cfg_e.mps.relaxation:.3g})")
+        res = {}
+        for name, cfg, dt in (("implicit", cfg_i, args.dt), ("explicit", cfg_e, dt_ref)):
+            try:
+                res[name] = run(cfg, args.resolution, hct, dt, t_end)
+            except SimulationError as exc:
+                print(f"{name}: stopped: {exc}")
+                res[name] = None
+        print(f"{'integrator':10s} {'dt (s)':>9s} {'steps':>6s} {'wall (s)':>8s} {'eps':>8s} {'eps_mean':>8s} "
+              f"{'u_RBC':>9s} {'u_RBC_mean':>10s} {'dp (Pa)':>8s} {'dp_mean':>8s} {'area drift':>10s} {'CG it':>6s}")
+        for name in ("explicit", "implicit"):
+            r = res[name]
+            if r is None:
+                continue
+            print(f"{name:10s} {r['dt']:9.3g} {r['steps']:6d} {r['wall']:8.1f} {r['eps']:8.5f} {r['eps_mean']:8.5f} "
+                  f"{r['u_rbc']:9.6f} {r['u_rbc_mean']:10.6f} {r['dp']:8.2f} {r['dp_mean']:8.2f} "
+                  f"{r['area_drift']:10.2e} {r['coupled_it']:6.1f}")
+        if res["explicit"] and res["implicit"]:
+            e, i = res["explicit"], res["implicit"]
+            d = {k: i[k + "_mean"] / e[k + "_mean"] - 1 for k in ("eps", "u_rbc", "dp")}
+            print("relative difference implicit vs explicit (means over the last tenth): "
+                  f"eps {d['eps']:+.2%} (target 5 %), u_RBC {d['u_rbc']:+.2%} (target 1 %), dp {d['dp']:+.2%} "
+                  f"(target 1 %); {e['steps'] / i['steps']:.0f}x fewer steps, {e['wall'] / max(i['wall'], 1e-9):.0f}x "
+                  "less wall time")
+
+
+def is_stable(resolution, integrator_mode, dt, probe_time, hct):
+    if integrator_mode == "springs":  # explicit springs, implicit viscosity
+        cfg = config(resolution, "explicit", ["numerics.viscosity=implicit"])
+    elif integrator_mode == "paper":  # explicit springs and viscosity
+        cfg = config(resolution, "explicit")
+    else:  # implicit springs and viscosity
+        cfg = config(resolution, "implicit")
+    alpha = cfg.mps.relaxation * dt / 2.5e-6
+    cfg = load_config(data=cfg.to_dict(), overrides=[f"mps.relaxation={alpha:.6g}"])
+    sim, _ = build(cfg, resolution, hct)
+    try:
+        for _ in range(int(np.ceil(probe_time / dt))):
+            sim.step(dt)
+    except SimulationError as exc:
+        return False, str(exc).split(":", 2)[-1].strip()[:70]
+    return True, ""
+
+
+def stability(args):
+    cfg = config(args.resolution, "explicit")
+    d0 = cfg.geometry.spacing
+    m = cfg.fluid.density * d0**2
+    bound = explicit_spring_dt_limit(cfg.membrane.k_l, cfg.membrane.k_b, cfg.membrane.rest_length, m)
+    visc = d0**2 / (cfg.fluid.viscosity / cfg.fluid.density)
+    print(f"{args.resolution}: symplectic-Euler spring bound l0 sqrt(m/(k_l+k_b)) = {bound:.3g} s; d0²/nu = {visc:.3g} s")
+    for mode in ("springs", "paper"):
+        lo, hi = 0.25 * bound, 8.0 * bound
+        while not is_stable(args.resolution, mode, lo, args.probe, args.hct[0])[0]:
+            lo, hi = 0.5 * lo, lo
+        while is_stable(args.resolution, mode, hi, args.probe, args.hct[0])[0]:
+            lo, hi = hi, 2 * hi
+        for _ in range(args.bisect):
+            mid = np.sqrt(lo * hi)
+            ok, why = is_stable(args.resolution, mode, mid, args.probe, args.hct[0])
+            lo, hi = (mid, hi) if ok else (lo, mid)
+        _, why = is_stable(args.resolution, mode, hi, args.probe, args.hct[0])
+        print(f"  {mode:8s}: stable at {lo:.3g} s ({lo / bound:.2f} x bound), unstable at {hi:.3g} s "
+              f"({hi / bound:.2f} x bound; {why})")
+    ok, why = is_stable(args.resolution, "implicit", 2.5e-6, args.probe * 10, args.hct[0])
+    print(f"  implicit at dt = 2.5e-6 s over {args.probe * 10:.3g} s: {'stable' if ok else 'unstable: ' + why}")
+
+
+def solver_stats(args):
+    for hct in args.hct:
+        cfg = config("paper", "implicit", ["numerics.ppe_solver=amg"])
+        sim, _ = build(cfg, "paper", hct)
+        for _ in range(10):
+            sim.step(args.dt)
+        its, ms, setup = [], [], []
+        for _ in range(30):
+            sim.step(args.dt)
+            info = sim.membrane.last_info
+            its.append(info["iterations"])
+            ms.append(1e3 * info["solve_s"])
+            setup.append(1e3 * info["setup_s"])
+        plain = sim.visc
+        print(f"paper resolution, Hct {hct}: {int(sim.state.fluid.sum())} fluid particles "
+              f"({len(sim.state.rings.idx)} membrane), dt = {args.dt:g} s: coupled solve "
+              f"{np.mean(its):.0f} iterations (rtol {plain.rtol:g}), {np.mean(ms):.1f} ms + {np.mean(setup):.2f} ms "
+              f"setup (stiffness, ring factors); whole step {1e3 * sum(sim.timers.values()) / sim.counters['steps']:.1f} ms")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--resolution", choices=sorted(RESOLUTIONS), default="coarse")
+    ap.add_argument("--window", type=float, default=0.05, help="window in T0 (default 0.05)")
+    ap.add_argument("--dt", type=float, default=2.5e-6, help="time step of the implicit integrator (s)")
+    ap.add_argument("--hct", type=float, nargs="+", default=[0.245, 0.49])
+    ap.add_argument("--reference-dt", type=float, default=None,
+                    help="time step of the explicit reference (default: its own limit, spring_safety x bound)")
+    ap.add_argument("--relaxation-time", type=float, default=12.5e-6,
+                    help="tau = dt/alpha of the PPE's density term, the same for both runs (s)")
+    ap.add_argument("--stability", action="store_true")
+    ap.add_argument("--probe", type=float, default=2e-5, help="--stability: probe time (s)")
+    ap.add_argument("--bisect", type=int, default=4)
+    ap.add_argument("--solver-stats", action="store_true")
+    args = ap.parse_args(argv)
+    if args.stability:
+        stability(args)
+    elif args.solver_stats:
+        solver_stats(args)
+    else:
+        compare(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,290 @@
+"""RBC scenes: a periodic channel holding one RBC per pitch on the centre line (pure builder).
+
+Geometry (paper Sec. 2.2, Fig. 3; DESIGN.md §2): the pitch is d_RBC = s0 / (D Hct), with
+s0 the relaxed RBC area, and the periodic channel is ``n_pitch * d_RBC`` long.  RBC k has
+its area centroid at ((k + 1/2) d_RBC, D/2) and its long axis across the flow (along y,
+as in the rest-shape file).  Particles:
+
+- membrane (kind MEMBRANE): the nodes of the relaxed rest shape (Appendix; 76 nodes at
+  l0 = d0 = 0.25 µm), in ring order (counter-clockwise), recorded in ``State.rings``;
+- inner fluid (kind INNER) and plasma (kind PLASMA): the channel lattice
+  (:func:`hctsweep.scenes.channel.periodic_channel`) inside or outside the membrane
+  polygon, less the lattice particles the membranes displace (``geometry.rbc_carving``):
+  ``area`` (default) removes, inside each RBC, the lattice particles nearest to its
+  membrane *segments* until ``n_inner = s/(dx d0) - N/2`` (a membrane particle's cell is
+  half inside), and outside the ones nearest to any membrane until the channel holds its
+  lattice count again, so that neither the RBCs nor the plasma start compressed;
+  ``clearance`` removes those closer than ``geometry.rbc_clearance * d0`` to a segment;
+- then ``geometry.rbc_packing_iterations`` smoothing passes move the lattice particles near
+  the membranes apart (a repulsion with the MPS kernel; none may cross a membrane);
+- walls and dummies as in the plasma channel.
+
+Measured (number density at re = 2.1 d0 of the fluid particles, n/n0 min / max, Hct 0.10,
+0.245, 0.49, two pitches): at d0 = 0.25 µm ``area`` carving implies a clearance of
+0.64-0.65 d0 inside and 0.38-0.39 d0 outside and gives 0.89-0.90 / 1.16 after smoothing
+(0.43-0.76 / 1.21-2.05 without); ``clearance`` at 0.5, 0.6, 0.7 d0 gives 0.88/1.12,
+0.89/1.12, 0.81/1.03 but leaves the RBCs 1.4-1.6 % too many inner particles (and 5 % too
+few at d0 = 0.5 µm), which the density term of the PPE then has to correct.  At d0 = 0.5 µm
+``area``: 0.91-0.96 / 1.07-1.19.
+
+A pitch shorter than the RBC's width plus one spacing, or an RBC longer than the gap less
+one spacing, cannot be built and is refused with a :class:`UserError` naming the largest
+Hct that fits.
+
+Units: SI (m, m/s).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from ..config import Config
+from ..errors import UserError
+from ..io import read_shape
+from ..membrane import Rings
+from ..state import INNER, MEMBRANE, PLASMA, State
+from .channel import ChannelGeometry, periodic_channel, poiseuille
+
+log = logging.getLogger(__name__)
+
+__all__ = ["RBCScene", "rbc_pitch", "rest_shape", "periodic_rbc_channel", "segment_distance", "inside_polygon"]
+
+
+def rbc_pitch(cfg: Config, hct: float) -> float:
+    """d_RBC = s0 / (D Hct) (m)."""
+    if not 0.0 < hct < 1.0:
+        raise UserError(f"hct: {hct!r} is out of range; allowed: 0 < hct < 1")
+    return cfg.s0 / (cfg.geometry.gap * hct)
+
+
+@lru_cache(maxsize=8)
+def _relaxed(cfg_json: str):
+    from ..config import config_from_dict
+    from ..shape import relax_shape
+
+    res = relax_shape(config_from_dict(json.loads(cfg_json)), method="minimize")
+    return res.x, res.y
+
+
+def rest_shape(cfg: Config, path=None) -> tuple[np.ndarray, np.ndarray]:
+    """The relaxed RBC (x, y in m, centroid at the origin, long axis along y).
+
+    From the rest-shape file at ``path`` when given (it must have
+    ``membrane.n_particles`` nodes), else relaxed here (L-BFGS route of
+    :mod:`hctsweep.shape`, ~1 s, cached per membrane config).
+    """
+    m = cfg.membrane
+    if path is not None:
+        x, y, _ = read_shape(path)
+        if x.size != m.n_particles:
+            raise UserError(f"rest-shape file {path}: {x.size} nodes, but membrane.n_particles = {m.n_particles}")
+    else:
+        key = json.dumps({"membrane": cfg.to_dict()["membrane"], "shape": cfg.to_dict()["shape"]}, sort_keys=True)
+        x, y = _relaxed(key)
+    seg = np.hypot(np.roll(x, -1) - x, np.roll(y, -1) - y)
+    if abs(seg.mean() / m.rest_length - 1.0) > 0.02:
+        raise UserError(f"rest shape: mean segment {seg.mean():.4g} m differs from membrane.rest_length "
+                        f"{m.rest_length:.4g} m by more than 2 %")
+    return np.array(x, float), np.array(y, float)
+
+
+def segment_distance(px, py, xm, ym):
+    """Distance (m) of points (px, py) to the closed polyline (xm, ym)."""
+    ax, ay = xm[None, :], ym[None, :]
+    ex, ey = np.roll(xm, -1)[None, :] - ax, np.roll(ym, -1)[None, :] - ay
+    qx, qy = px[:, None] - ax, py[:, None] - ay
+    t = np.clip((qx * ex + qy * ey) / (ex * ex + ey * ey), 0.0, 1.0)
+    return np.hypot(qx - t * ex, qy - t * ey).min(axis=1)
+
+
+def inside_polygon(px, py, xm, ym):
+    """Even-odd test: bool per point, inside the closed polygon (xm, ym)."""
+    x1, y1 = xm[None, :], ym[None, :]
+    x2, y2 = np.roll(xm, -1)[None, :], np.roll(ym, -1)[None, :]
+    X, Y = px[:, None], py[:, None]
+    cond = (y1 > Y) != (y2 > Y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xc = x1 + (Y - y1) * (x2 - x1) / (y2 - y1)
+    return (cond & (X < xc)).sum(axis=1) % 2 == 1
+
+
+@dataclass(frozen=True)
+class RBCScene:
+    hct: float  # requested hematocrit s0 / (D d_RBC) (1)
+    d_rbc: float  # pitch (m)
+    n_pitch: int
+    h0: float  # long-axis length of the rest shape (m)
+    area0: float  # membrane polygon area of the rest shape (m²)
+    clearance_inner: float  # distance to the membrane below which inner lattice particles were removed (m)
+    clearance_outer: float  # the same for plasma particles (m)
+    n_removed: int  # lattice particles removed
+    n_inner: int  # inner-fluid particles per RBC (first RBC)
+    n_reverted: int  # packing moves undone because a particle would have crossed a membrane
+
+
+def _relax_packing(st: State, geo: ChannelGeometry, iterations: int, xs, ys, d_rbc: float) -> int:
+    """Smooth the carved lattice near the membranes (in place); returns the moves undone.
+
+    The lattice particles within 3 d0 of a membrane particle move ``iterations`` times by
+    ``0.02 d0 * sum_j -w(r_ij) e_ij`` (w the MPS kernel at re = 2.1 d0, e_ij the unit pair
+    vector; every other particle, membrane and walls included, is a fixed neighbour): a
+    repulsion that spreads particles out of crowded spots into the gaps the carving left.
+    On a perfect lattice it is zero by symmetry.  A particle that would end up on the other
+    side of its membrane (inner <-> plasma) is put back where it started.
+    """
+    if iterations <= 0:
+        return 0
+    from .. import neighbors
+
+    d0 = geo.d0
+    re = 2.1 * d0
+    period = geo.x_max - geo.x_min
+    nl = neighbors.build(st.x, st.y, 3.0 * d0, periodic_x=True, x_min=geo.x_min, x_max=geo.x_max)
+    rows = np.repeat(np.arange(st.n), np.diff(nl.ptr))
+    near_mem = np.bincount(rows, weights=(st.kind[nl.idx] == MEMBRANE), minlength=st.n) > 0
+    mov = near_mem & ((st.kind == PLASMA) | (st.kind == INNER))
+    # the working set: the movers and everything that can come within re of them
+    reach = np.bincount(rows, weights=mov[nl.idx], minlength=st.n) > 0
+    sub = np.flatnonzero(mov | reach)
+    msub = mov[sub]
+    x, y = st.x[sub].copy(), st.y[sub].copy()
+    x_start, y_start = x.copy(), y.copy()
+    for _ in range(iterations):
+        nls = neighbors.build(x, y, re, periodic_x=True, x_min=geo.x_min, x_max=geo.x_max)
+        r_rows = np.repeat(np.arange(sub.size), np.diff(nls.ptr))
+        w = re / nls.r - 1.0
+        fx = -np.bincount(r_rows, weights=w * nls.dx / nls.r, minlength=sub.size)
+        fy = -np.bincount(r_rows, weights=w * nls.dy / nls.r, minlength=sub.size)
+        x[msub] += 0.02 * d0 * fx[msub]
+        y[msub] += 0.02 * d0 * fy[msub]
+        x[msub] = geo.x_min + np.mod(x[msub] - geo.x_min, period)
+    # membership check against every RBC's polygon (relative to its own centre, minimum image)
+    k = np.flatnonzero(msub)
+    was_inner = st.kind[sub[k]] == INNER
+    now_inner = np.zeros(k.size, bool)
+    for r in range(st.rings.n_rings):
+        xc = (r + 0.5) * d_rbc
+        dx = x[k] - xc
+        dx -= period * np.floor(dx / period + 0.5)
+        now_inner |= inside_polygon(dx, y[k] - 0.5 * geo.gap, xs, ys)
+    bad = k[was_inner != now_inner]
+    x[bad], y[bad] = x_start[bad], y_start[bad]
+    st.x[sub[msub]] = x[msub]
+    st.y[sub[msub]] = y[msub]
+    return int(bad.size)
+
+
+def periodic_rbc_channel(cfg: Config, hct: float, *, n_pitch: int = 1, shape=None, shape_path=None,
+                         initial: str = "rest") -> tuple[State, ChannelGeometry, RBCScene]:
+    """Periodic channel of ``n_pitch`` pitches with one RBC each (module docstring).
+
+    ``shape``: (x, y) of the rest shape; else :func:`rest_shape` (``shape_path`` or relaxed).
+    ``initial``: ``rest`` (default) or ``poiseuille`` (every particle, membrane included,
+    gets the plane-Poiseuille velocity of its y with mean u0).
+    """
+    if int(n_pitch) < 1:
+        raise UserError(f"n_pitch: {n_pitch!r} is out of range; allowed: >= 1")
+    g = cfg.geometry
+    D = g.gap
+    d_rbc = rbc_pitch(cfg, hct)
+    xs, ys = rest_shape(cfg, shape_path) if shape is None else (np.asarray(shape[0], float), np.asarray(shape[1], float))
+    d0 = D / round(D / g.spacing)  # the lattice spacing periodic_channel will use
+    h0 = float(ys.max() - ys.min())
+    width = float(xs.max() - xs.min())
+    if h0 + 2.0 * d0 > D:
+        raise UserError(f"RBC scene: the RBC's long axis h0 = {h0 * 1e6:.3g} um leaves less than one spacing "
+                        f"d0 = {d0 * 1e6:.3g} um to each plate of the gap D = {D * 1e6:.3g} um")
+    if width + d0 > d_rbc:
+        hmax = cfg.s0 / (D * (width + d0))
+        raise UserError(f"RBC scene: Hct = {hct:g} needs a pitch d_RBC = {d_rbc * 1e6:.3g} um, shorter than the "
+                        f"RBC's width {width * 1e6:.3g} um plus one spacing d0 = {d0 * 1e6:.3g} um; "
+                        f"the largest Hct this geometry holds is {hmax:.3f}")
+    st, geo = periodic_channel(cfg, n_pitch * d_rbc, initial="rest")
+    d0 = geo.d0
+    clear = g.rbc_clearance * d0
+    carving = g.rbc_carving
+    period = geo.x_max - geo.x_min
+    fluid = st.fluid.copy()
+    kind = st.kind.copy()
+    rbc = st.rbc.copy()
+    dist_all = np.full(st.n, np.inf)  # distance of a lattice particle to the nearest membrane (m)
+    a0 = 0.5 * float(np.sum(xs * np.roll(ys, -1) - np.roll(xs, -1) * ys))
+    n_m = xs.size
+    target_inner = int(round(a0 / (geo.dx * d0) - 0.5 * n_m))
+    drop = np.zeros(st.n, bool)
+    mx, my, mr = [], [], []
+    clear_in = []
+    for k in range(n_pitch):
+        xc, yc = (k + 0.5) * d_rbc, 0.5 * D
+        xm, ym = xs + xc, ys + yc
+        # lattice particles near this RBC, in coordinates relative to its centre (minimum image)
+        dx = st.x - xc
+        dx -= period * np.floor(dx / period + 0.5)
+        near = fluid & (np.abs(dx) < 0.5 * width + 2 * d0) & (np.abs(st.y - yc) < 0.5 * h0 + 2 * d0)
+        cand = np.flatnonzero(near)
+        px, py = dx[cand] + xc, st.y[cand]
+        dist = segment_distance(px, py, xm, ym)
+        ins = inside_polygon(px, py, xm, ym)
+        dist_all[cand] = np.minimum(dist_all[cand], dist)
+        inner, d_in = cand[ins], dist[ins]
+        if carving == "area":
+            # keep the target_inner particles farthest from the membrane
+            order = np.argsort(-d_in, kind="stable")
+            if target_inner > inner.size:
+                raise UserError(f"RBC scene: {inner.size} lattice particles inside the membrane, fewer than the "
+                                f"{target_inner} its area needs")
+            drop[inner[order[target_inner:]]] = True
+            clear_in.append(float(d_in[order[target_inner - 1]]) if target_inner else 0.0)
+            inner = inner[order[:target_inner]]
+        else:
+            drop[inner[d_in < clear]] = True
+            inner = inner[d_in >= clear]
+        kind[inner] = INNER
+        rbc[inner] = k
+        mx.append(np.mod(xm - geo.x_min, period) + geo.x_min)
+        my.append(ym)
+        mr.append(np.full(xm.size, k, np.int32))
+    n_inner_first = int(np.count_nonzero(rbc == 0)) if n_pitch else 0
+    outside = np.flatnonzero(fluid & (kind == PLASMA) & ~drop)
+    if carving == "area":
+        # the plasma keeps the lattice's particle count minus what the RBCs took: remove the
+        # outside particles nearest to a membrane until the total is the channel's lattice count
+        n_remove = int(n_pitch * n_m - np.count_nonzero(drop))
+        order = np.argsort(dist_all[outside], kind="stable")
+        drop[outside[order[:n_remove]]] = True
+        clear_out = float(dist_all[outside[order[n_remove - 1]]])
+    else:
+        drop[outside[dist_all[outside] < clear]] = True
+        clear_out = clear
+    keep = ~drop
+    mx, my, mr = np.concatenate(mx), np.concatenate(my), np.concatenate(mr)
+    # order: lattice fluid, membranes, walls (walls last, as in the plasma channel)
+    lat = np.flatnonzero(keep & fluid)
+    wal = np.flatnonzero(~fluid)
+    x = np.concatenate([st.x[lat], mx, st.x[wal]])
+    y = np.concatenate([st.y[lat], my, st.y[wal]])
+    kd = np.concatenate([kind[lat], np.full(mx.size, MEMBRANE, np.int8), kind[wal]])
+    rb = np.concatenate([rbc[lat], mr, rbc[wal]])
+    idx = (lat.size + np.arange(mx.size)).astype(np.int64)
+    rings = Rings(idx, (np.arange(n_pitch + 1) * n_m).astype(np.int64))
+    u = np.zeros(x.size)
+    if initial == "poiseuille":
+        fl = kd <= MEMBRANE
+        u[fl] = poiseuille(y[fl], D, cfg.fluid.inlet_velocity)
+    elif initial != "rest":
+        raise ValueError(f"unknown initial state {initial!r}; allowed: rest, poiseuille")
+    out = State.from_arrays(x, y, kd, u=u, rbc=rb, rings=rings)
+    n_reverted = _relax_packing(out, geo, g.rbc_packing_iterations, xs, ys, d_rbc)
+    info = RBCScene(hct=float(hct), d_rbc=d_rbc, n_pitch=int(n_pitch), h0=h0, area0=a0,
+                    clearance_inner=min(clear_in) if carving == "area" else clear, clearance_outer=clear_out,
+                    n_removed=int(drop.sum()), n_inner=n_inner_first, n_reverted=n_reverted)
+    log.info("periodic RBC channel: Hct %.3g, d_RBC %.4g um x %d, %d plasma + %d inner + %d membrane particles, "
+             "%d lattice particles removed (carving %s: clearance %.2f d0 inside, %.2f d0 outside)", hct, d_rbc * 1e6,
+             n_pitch, int((kd == PLASMA).sum()), int((kd == INNER).sum()), mx.size, info.n_removed, carving,
+             info.clearance_inner / d0, info.clearance_outer / d0)
+    return out, geo, info

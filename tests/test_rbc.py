@@ -1,0 +1,259 @@
+"""RBCs in the periodic channel: scene, spring coupling (Eq. 7), the two integrators, guards.
+
+Coarse cases (d0 = l0 = 0.5 µm, 38-node membrane relaxed with the continuum-equivalent
+constants k_l = 1e-7, k_b = 2.5e-10 N m, see benchmarks/compare_integrators.py) keep the
+file fast; the number-density statistics are checked at the paper's resolution too.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from hctsweep import membrane as mem
+from hctsweep import metrics, mps, neighbors
+from hctsweep.config import ConfigError, load_config
+from hctsweep.coupling import unwrapped_rings
+from hctsweep.errors import SimulationError, UserError
+from hctsweep.kernels import coupling as kc
+from hctsweep.scenes.rbc import periodic_rbc_channel, rbc_pitch, segment_distance
+from hctsweep.solver import Simulation
+from hctsweep.state import INNER, MEMBRANE, PLASMA
+
+SHAPE = Path(__file__).resolve().parents[1] / "results" / "shape" / "rbc_shape.nc"
+COARSE = ["geometry.spacing=0.5e-6", "membrane.n_particles=38", "membrane.rest_length=0.5e-6",
+          "membrane.k_l=1.0e-7", "membrane.k_b=2.5e-10"]
+
+
+def coarse(*extra):
+    return load_config(overrides=COARSE + list(extra))
+
+
+def number_density_ratio(st, geo):
+    nl = neighbors.build(st.x, st.y, 2.1 * geo.d0, periodic_x=True, x_min=geo.x_min, x_max=geo.x_max)
+    n0, _ = mps.lattice_constants(2.1)
+    return mps.number_density(nl, 2.1 * geo.d0)[st.fluid] / n0
+
+
+# --------------------------------------------------------------------------- scene
+@pytest.mark.parametrize("hct", [0.1, 0.245, 0.49])
+def test_initial_number_density_has_no_holes_or_overlaps(hct):
+    # measured (area carving, 100 smoothing passes): min 0.889-0.902, max 1.161-1.164 at the
+    # paper's resolution; the raw carved lattice reaches 0.43-2.0
+    if not SHAPE.exists():
+        pytest.skip("results/shape/rbc_shape.nc missing (run hctsweep shape)")
+    cfg = load_config()
+    st, geo, info = periodic_rbc_channel(cfg, hct, n_pitch=2, shape_path=SHAPE)
+    r = number_density_ratio(st, geo)
+    assert 0.85 < r.min() and r.max() < 1.2, (r.min(), r.max())
+    # the particle count is the lattice's, and each RBC holds the particles its area needs
+    assert st.fluid.sum() == round(geo.length / geo.dx) * geo.ny
+    n_inner = np.bincount(st.rbc[st.kind == INNER])
+    target = info.area0 / (geo.dx * geo.d0) - 0.5 * cfg.membrane.n_particles
+    assert np.all(np.abs(n_inner - target) <= 1.0)
+    assert st.rings.n_rings == 2 and np.all(st.kind[st.rings.idx] == MEMBRANE)
+    # nothing sits on a membrane: every fluid particle keeps > 0.3 d0 from the polyline
+    xm, ym = unwrapped_rings(st.x, st.y, st.rings, geo.length)
+    other = (st.kind == PLASMA) | (st.kind == INNER)
+    for r_ in range(2):
+        a, b = st.rings.ptr[r_], st.rings.ptr[r_ + 1]
+        dx = st.x[other] - xm[a]
+        dx -= geo.length * np.floor(dx / geo.length + 0.5)
+        d = segment_distance(dx + xm[a], st.y[other], xm[a:b], ym[a:b])
+        assert d.min() > 0.3 * geo.d0
+
+
+def test_coarse_initial_number_density():
+    # measured: 0.909-0.962 / 1.07-1.19 at d0 = 0.5 µm
+    for hct in (0.245, 0.49):
+        st, geo, _ = periodic_rbc_channel(coarse(), hct)
+        r = number_density_ratio(st, geo)
+        assert 0.85 < r.min() and r.max() < 1.25
+
+
+def test_pitch_and_refused_hematocrit():
+    cfg = load_config()
+    assert rbc_pitch(cfg, 0.10) == pytest.approx(22.0e-6, rel=0.01)
+    assert rbc_pitch(cfg, 0.49) == pytest.approx(4.49e-6, rel=0.01)
+    with pytest.raises(UserError, match=r"largest Hct this geometry holds is 0\.\d+"):
+        periodic_rbc_channel(coarse(), 0.7)
+    with pytest.raises(UserError, match="hct"):
+        rbc_pitch(cfg, 1.2)
+
+
+def test_state_keeps_ring_topology_consistent():
+    st, _, _ = periodic_rbc_channel(coarse(), 0.3, n_pitch=2)
+    xy = np.column_stack([st.x[st.rings.idx], st.y[st.rings.idx]])
+    order = np.random.default_rng(1).permutation(st.n)
+    st.permute(order)
+    np.testing.assert_array_equal(np.column_stack([st.x[st.rings.idx], st.y[st.rings.idx]]), xy)
+    keep = np.ones(st.n, bool)
+    keep[np.flatnonzero(st.kind == PLASMA)[:10]] = False
+    st.keep(keep)
+    np.testing.assert_array_equal(np.column_stack([st.x[st.rings.idx], st.y[st.rings.idx]]), xy)
+    drop_part = np.ones(st.n, bool)
+    drop_part[st.rings.idx[3]] = False
+    with pytest.raises(ValueError, match="ring 0"):
+        st.copy().keep(drop_part)
+
+
+# ------------------------------------------------------------------ stiffness / solve
+def _ring(n=24, seed=0, stretch=1.04):
+    rng = np.random.default_rng(seed)
+    x, y = mem.circle(n, 3e-6, 0.0)
+    x = x * stretch + rng.normal(0, 0.003e-6, n)
+    y = y * stretch + rng.normal(0, 0.003e-6, n)
+    l0 = float(np.mean(np.hypot(np.roll(x, -1) - x, np.roll(y, -1) - y))) / stretch
+    return x, y, l0
+
+
+def _band_matrix(band, n):
+    K = np.zeros((2 * n, 2 * n))
+    for a in range(n):
+        for o in range(kc.BAND_OFFSETS):
+            b = (a + o - 2) % n
+            K[2 * a:2 * a + 2, 2 * b:2 * b + 2] += band[a, o]
+    return K
+
+
+def test_gauss_newton_stiffness_is_the_hessian_where_it_should_be():
+    # stretch springs all under tension: the Gauss-Newton stiffness is the exact Hessian of E_l
+    x, y, l0 = _ring()
+    n = x.size
+    ptr = np.array([0, n], np.int64)
+    band = np.empty((n, kc.BAND_OFFSETS, 2, 2))
+    kc.gauss_newton_band(x, y, ptr, l0, 5e-8, 0.0, 1.0, band)
+    K = _band_matrix(band, n)
+    rings = mem.single_ring(n)
+    h = 1e-4 * l0
+    H = np.zeros_like(K)
+    for c in range(2 * n):
+        xp, yp, xm_, ym_ = x.copy(), y.copy(), x.copy(), y.copy()
+        (xp if c % 2 == 0 else yp)[c // 2] += h
+        (xm_ if c % 2 == 0 else ym_)[c // 2] -= h
+        _, fxp, fyp = mem.stretch_energy_forces(xp, yp, rings, l0, 5e-8)
+        _, fxm, fym = mem.stretch_energy_forces(xm_, ym_, rings, l0, 5e-8)
+        H[:, c] = -np.column_stack([fxp - fxm, fyp - fym]).ravel() / (2 * h)
+    np.testing.assert_allclose(K, H, atol=1e-6 * np.abs(H).max())
+    # with bending: symmetric positive semi-definite, rigid translations in its null space
+    kc.gauss_newton_band(x, y, ptr, l0, 5e-8, 5e-10, 1.0, band)
+    K = _band_matrix(band, n)
+    np.testing.assert_allclose(K, K.T, atol=1e-9 * np.abs(K).max())
+    assert np.linalg.eigvalsh(K).min() > -1e-9 * np.abs(K).max()
+    np.testing.assert_allclose(K @ np.tile([1.0, 0.0], n), 0.0, atol=1e-9 * np.abs(K).max())
+
+
+def test_coupled_pcg_matches_a_direct_solve():
+    st, geo, _ = periodic_rbc_channel(coarse(), 0.3, n_pitch=2)
+    sim = Simulation(coarse(), st, geo, drive="body_force")
+    sim.step(2.5e-6)  # builds the stiffness at the current positions
+    memc = sim.membrane
+    m = int(st.fluid.sum())
+    rng = np.random.default_rng(3)
+    A = sp.random(m, m, density=4.0 / m, random_state=4)
+    A = (A + A.T) * 0.5
+    A = sp.csr_matrix(A + sp.diags(np.asarray(abs(A).sum(axis=1)).ravel() + 1.0))
+    A.sort_indices()
+    unk = np.flatnonzero(st.fluid)
+    ru, rv = rng.normal(size=m), rng.normal(size=m)
+    dt = 2.5e-6
+    memc.accelerations(st)
+    uu, vv, info = memc.solve_coupled(A, unk, ru, rv, dt, np.zeros(m), np.zeros(m))
+    # assemble the same operator densely-by-blocks and solve directly
+    mrow = memc._mrow
+    n = mrow.size
+    K = np.zeros((2 * n, 2 * n))
+    for r in range(memc.rings.n_rings):
+        a, b = memc._local_ptr[r], memc._local_ptr[r + 1]
+        Kr = _band_matrix(memc._band[a:b], b - a)
+        g = memc._gvec[a:b].ravel()
+        K[2 * a:2 * b, 2 * a:2 * b] = Kr + memc._crank[r] * np.outer(g, g)
+    rows = np.column_stack([mrow, m + mrow]).ravel()  # local dof 2a + c -> global row c m + mrow[a]
+    P = sp.csr_matrix((np.ones(2 * n), (rows, np.arange(2 * n))), shape=(2 * m, 2 * n))
+    M = sp.block_diag([A, A]) + P @ sp.csr_matrix(K) @ P.T
+    ref = spla.spsolve(M.tocsc(), np.concatenate([ru, rv]))
+    np.testing.assert_allclose(np.concatenate([uu, vv]), ref, rtol=0, atol=1e-6 * np.abs(ref).max())
+    assert info["iterations"] < 200
+
+
+# ------------------------------------------------------------------ momentum balance
+def test_spring_forces_are_internal_and_a_stretched_rbc_relaxes():
+    # the equilibrium pressure of numerics.initial_pressure is for relaxed shapes (see solver.py)
+    cfg = coarse("numerics.initial_pressure=zero")
+    st, geo, info = periodic_rbc_channel(cfg, 0.245)
+    # stretch the membrane by 3 % about its centroid (inner fluid untouched)
+    xm, ym = unwrapped_rings(st.x, st.y, st.rings, geo.length)
+    m0 = metrics.rbc_measures(st, info.h0, geo.length)
+    cx, cy = m0["xc"][0], m0["yc"][0]
+    st.x[st.rings.idx] = np.mod(cx + 1.03 * (xm - cx), geo.length)
+    st.y[st.rings.idx] = cy + 1.03 * (ym - cy)
+    sim = Simulation(cfg, st, geo, drive="body_force", body_force=0.0)
+    ax, ay, _ = sim.membrane.accelerations(st)
+    f = sim.membrane.mass * np.array([ax.sum(), ay.sum()])
+    scale = sim.membrane.mass * np.abs(ax).max()
+    assert np.all(np.abs(f) < 1e-9 * scale), "spring forces must sum to zero (internal forces)"
+    torque = sim.membrane.mass * ((st.x - cx) * ay - (st.y - cy) * ax).sum()
+    assert abs(torque) < 1e-9 * scale * 1e-5
+    strain0 = np.abs(sim.membrane.measures(st)[0]).mean()
+    assert strain0 == pytest.approx(0.03, abs=0.003)
+    for _ in range(10):
+        sim.step(2.5e-6)
+    strain1 = np.abs(sim.membrane.measures(st)[0]).mean()
+    assert strain1 < 0.05 * strain0, (strain0, strain1)  # measured 0.03 -> 2e-5
+    # internal forces do not move the RBC: its centroid stays where it was (measured 0.004 d0)
+    m = metrics.rbc_measures(st, info.h0, geo.length)
+    dx = (m["xc"][0] - cx + 0.5 * geo.length) % geo.length - 0.5 * geo.length
+    assert np.hypot(dx, m["yc"][0] - cy) < 0.05 * geo.d0
+
+
+# ---------------------------------------------------------------- integrators/guards
+def test_implicit_is_stable_at_2p5us_where_explicit_springs_blow_up():
+    dt = 2.5e-6
+    st, geo, _ = periodic_rbc_channel(coarse(), 0.245)
+    sim = Simulation(coarse(), st, geo, drive="flow_rate")
+    for _ in range(40):
+        sim.step(dt)
+    strain, _, _, drift = sim.membrane.measures(st)
+    assert np.abs(strain).max() < 0.01 and abs(drift[0]) < 0.01
+    # explicit springs (with the implicit viscosity, so that only the springs are explicit)
+    cfg = coarse("numerics.integrator=explicit")
+    st, geo, _ = periodic_rbc_channel(cfg, 0.245)
+    sim = Simulation(cfg, st, geo, drive="flow_rate")
+    assert sim.choose_dt()[1] == "springs" and sim.choose_dt()[0] < 2e-8
+    with pytest.raises(SimulationError, match=r"step \d+, t = .* s: membrane (strain|bending angle) .* of RBC 0 at"):
+        for _ in range(40):
+            sim.step(dt)
+
+
+def test_area_guard_names_the_rbc():
+    cfg = coarse("numerics.guard_area_drift=1e-6", "membrane.k_area=0")
+    st, geo, _ = periodic_rbc_channel(cfg, 0.245)
+    sim = Simulation(cfg, st, geo, drive="flow_rate")
+    with pytest.raises(SimulationError, match=r"step 1, t = .* s: area of RBC 0 drifted by .*numerics.guard_area_drift"):
+        for _ in range(20):
+            sim.step(2.5e-6)
+
+
+def test_implicit_integrator_needs_implicit_viscosity():
+    cfg = coarse("numerics.viscosity=explicit")
+    st, geo, _ = periodic_rbc_channel(cfg, 0.245)
+    with pytest.raises(ConfigError, match="numerics.integrator"):
+        Simulation(cfg, st, geo, drive="flow_rate")
+
+
+def test_area_is_conserved_over_a_short_run():
+    # 0.02 T0 of flow from rest at dt = 2.5 µs; measured drift < 1e-5 with the area term,
+    # -1.8 % (0.016 T0) without it (numerics in coupling.py's docstring)
+    cfg = coarse()
+    st, geo, info = periodic_rbc_channel(cfg, 0.245)
+    sim = Simulation(cfg, st, geo, drive="flow_rate")
+    for _ in range(65):
+        sim.step(2.5e-6)
+    m = metrics.rbc_measures(st, info.h0, geo.length)
+    assert abs(m["area"][0] / info.area0 - 1.0) < 0.01
+    assert m["eps"][0] > 0.01  # the RBC did deform
+    assert m["u"][0] == pytest.approx(cfg.fluid.inlet_velocity, rel=0.3)
