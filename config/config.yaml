@@ -81,4 +81,4 @@ output:  # What a run writes, and how often.
   log_interval: 10.0  # wall-clock seconds between progress lines in the log [s]
 
 workflow:  # Choices of the Snakemake workflow (which scenes its rules run).
-  plasma_scene: plasma  # scene of the plasma run: plasma (the paper's open channel) or plasma-periodic (periodic, fixed flow rate)
+  plasma_scene: plasma-periodic  # scene of the plasma run: plasma-periodic (periodic, fixed flow rate; the validated default) or plasma (the paper's open channel: inflow/outflow still unstable, see README)

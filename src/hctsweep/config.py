@@ -181,7 +181,7 @@ class Output:
 class Workflow:
     """Choices of the Snakemake workflow (which scenes its rules run)."""
 
-    plasma_scene: str = param("plasma", "", "scene of the plasma run: plasma (the paper's open channel) or plasma-periodic (periodic, fixed flow rate)",
+    plasma_scene: str = param("plasma-periodic", "", "scene of the plasma run: plasma-periodic (periodic, fixed flow rate; the validated default) or plasma (the paper's open channel: inflow/outflow still unstable, see README)",
                               choices=("plasma", "plasma-periodic"))
 
 

@@ -18,7 +18,7 @@ validate(config, schema="../schemas/config.schema.yaml")
 RESULTS = "results"
 LOGS = "logs"
 VERSION = hctsweep.__version__
-# the plasma run: the paper's open channel, or the periodic channel (`--config plasma_scene=...`)
+# the plasma run: workflow.plasma_scene (periodic channel by default; the open channel is not yet stable)
 PLASMA_SCENE = config["workflow"]["plasma_scene"]
 
 

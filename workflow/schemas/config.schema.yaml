@@ -438,6 +438,6 @@ properties:
         enum:
         - plasma
         - plasma-periodic
-        default: plasma
-        description: 'scene of the plasma run: plasma (the paper''s open channel) or plasma-periodic (periodic,
-          fixed flow rate)'
+        default: plasma-periodic
+        description: 'scene of the plasma run: plasma-periodic (periodic, fixed flow rate; the validated
+          default) or plasma (the paper''s open channel: inflow/outflow still unstable, see README)'
