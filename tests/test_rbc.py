@@ -44,10 +44,9 @@ def number_density_ratio(st, geo):
 def test_initial_number_density_has_no_holes_or_overlaps(hct):
     # measured (area carving, 100 smoothing passes): min 0.889-0.902, max 1.161-1.164 at the
     # paper's resolution; the raw carved lattice reaches 0.43-2.0
-    if not SHAPE.exists():
-        pytest.skip("results/shape/rbc_shape.nc missing (run hctsweep shape)")
+    # the workflow's rest-shape file when present, else the same shape relaxed here (L-BFGS)
     cfg = load_config()
-    st, geo, info = periodic_rbc_channel(cfg, hct, n_pitch=2, shape_path=SHAPE)
+    st, geo, info = periodic_rbc_channel(cfg, hct, n_pitch=2, shape_path=SHAPE if SHAPE.exists() else None)
     r = number_density_ratio(st, geo)
     assert 0.85 < r.min() and r.max() < 1.2, (r.min(), r.max())
     # the particle count is the lattice's, and each RBC holds the particles its area needs
