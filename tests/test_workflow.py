@@ -39,3 +39,10 @@ def test_every_rule_has_a_log(root):
         text = smk.read_text()
         n_rules = text.count("\nrule ") + text.startswith("rule ")
         assert text.count("    log:") >= n_rules, f"{smk.name}: a rule without log:"
+
+
+def test_cli_scene_names_match_the_registry():
+    from hctsweep.cli import SCENE_NAMES
+    from hctsweep.run import SCENES
+
+    assert set(SCENE_NAMES) == set(SCENES)

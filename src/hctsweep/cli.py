@@ -19,6 +19,9 @@ from .errors import UserError
 
 log = logging.getLogger("hctsweep")
 
+#: the scenes of `hctsweep run` (hctsweep.run.SCENES; listed here so that --help stays fast)
+SCENE_NAMES = ("plasma", "plasma-periodic")
+
 
 def _add_config_args(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("configuration")
@@ -166,12 +169,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="dynamics: Eq. 9 (paper); minimize: L-BFGS (faster); default: shape.method")
     s.set_defaults(func=cmd_shape)
 
-    from .run import SCENES
-
     s = sub.add_parser("run", help="run a flow scene and write its dataset",
                        description="Run a scene (plasma: the paper's channel without RBCs; plasma-periodic: "
                                    "periodic channel at fixed flow rate) and write the run dataset (netCDF).")
-    s.add_argument("scene", choices=sorted(SCENES), help="scene name")
+    s.add_argument("scene", choices=SCENE_NAMES, help="scene name")
     _add_config_args(s)
     _add_threads(s)
     s.add_argument("--out", required=True, metavar="NC", help="output netCDF file")
