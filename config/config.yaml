@@ -17,7 +17,7 @@ fluid:  # Plasma and RBC inner fluid (Sec. 2.2).
   density: 1.0e+3  # density rho of plasma and inner fluid [kg m-3]
   viscosity: 1.0e-3  # dynamic viscosity mu of plasma [Pa s]
   inner_viscosity_ratio: 1.0  # inner-fluid viscosity / plasma viscosity (paper gives no value) [1]
-  inlet_profile: uniform  # inlet velocity profile of the open channel: uniform (paper) or poiseuille (same flux, no corner singularity)
+  inlet_profile: poiseuille  # inlet velocity profile of the open channel: poiseuille (same flux; the default: the paper's uniform profile blows up at the inlet corners within 0.04 T0, see README) or uniform (paper)
   inlet_velocity: 1.1e-2  # uniform inlet velocity u0 (also the mean velocity of the periodic scene) [m s-1]
 
 membrane:  # RBC membrane spring network (Eqs. 1-4, Appendix).
@@ -58,7 +58,8 @@ mps:  # MPS operators (Koshizuka-Oka; Eqs. 5-6).
 numerics:  # Solver and time-step choices (named, so the benchmark can sweep them).
   ppe_solver: amg  # pressure Poisson solver: amg (pyamg Ruge-Stueben AMG as the preconditioner of CG), cg (Jacobi-CG), direct (sparse LU)
   ppe_source: mixed  # source term of the pressure Poisson equation: density (Koshizuka-Oka, (n* - n0)/n0) or mixed (velocity divergence plus alpha x density error)
-  gradient: min  # pressure gradient of Eq. 5: difference (p_j - p_i) or min (p_j - min p, the usual stability variant; needed with RBCs: with difference, fluid particles are drawn into the membranes)
+  gradient: corrected  # pressure gradient of Eq. 5: corrected (difference form renormalised by the inverse moment matrix, exact for linear fields, the PPE divergence renormalised alike, the min variant within re of RBC membranes; needed by the open channel), difference (p_j - p_i) or min (p_j - min p, the usual stability variant; with difference, fluid particles are drawn into RBC membranes)
+  shift: 0.1  # particle shifting of the interior plasma and inner fluid: dr = -shift * C * d0^2 grad n / n0 per step, C = max|u| dt / d0, at most 0.2 d0 (0: off; keeps particles from pairing in shear) [1]
   ppe_rtol: 1.0e-6  # relative residual tolerance of the pressure solve (of the increment: 1e-6 and 1e-8 give the same Δp to 4 digits) [1]
   amg_reuse: 10  # steps an AMG hierarchy is reused before it is rebuilt [1]
   viscosity: implicit  # viscous term: explicit (paper) or implicit (SPD solve)

@@ -2,13 +2,17 @@
 
 Common particle-method practice (DESIGN.md §4; cf. the in/outflow buffers of SPHinXsys):
 
-- Inflow buffer, x < 0: particles move with the prescribed uniform velocity (u0, 0); they
-  are pressure unknowns but their velocity is not corrected.  A buffer particle that
-  crosses x = 0 becomes interior fluid.  New columns are spawned upstream so that the
-  buffer always holds at least ``n_buffer`` columns.
+- Inflow buffer, x < 0: particles move with the prescribed inlet velocity (u(y), 0); they
+  are pressure unknowns (solved for like the walls) but their velocity is not corrected.
+  Its pressure is the linear continuation of the interior one (set by the solver).  A
+  buffer particle that crosses x = 0 becomes interior fluid.  New columns are spawned
+  upstream so that the buffer always holds at least ``n_buffer`` columns.
 - Outflow buffer, x >= L: an interior particle that crosses x = L joins it; its pressure is
-  held at 0 (Dirichlet outlet) and its velocity frozen (v set to 0); it is deleted once it
-  is ``n_buffer`` spacings past L.
+  held at 0 (Dirichlet outlet) and its velocity is extrapolated from the interior with zero
+  x-gradient (:meth:`OpenBoundaries.impose_outflow`: the row profile of the last
+  ``OUTFLOW_SAMPLE`` interior columns, v = 0), so the buffer follows the interior instead
+  of keeping the velocity a particle had when it crossed x = L; it is deleted once it is
+  ``n_buffer`` spacings past L.
 
 Particles are spawned and deleted when :func:`update` is called with ``topology=True``
 (the solver does so at steps where the pressure hierarchy is rebuilt anyway), so that the
@@ -25,7 +29,10 @@ import numpy as np
 
 from .state import INFLOW, INTERIOR, OUTFLOW, PLASMA, State
 
-__all__ = ["OpenBoundaries"]
+__all__ = ["OpenBoundaries", "OUTFLOW_SAMPLE"]
+
+#: interior columns (in d0, upstream of x = L) whose row profile the outflow buffer takes
+OUTFLOW_SAMPLE = 3.0
 
 
 @dataclass
@@ -59,6 +66,30 @@ class OpenBoundaries:
         m = (s.zone == INFLOW) & s.fluid
         s.u[m] = self.inlet_u(s.y[m])
         s.v[m] = 0.0
+
+    def impose_outflow(self, s: State) -> None:
+        """Outflow-buffer particles take the velocity of the last interior columns (zero x-gradient).
+
+        Interior fluid within ``OUTFLOW_SAMPLE`` spacings upstream of x = L is binned by y
+        into the lattice rows; each buffer particle gets the row means, linearly
+        interpolated at its y (u = 0 on the plates), and v = 0.
+        """
+        fl = s.fluid
+        buf = fl & (s.zone == OUTFLOW)
+        if not buf.any():
+            return
+        src = fl & (s.zone == INTERIOR) & (s.x >= self.length - OUTFLOW_SAMPLE * self.d0) & (s.x < self.length)
+        ny = self.rows_y.shape[0]
+        k = np.clip((s.y[src] / self.d0).astype(np.int64), 0, ny - 1)
+        cnt = np.bincount(k, minlength=ny)
+        ok = cnt > 0
+        if not ok.any():
+            return
+        um = np.bincount(k, s.u[src], ny)[ok] / cnt[ok]
+        yc = np.concatenate([[0.0], self.rows_y[ok], [self.gap]])
+        um = np.concatenate([[0.0], um, [0.0]])
+        s.u[buf] = np.interp(s.y[buf], yc, um)
+        s.v[buf] = 0.0
 
     def update(self, s: State, dt: float, topology: bool) -> tuple[int, int, bool]:
         """Zone transitions after a step of length dt.
@@ -107,6 +138,7 @@ class OpenBoundaries:
         new = State.from_arrays(np.array(xs), y, np.full(n, PLASMA, np.int8), u=self.inlet_u(y),
                                 zone=np.full(n, INFLOW, np.int8))
         # the incremental pressure step needs a pressure on new particles: the buffer's mean
+        # (the solver resets the buffer's pressure every step anyway)
         buf = (s.zone == INFLOW) & s.fluid
         if buf.any():
             new.p[:] = s.p[buf].mean()

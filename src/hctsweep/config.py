@@ -76,7 +76,7 @@ class Fluid:
     density: float = param(1.0e3, "kg m-3", "density rho of plasma and inner fluid", gt=0.0)
     viscosity: float = param(1.0e-3, "Pa s", "dynamic viscosity mu of plasma", gt=0.0)
     inner_viscosity_ratio: float = param(1.0, "1", "inner-fluid viscosity / plasma viscosity (paper gives no value)", gt=0.0)
-    inlet_profile: str = param("uniform", "", "inlet velocity profile of the open channel: uniform (paper) or poiseuille (same flux, no corner singularity)",
+    inlet_profile: str = param("poiseuille", "", "inlet velocity profile of the open channel: poiseuille (same flux; the default: the paper's uniform profile blows up at the inlet corners within 0.04 T0, see README) or uniform (paper)",
                                choices=("uniform", "poiseuille"))
     inlet_velocity: float = param(1.1e-2, "m s-1", "uniform inlet velocity u0 (also the mean velocity of the periodic scene)", gt=0.0)
 
@@ -146,8 +146,9 @@ class Numerics:
                             choices=("amg", "cg", "direct"))
     ppe_source: str = param("mixed", "", "source term of the pressure Poisson equation: density (Koshizuka-Oka, (n* - n0)/n0) or mixed (velocity divergence plus alpha x density error)",
                             choices=("density", "mixed"))
-    gradient: str = param("min", "", "pressure gradient of Eq. 5: difference (p_j - p_i) or min (p_j - min p, the usual stability variant; needed with RBCs: with difference, fluid particles are drawn into the membranes)",
-                          choices=("difference", "min"))
+    gradient: str = param("corrected", "", "pressure gradient of Eq. 5: corrected (difference form renormalised by the inverse moment matrix, exact for linear fields, the PPE divergence renormalised alike, the min variant within re of RBC membranes; needed by the open channel), difference (p_j - p_i) or min (p_j - min p, the usual stability variant; with difference, fluid particles are drawn into RBC membranes)",
+                          choices=("corrected", "difference", "min"))
+    shift: float = param(0.1, "1", "particle shifting of the interior plasma and inner fluid: dr = -shift * C * d0^2 grad n / n0 per step, C = max|u| dt / d0, at most 0.2 d0 (0: off; keeps particles from pairing in shear)", ge=0.0, le=2.0)
     ppe_rtol: float = param(1.0e-6, "1", "relative residual tolerance of the pressure solve (of the increment: 1e-6 and 1e-8 give the same Δp to 4 digits)", gt=0.0, lt=1.0)
     amg_reuse: int = param(10, "1", "steps an AMG hierarchy is reused before it is rebuilt", ge=1)
     viscosity: str = param("implicit", "", "viscous term: explicit (paper) or implicit (SPD solve)", choices=("explicit", "implicit"))

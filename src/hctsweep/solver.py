@@ -5,15 +5,33 @@ here), readable as a recipe in :meth:`Simulation.step`:
 
 1. time step: dt = min(cfl d0 / max|u|, dt_max [, visc_safety d0²/nu if explicit]);
 2. neighbour list at the positions r^n;
-3. viscous (and body-force) predictor u*: explicit ``u + dt nu lap u`` (the paper's scheme)
-   or implicit ``(I - dt nu lap) u* = u + dt g`` (SPD solve); inflow/outflow-buffer
-   particles keep their prescribed velocity;
+3. viscous (and body-force) predictor u* with the pressure gradient of step n: explicit
+   ``u + dt (nu lap u - grad p^n / rho)`` (the paper's scheme) or implicit
+   ``(I - dt nu lap) u* = u + dt (g - grad p^n / rho)`` (SPD solve); inflow/outflow-buffer
+   particles keep their prescribed velocity (inflow profile; outflow: the row profile of
+   the last interior columns);
 4. predicted positions r* = r + dt u*, a neighbour list there, number density n*;
-5. pressure Poisson equation at r* (source: density or mixed), Dirichlet p = 0 in the
-   outflow buffer; solved by the named PPE solver with warm start and hierarchy reuse;
-6. correction u^{n+1} = u* - dt/rho grad p (Eq. 5, minimum-pressure variant),
-   r^{n+1} = r* + dt (u^{n+1} - u*);
+5. pressure Poisson equation at r* for the increment dp = p^{n+1} - p^n (source: density
+   or mixed; the inflow buffer is an unknown, without density source), Dirichlet p = 0
+   in the outflow buffer; solved by the named PPE solver with warm start and hierarchy
+   reuse;
+6. correction u^{n+1} = u* - dt/rho grad dp, r^{n+1} = r* + dt (u^{n+1} - u*); the pressure
+   carried to r^{n+1} (channel-scale gradient, open channel only; the inflow buffer takes
+   the linear continuation of the interior pressure; see ``Simulation._transport_pressure``);
+   particle shifting of the interior plasma and inner fluid away from membranes
+   (``numerics.shift``, ``Simulation._shift``);
 7. open boundaries: zone changes, spawning and deletion (batched with hierarchy rebuilds).
+
+Gradients (steps 3, 6) and the divergence of the mixed source (step 5) follow
+``numerics.gradient``: ``corrected`` renormalises Eq. 5 and the divergence by the inverse
+moment matrix (exact for linear fields on any particle arrangement,
+:mod:`hctsweep.kernels.corrected`); ``difference`` and ``min`` are Eq. 5 as printed and its
+minimum-pressure variant, with the plain divergence.  The open channel needs
+``corrected``: with the plain operators, lattice rows sliding in shear give a coherent
+error (the divergence of plane Poiseuille flow is +-1e-3 u0/d0 everywhere in the channel,
+in phase), which the Dirichlet outlet turns into flow-rate swings of +-10-20 % along the
+channel (measured at d0 = 0.5 um, t/T0 = 0.4-0.6: flow-rate std 9 % and Δp std 4.6 Pa with
+``difference`` or ``min``, 0.7 % and 0.34 Pa with ``corrected``).
 
 RBC membranes (:mod:`hctsweep.coupling`, only when the state has rings): in step 3 the
 membrane particles also get the spring force of Eq. 4 (plus the optional area term) as the
@@ -47,9 +65,10 @@ from .boundaries import OpenBoundaries
 from .config import Config
 from .coupling import MembraneCoupling
 from .errors import SimulationError
+from .kernels import corrected as _corr
 from .kernels import walls as _walls
 from .pressure import PressureSolver, assemble_ppe, laplacian_coefficient
-from .state import DUMMY, INTERIOR, INFLOW, OUTFLOW, WALL, State
+from .state import DUMMY, INNER, INTERIOR, INFLOW, MEMBRANE, OUTFLOW, WALL, State
 from .viscosity import (WALL_KINDS, ViscousSolver, assemble_viscous, explicit_viscous_acceleration, explicit_viscous_dt_limit,
                         viscous_boundary_rhs)
 
@@ -67,6 +86,29 @@ class StepInfo:
     ppe_iterations: int
     visc_iterations: int
     body_force: float  # acceleration along x (m/s²)
+
+
+def _bool_mask(mask) -> np.ndarray:
+    return np.ascontiguousarray(mask, dtype=bool).view(np.uint8)
+
+
+def corrected_gradient(nl, phi, re, n0, mask) -> tuple[np.ndarray, np.ndarray]:
+    """Renormalised Eq. 5 gradient (exact for linear fields; :mod:`hctsweep.kernels.corrected`)."""
+    n = nl.ptr.shape[0] - 1
+    gx, gy = np.empty(n), np.empty(n)
+    _corr.corrected_gradient(nl.ptr, nl.idx, nl.dx, nl.dy, nl.r, np.ascontiguousarray(phi, dtype=np.float64),
+                             float(re), float(n0), True, _bool_mask(mask), gx, gy)
+    return gx, gy
+
+
+def corrected_divergence(nl, u, v, re, n0, mask) -> np.ndarray:
+    """Renormalised MPS divergence (exact for linear fields; :mod:`hctsweep.kernels.corrected`)."""
+    n = nl.ptr.shape[0] - 1
+    out = np.empty(n)
+    _corr.corrected_divergence(nl.ptr, nl.idx, nl.dx, nl.dy, nl.r, np.ascontiguousarray(u, dtype=np.float64),
+                               np.ascontiguousarray(v, dtype=np.float64), float(re), float(n0), True,
+                               _bool_mask(mask), out)
+    return out
 
 
 class Simulation:
@@ -105,6 +147,8 @@ class Simulation:
         self._since_rebuild = 0
         self._force_rebuild = True
         self._role_cache = None
+        #: particle shifting coefficient (see _shift); numerics.shift
+        self.shift_coefficient = float(num.shift)
         # RBC membranes: spring forces (Eq. 4) as the external force of Eq. 7; None without RBCs
         self.membrane = MembraneCoupling.for_state(cfg, state, geo)
 
@@ -125,27 +169,35 @@ class Simulation:
     def _ppe_roles(self, nl) -> tuple[np.ndarray, np.ndarray]:
         """Who takes part in the pressure step: (kind with excluded particles as DUMMY, dirichlet mask).
 
-        Unknowns: interior fluid, and wall particles with an interior-fluid neighbour
-        within re (walls far from any fluid would form blocks without a boundary
-        condition).  Dirichlet p = 0: the outflow buffer and the walls past x = L.
-        Excluded (zero-flux, Neumann-like): dummies, the inflow buffer (its velocity is
-        prescribed, so the pressure increment has no condition to enforce there), walls
-        without fluid.  Excluded particles carry p = 0 and are left out of gradients.
+        Unknowns: interior fluid, the inflow buffer, and wall particles with an interior or
+        inflow-buffer neighbour within re (walls far from any fluid would form blocks
+        without a boundary condition).  The inflow buffer is solved for like the walls
+        (its velocity is prescribed and not corrected), so that the first interior columns
+        see a consistent Laplacian and gradient stencil, and a particle pushed back across
+        x = 0 (the corner of a uniform inlet) still has pressure neighbours; between
+        steps its pressure is the continuation of the interior one
+        (:meth:`_transport_pressure`).  Dirichlet p = 0: the
+        outflow buffer and the walls past x = L next to interior fluid.  Excluded
+        (zero-flux, Neumann-like): dummies, walls without fluid; they carry p = 0 and
+        are left out of gradients.
         """
         s = self.state
         fluid = s.fluid
         interior = fluid & (s.zone == INTERIOR)
         rows = np.repeat(np.arange(s.n), np.diff(nl.ptr))
-        near = np.bincount(rows, weights=(interior[nl.idx] & (nl.r < self.re_p)), minlength=s.n) > 0
+        close = nl.r < self.re_p
+        near = np.bincount(rows, weights=(interior[nl.idx] & close), minlength=s.n) > 0
         kind = s.kind.copy()
         wall = s.kind == WALL
         if self.geo.periodic:
             dirichlet = np.zeros(s.n, bool)
             kind[wall & ~near] = DUMMY
             return kind, dirichlet
+        inflow = fluid & (s.zone == INFLOW)
+        near_any = near | (np.bincount(rows, weights=(inflow[nl.idx] & close), minlength=s.n) > 0)
         out_wall = wall & (s.x >= self.geo.length)
         dirichlet = (fluid & (s.zone == OUTFLOW)) | (out_wall & near)
-        kind[(wall & ~near) | (fluid & (s.zone == INFLOW))] = DUMMY
+        kind[wall & ~near_any] = DUMMY
         return kind, dirichlet
 
     def _roles(self, nl, refresh: bool):
@@ -154,7 +206,7 @@ class Simulation:
         Between rebuilds the particle set and zones are fixed (see boundaries.py), so the
         roles change only through walls gaining or losing fluid neighbours, which the next
         rebuild picks up; keeping them fixed keeps the AMG hierarchy valid.  The gradient
-        sees PPE unknowns, Dirichlet particles and the inflow buffer.
+        sees PPE unknowns (the inflow buffer among them) and Dirichlet particles.
         """
         s = self.state
         if refresh or self._role_cache is None or self._role_cache[0].shape[0] != s.n:
@@ -162,6 +214,120 @@ class Simulation:
             grad = (kind_ppe != DUMMY) | (s.fluid & (s.zone == INFLOW))
             self._role_cache = (kind_ppe, dirichlet, grad)
         return self._role_cache
+
+    def _grad(self, nl, phi, mask) -> tuple[np.ndarray, np.ndarray]:
+        """The pressure gradient of ``numerics.gradient`` (corrected, difference or min).
+
+        ``corrected`` with RBCs: particles within re of a membrane particle (and the
+        membrane particles) take the minimum-pressure variant instead, whose repulsion keeps
+        fluid out of the membranes (the renormalised gradient, like the plain difference,
+        lets fluid particles be drawn into a membrane: measured blow-up at 0.39 ms in the
+        coarse periodic RBC channel, stable with min).
+        """
+        kind = self.cfg.numerics.gradient
+        if kind == "corrected":
+            gx, gy = corrected_gradient(nl, phi, self.re_n, self.n0_n, mask)
+            if self.membrane is not None:
+                near = self._near_membrane(nl)
+                if near.any():
+                    mx, my = mps.gradient(nl, phi, self.re_n, self.n0_n, min_variant=True, mask=mask)
+                    gx[near], gy[near] = mx[near], my[near]
+            return gx, gy
+        return mps.gradient(nl, phi, self.re_n, self.n0_n, min_variant=kind == "min", mask=mask)
+
+    def _near_membrane(self, nl) -> np.ndarray:
+        s = self.state
+        mem = s.kind == MEMBRANE
+        rows = np.repeat(np.arange(s.n), np.diff(nl.ptr))
+        near = np.bincount(rows, weights=(mem[nl.idx] & (nl.r < self.re_n)), minlength=s.n) > 0
+        return near | mem
+
+    def _div(self, nl, u, v, mask) -> np.ndarray:
+        """Divergence of the PPE source, renormalised together with the gradient."""
+        if self.cfg.numerics.gradient == "corrected":
+            return corrected_divergence(nl, u, v, self.re_n, self.n0_n, mask)
+        return mps.divergence(nl, u, v, self.re_n, self.n0_n, mask=mask)
+
+    def _shift(self, nl, xs, ys, un, vn, mobile, gpx, gpy, dt):
+        """Particle shifting of the particles ``mobile`` (``shift_coefficient`` beta).
+
+        dr_i = -beta C d0^2 grad n_i / n0, |dr_i| <= 0.2 d0, with C = max|u| dt / d0 the
+        Courant number of the step (so the shift per unit time does not depend on dt; Lind et
+        al. 2012 scale it the same way) and grad n_i the gradient of the
+        number density (walls and dummies complete the stencil at the plates, so a perfect
+        lattice is not moved); velocity and pressure are carried to the shifted position
+        to first order (renormalised velocity gradient, the pressure gradient of the
+        predictor).  Without it the scheme has no resistance to particle pairing: the
+        renormalised (and the plain difference) gradient of two particles at the same
+        pressure is zero whatever their distance, and the mixed source's density term
+        (alpha = 0.01) is far too weak; a periodic channel started from a lattice jittered
+        by 0.03 d0 clusters to 0.1 d0 pair distances and blows up within ~400 steps at
+        d0 = 0.5 um, and in the open channel the particles entering near the walls do the
+        same after t/T0 ~ 0.5.  beta C = 0.02 per step (beta = 0.1 at the default Courant
+        number 0.2) keeps the jittered channel ordered (nearest neighbour >= 0.97 d0) at no
+        cost in accuracy.
+        """
+        s = self.state
+        fl = s.fluid
+        umax = max(float(np.sqrt(un[fl] ** 2 + vn[fl] ** 2).max()) if fl.any() else 0.0,
+                   self.cfg.fluid.inlet_velocity)
+        courant = min(umax * dt / self.d0, 1.0)
+        sx, sy = np.empty(s.n), np.empty(s.n)
+        _corr.shift_displacement(nl.ptr, nl.idx, nl.dx, nl.dy, nl.r, self.re_n,
+                                 self.shift_coefficient * courant * self.d0**2 / self.n0_n, 0.2 * self.d0,
+                                 _bool_mask(mobile), sx, sy)
+        vm = s.kind != DUMMY
+        gux, guy = corrected_gradient(nl, un, self.re_n, self.n0_n, vm)
+        gvx, gvy = corrected_gradient(nl, vn, self.re_n, self.n0_n, vm)
+        un = un + gux * sx + guy * sy
+        vn = vn + gvx * sx + gvy * sy
+        s.p += self.rho * (gpx * sx + gpy * sy)
+        return xs + sx, ys + sy, un, vn
+
+    def _transport_pressure(self, xs) -> None:
+        """Move the channel-scale pressure gradient with the particles (open channel only).
+
+        The pressure is carried by the particles: p_i^n is the pressure at r_i^n, and the
+        next predictor needs it at r_i^{n+1}.  For the part of the pressure field that is
+        fixed in space (the channel's pressure drop) the incremental PPE would have to
+        produce dp = u.grad p dt every step of a steady flow, a standing source that piles
+        up against the Dirichlet outlet (p jumps there, the last columns accelerate and
+        detach).  Here that part is transported explicitly: p_i += G(x_i) (x_i^{n+1} - x_i^n)
+        with G the x-gradient of the interior pressure averaged over slabs of width D.
+        The gradient is taken at the channel scale on purpose: a particle-scale
+        (central-difference) gradient makes this a forward-Euler/central advection of every
+        pressure ripple, which is unconditionally unstable at wavelength 4 d0 (measured at
+        d0 = 0.25 um: a row-buckling packet seeded at the inlet grows ~x10 per 300 steps
+        while it travels with the centreline flow); ripples that move with the fluid should
+        not be transported anyway.
+        """
+        if self.bounds is None:
+            return
+        s, g = self.state, self.geo
+        inner = s.fluid & (s.zone == INTERIOR) & (s.x >= 0.0) & (s.x < g.length)
+        width = g.gap
+        nb = max(2, int(round(g.length / width)))
+        width = g.length / nb
+        b = np.clip((s.x[inner] / width).astype(np.int64), 0, nb - 1)
+        cnt = np.bincount(b, minlength=nb)
+        ok = cnt > 0
+        if ok.sum() < 2:
+            return
+        pm = np.bincount(b, s.p[inner], nb)[ok] / cnt[ok]
+        xc = ((np.arange(nb) + 0.5) * width)[ok]
+        gx = np.gradient(pm, xc)
+        move = s.fluid & (s.zone == INTERIOR)
+        s.p[move] += np.interp(s.x[move], xc, gx) * (xs - s.x)[move]
+        # the inflow buffer takes the linear continuation of the first slab's pressure: its
+        # particles are not corrected, so a pressure they carried (transported with the
+        # local gradient, or not at all) would drift away from the interior's (measured at
+        # d0 = 0.5 um: the slow near-wall buffer rows, ~400 steps in the buffer, drift by
+        # -9 ... +13 Pa until the entering fluid breaks up at the walls at t/T0 = 1.3;
+        # untransported, the whole channel's flow rate drifts by 2 %).  Its PPE increment is
+        # still used in the correction step, where it keeps the Laplacian and the gradient of
+        # the first interior columns consistent.
+        buf = s.fluid & (s.zone == INFLOW)
+        s.p[buf] = pm[0] + gx[0] * (xs[buf] - xc[0])
 
     def nu(self) -> np.ndarray:
         s = self.state
@@ -199,12 +365,11 @@ class Simulation:
         fl = s.fluid
         s.p[:] = 0.0
         for _ in range(self.cfg.numerics.initial_pressure_iterations):
-            gx, gy = mps.gradient(nl, s.p, self.re_n, self.n0_n, min_variant=self.cfg.numerics.gradient == "min",
-                                  mask=grad_mask)
+            gx, gy = self._grad(nl, s.p, grad_mask)
             rx, ry = ax - gx / self.rho, ay - gy / self.rho
             rx[~fl] = 0.0
             ry[~fl] = 0.0
-            div = mps.divergence(nl, rx, ry, self.re_n, self.n0_n, mask=mask)
+            div = self._div(nl, rx, ry, mask)
             A, b, unk = assemble_ppe(nl, kind_ppe, dirichlet, self.re_p, self.n0_p, self.lam_p, self.rho, 1.0,
                                      np.full(s.n, self.n0_p), div_u=div, alpha=0.0, source="mixed",
                                      pin_mean=self.geo.periodic)
@@ -227,6 +392,7 @@ class Simulation:
         rebuild = self._force_rebuild or self._since_rebuild >= cfg.numerics.amg_reuse
         if self.bounds is not None:
             self.bounds.impose_inflow(s)
+            self.bounds.impose_outflow(s)
         fluid = s.fluid
         mobile = fluid & (s.zone == INTERIOR)
         prescribed = fluid & (s.zone != INTERIOR)
@@ -242,8 +408,7 @@ class Simulation:
         #    (incremental pressure correction: the PPE then solves for dp = p^{n+1} - p^n,
         #    so that a steady state satisfies nu L u = grad p / rho - g exactly)
         solve_mask = s.kind != DUMMY
-        gpx, gpy = mps.gradient(nl, s.p, self.re_n, self.n0_n, min_variant=self.cfg.numerics.gradient == "min",
-                                mask=self._roles(nl, rebuild)[2])
+        gpx, gpy = self._grad(nl, s.p, self._roles(nl, rebuild)[2])
         gpx /= self.rho
         gpy /= self.rho
         nu = self.nu()
@@ -325,9 +490,14 @@ class Simulation:
         n_star = mps.number_density(nl2, self.re_n)
         div = None
         if cfg.numerics.ppe_source == "mixed":
-            div = mps.divergence(nl2, us, vs, self.re_n, self.n0_n, mask=solve_mask)
+            div = self._div(nl2, us, vs, solve_mask)
         kind_ppe, dirichlet, _ = self._roles(nl2, False)
         periodic = self.geo.periodic
+        if self.bounds is not None:
+            # no density-error source in the inflow buffer: its upstream end lacks neighbours
+            # (n* < n0 there by construction), and its particles are not moved by the correction
+            n_star = n_star.copy()
+            n_star[fluid & (s.zone == INFLOW)] = self.n0_n
         A, b, unk = assemble_ppe(nl2, kind_ppe, dirichlet, self.re_p, self.n0_p, self.lam_p, self.rho, dt, n_star,
                                  div_u=div, alpha=cfg.mps.relaxation, source=cfg.numerics.ppe_source,
                                  pin_mean=periodic)
@@ -349,18 +519,11 @@ class Simulation:
         s.p += dpa
         inactive = kind_ppe == DUMMY
         s.p[dirichlet | inactive] = 0.0
-        if self.bounds is not None:
-            # the inflow buffer takes the pressure of the first interior columns, so that the
-            # gradient near x = 0 sees a full stencil and entering particles bring a sensible p
-            inlet = fluid & (s.zone == INTERIOR) & (s.x < 2.0 * self.d0)
-            if inlet.any():
-                s.p[fluid & (s.zone == INFLOW)] = s.p[inlet].mean()
         dpa = s.p - p_old
         solve_mask = self._roles(nl2, False)[2]
 
         # 6. correction with the increment
-        gx, gy = mps.gradient(nl2, dpa, self.re_n, self.n0_n, min_variant=self.cfg.numerics.gradient == "min",
-                              mask=solve_mask)
+        gx, gy = self._grad(nl2, dpa, solve_mask)
         cu, cv = -dt / self.rho * gx, -dt / self.rho * gy
         if mem is not None and mem.implicit and cfg.numerics.membrane_correction == "filtered":
             mem.filter_correction(cu, cv)  # --- membrane: the springs resist the correction too
@@ -369,6 +532,12 @@ class Simulation:
         vn[mobile] += cv[mobile]
         xs[mobile] += dt * (un[mobile] - us[mobile])
         ys[mobile] += dt * (vn[mobile] - vs[mobile])
+        self._transport_pressure(xs)
+        if self.shift_coefficient > 0:
+            shifted = mobile & (s.kind <= INNER)
+            if self.membrane is not None:
+                shifted &= ~self._near_membrane(nl2)
+            xs, ys, un, vn = self._shift(nl2, xs, ys, un, vn, shifted, gpx, gpy, dt)
         if periodic:
             xs[mobile] = self.geo.x_min + np.mod(xs[mobile] - self.geo.x_min, self.geo.x_max - self.geo.x_min)
         s.x, s.y, s.u, s.v = xs, ys, un, vn

@@ -86,9 +86,10 @@ properties:
         enum:
         - uniform
         - poiseuille
-        default: uniform
-        description: 'inlet velocity profile of the open channel: uniform (paper) or poiseuille (same
-          flux, no corner singularity)'
+        default: poiseuille
+        description: 'inlet velocity profile of the open channel: poiseuille (same flux; the default:
+          the paper''s uniform profile blows up at the inlet corners within 0.04 T0, see README) or uniform
+          (paper)'
       inlet_velocity:
         type: number
         exclusiveMinimum: 0.0
@@ -304,11 +305,22 @@ properties:
       gradient:
         type: string
         enum:
+        - corrected
         - difference
         - min
-        default: min
-        description: 'pressure gradient of Eq. 5: difference (p_j - p_i) or min (p_j - min p, the usual
-          stability variant; needed with RBCs: with difference, fluid particles are drawn into the membranes)'
+        default: corrected
+        description: 'pressure gradient of Eq. 5: corrected (difference form renormalised by the inverse
+          moment matrix, exact for linear fields, the PPE divergence renormalised alike, the min variant
+          within re of RBC membranes; needed by the open channel), difference (p_j - p_i) or min (p_j
+          - min p, the usual stability variant; with difference, fluid particles are drawn into RBC membranes)'
+      shift:
+        type: number
+        minimum: 0.0
+        maximum: 2.0
+        default: 0.1
+        description: 'particle shifting of the interior plasma and inner fluid: dr = -shift * C * d0^2
+          grad n / n0 per step, C = max|u| dt / d0, at most 0.2 d0 (0: off; keeps particles from pairing
+          in shear) [1]'
       ppe_rtol:
         type: number
         exclusiveMinimum: 0.0

@@ -106,8 +106,13 @@ def _lattice(xc, yr):
 def open_channel(cfg: Config, *, initial: str = "poiseuille") -> tuple[State, ChannelGeometry]:
     """The paper's channel without RBCs: interior fluid, inflow and outflow buffers, walls.
 
-    ``initial``: ``poiseuille`` (the developed profile with mean u0; default) or ``rest``.
-    Inflow-buffer particles always move with the uniform inlet velocity u0.
+    ``initial``: ``poiseuille`` (the developed flow with mean u0: the parabolic profile and
+    its pressure p = 12 mu u0 (L - x)/D^2, continued linearly into the inflow buffer and
+    the walls, 0 from x = L on; default) or ``rest`` (u = 0, p = 0).  The solver's pressure
+    step is incremental, so from p = 0 the pressure field has to build up through the PPE
+    first (with the scheme before the open-boundary fixes the flow rate then swung by tens
+    of per cent along the channel); the consistent pair skips that start-up.  Inflow-buffer
+    particles move with the inlet velocity from the first step on.
     """
     geo = geometry(cfg, periodic=False)
     d0, L, u0 = geo.d0, geo.length, cfg.fluid.inlet_velocity
@@ -133,6 +138,10 @@ def open_channel(cfg: Config, *, initial: str = "poiseuille") -> tuple[State, Ch
                            np.full(xo.size, OUTFLOW, np.int8), np.zeros(xw.size, np.int8)])
     u = np.concatenate([ui, np.full(xb.size, u0), uo, np.zeros(xw.size)])
     st = State.from_arrays(x, y, kind, u=u, zone=zone)
+    if initial == "poiseuille":
+        grad = 12.0 * cfg.fluid.viscosity * u0 / geo.gap**2
+        has_p = st.kind <= WALL
+        st.p[has_p] = grad * np.maximum(L - st.x[has_p], 0.0)
     log.info("open channel: %d interior + %d inflow + %d outflow buffer fluid, %d wall, %d dummy particles "
              "(d0 = %.4g m, %d x %d lattice)", xi.size, xb.size, xo.size, int((kw == WALL).sum()),
              int((kw == DUMMY).sum()), d0, nx, geo.ny)
