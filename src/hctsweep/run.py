@@ -49,10 +49,13 @@ def _build_plasma_periodic(cfg: Config):
     return Simulation(cfg, st, geo, drive="flow_rate", body_force=12.0 * mu * u0 / (rho * D * D))
 
 
-#: scene name -> (builder, stops at steady state)
+#: scene name -> (builder, earliest steady stop in T0 or None for "runs to t_end")
+#: The open channel must first carry the fluid disturbed by the inlet through the middle
+#: third (measured at d0 = 0.5 µm: the 0.05-T0 window test fires at t/T0 = 0.1 with Δp
+#: -1.87 %, while the mean over t/T0 = 0.7-1.0 is -1.42 %); the periodic one is uniform.
 SCENES = {
-    "plasma": (_build_plasma, True),
-    "plasma-periodic": (_build_plasma_periodic, True),
+    "plasma": (_build_plasma, 0.5),
+    "plasma-periodic": (_build_plasma_periodic, 0.0),
 }
 
 
@@ -105,7 +108,8 @@ def run_scene(cfg: Config, scene: str, *, t_end: float | None = None) -> RunResu
     """Run ``scene`` to steady state or to ``t_end`` (in T0; default analysis.t_end)."""
     if scene not in SCENES:
         raise UserError(f"unknown scene {scene!r}; allowed: {', '.join(SCENES)}")
-    build, stops_when_steady = SCENES[scene]
+    build, steady_after = SCENES[scene]
+    stops_when_steady = steady_after is not None
     T0 = cfg.T0
     t_stop = (cfg.analysis.t_end if t_end is None else t_end) * T0
     out_dt = cfg.output.output_interval * T0
@@ -135,7 +139,7 @@ def run_scene(cfg: Config, scene: str, *, t_end: float | None = None) -> RunResu
             if s.t >= next_snap * (1 - 1e-9):
                 res.snapshots.append(_snapshot(sim))
                 next_snap += snap_dt
-            if stops_when_steady and _steady(res, n_win, cfg.analysis.steady_tol):
+            if stops_when_steady and s.t >= steady_after * T0 and _steady(res, n_win, cfg.analysis.steady_tol):
                 res.steady_time = s.t
                 log.info("%s: steady at t = %.4g T0 (Δp and flux changed < %.1e over %.3g T0)", scene, s.t / T0,
                          cfg.analysis.steady_tol, cfg.analysis.steady_window)
@@ -210,7 +214,9 @@ def run_dataset(res: RunResult, cfg: Config) -> xr.Dataset:
             y=("y", y_c, dict(units="m", long_name="distance from the lower plate (row centre)")),
         ),
     )
-    n_win = max(2, int(round(cfg.analysis.steady_window / cfg.output.output_interval)))
+    # final values: means over the second half of the run (at least one steady window), since
+    # the open channel's instantaneous Δp scatters by ~1 % (measured at d0 = 0.5 µm)
+    n_win = max(2, int(round(cfg.analysis.steady_window / cfg.output.output_interval)), len(res.t) // 2)
     dp_mean = float(np.mean(res.dp[-n_win:]))
     prof = np.mean(np.asarray(res.profile)[-n_win:], axis=0)
     ua = ds.u_poiseuille.values
