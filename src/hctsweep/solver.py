@@ -111,6 +111,13 @@ def corrected_divergence(nl, u, v, re, n0, mask) -> np.ndarray:
     return out
 
 
+def _has_neighbour(nl, flags: np.ndarray, re: float) -> np.ndarray:
+    """Per particle: does it have a neighbour j with ``flags[j]`` closer than ``re``?"""
+    n = nl.ptr.shape[0] - 1
+    rows = np.repeat(np.arange(n), np.diff(nl.ptr))
+    return np.bincount(rows, weights=(flags[nl.idx] & (nl.r < re)), minlength=n) > 0
+
+
 class Simulation:
     """Advance a particle state with the MPS method (module docstring)."""
 
@@ -147,6 +154,7 @@ class Simulation:
         self._since_rebuild = 0
         self._force_rebuild = True
         self._role_cache = None
+        self._near_cache = None  # (neighbour list, mask) of _near_membrane
         #: particle shifting coefficient (see _shift); numerics.shift
         self.shift_coefficient = float(num.shift)
         # RBC membranes: spring forces (Eq. 4) as the external force of Eq. 7; None without RBCs
@@ -184,9 +192,7 @@ class Simulation:
         s = self.state
         fluid = s.fluid
         interior = fluid & (s.zone == INTERIOR)
-        rows = np.repeat(np.arange(s.n), np.diff(nl.ptr))
-        close = nl.r < self.re_p
-        near = np.bincount(rows, weights=(interior[nl.idx] & close), minlength=s.n) > 0
+        near = _has_neighbour(nl, interior, self.re_p)
         kind = s.kind.copy()
         wall = s.kind == WALL
         if self.geo.periodic:
@@ -194,7 +200,7 @@ class Simulation:
             kind[wall & ~near] = DUMMY
             return kind, dirichlet
         inflow = fluid & (s.zone == INFLOW)
-        near_any = near | (np.bincount(rows, weights=(inflow[nl.idx] & close), minlength=s.n) > 0)
+        near_any = near | _has_neighbour(nl, inflow, self.re_p)
         out_wall = wall & (s.x >= self.geo.length)
         dirichlet = (fluid & (s.zone == OUTFLOW)) | (out_wall & near)
         kind[wall & ~near_any] = DUMMY
@@ -236,11 +242,13 @@ class Simulation:
         return mps.gradient(nl, phi, self.re_n, self.n0_n, min_variant=kind == "min", mask=mask)
 
     def _near_membrane(self, nl) -> np.ndarray:
-        s = self.state
-        mem = s.kind == MEMBRANE
-        rows = np.repeat(np.arange(s.n), np.diff(nl.ptr))
-        near = np.bincount(rows, weights=(mem[nl.idx] & (nl.r < self.re_n)), minlength=s.n) > 0
-        return near | mem
+        """Membrane particles and particles within re of one (computed once per list)."""
+        if self._near_cache is not None and self._near_cache[0] is nl:
+            return self._near_cache[1]
+        mem = self.state.kind == MEMBRANE
+        near = _has_neighbour(nl, mem, self.re_n) | mem
+        self._near_cache = (nl, near)
+        return near
 
     def _div(self, nl, u, v, mask) -> np.ndarray:
         """Divergence of the PPE source, renormalised together with the gradient."""
