@@ -9,10 +9,13 @@ configfile: "config/config.yaml"
 include: "workflow/rules/common.smk"
 include: "workflow/rules/shape.smk"
 include: "workflow/rules/plasma.smk"
+include: "workflow/rules/rbc.smk"
 
 
 rule all:
     input:
         rules.shape.output,
         rules.plot_plasma.output,
+        rules.summarize.output,
+        FIGURE_FILES,
     default_target: True

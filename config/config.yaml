@@ -12,6 +12,7 @@ geometry:  # Channel between parallel plates (paper Sec. 2.2, Fig. 3).
   rbc_carving: area  # RBC scenes: which lattice particles the membranes displace: area (nearest to a membrane, inside and outside separately, until the counts match the RBC and channel areas) or clearance (closer than rbc_clearance)
   rbc_clearance: 0.6  # RBC scenes, rbc_carving = clearance: removal distance from a membrane segment, in units of d0 [d0]
   rbc_packing_iterations: 100  # RBC scenes: smoothing iterations of the carved lattice near the membranes (0: none) [1]
+  rbc_pitches: 1  # periodic RBC scene: number of RBC pitches d_RBC in the periodic channel (one RBC each; the channel is rbc_pitches * d_RBC long) [1]
 
 fluid:  # Plasma and RBC inner fluid (Sec. 2.2).
   density: 1.0e+3  # density rho of plasma and inner fluid [kg m-3]
@@ -58,7 +59,7 @@ mps:  # MPS operators (Koshizuka-Oka; Eqs. 5-6).
 numerics:  # Solver and time-step choices (named, so the benchmark can sweep them).
   ppe_solver: amg  # pressure Poisson solver: amg (pyamg Ruge-Stueben AMG as the preconditioner of CG), cg (Jacobi-CG), direct (sparse LU)
   ppe_source: mixed  # source term of the pressure Poisson equation: density (Koshizuka-Oka, (n* - n0)/n0) or mixed (velocity divergence plus alpha x density error)
-  gradient: corrected  # pressure gradient of Eq. 5: corrected (difference form renormalised by the inverse moment matrix, exact for linear fields, the PPE divergence renormalised alike, the min variant within re of RBC membranes; needed by the open channel), difference (p_j - p_i) or min (p_j - min p, the usual stability variant; with difference, fluid particles are drawn into RBC membranes)
+  gradient: auto  # pressure gradient of Eq. 5: auto (corrected in the open channel, min in periodic scenes; the default), corrected (renormalised by the inverse moment matrix, exact for linear fields; needed by the open channel, blows up with RBCs), difference (p_j - p_i) or min (p_j - min p, the usual stability variant)
   shift: 0.1  # particle shifting of the interior plasma and inner fluid: dr = -shift * C * d0^2 grad n / n0 per step, C = max|u| dt / d0, at most 0.2 d0 (0: off; keeps particles from pairing in shear) [1]
   ppe_rtol: 1.0e-6  # relative residual tolerance of the pressure solve (of the increment: 1e-6 and 1e-8 give the same Δp to 4 digits) [1]
   amg_reuse: 10  # steps an AMG hierarchy is reused before it is rebuilt [1]
@@ -83,3 +84,4 @@ output:  # What a run writes, and how often.
 
 workflow:  # Choices of the Snakemake workflow (which scenes its rules run).
   plasma_scene: plasma-periodic  # scene of the plasma run: plasma-periodic (periodic, fixed flow rate; the validated default) or plasma (the paper's open channel: inflow/outflow still unstable, see README)
+  rbc_scene: periodic  # scene of the RBC runs: periodic (RBCs in a periodic channel of geometry.rbc_pitches pitches, fixed flow rate; the paper's open channel with RBC inflow is not built yet)

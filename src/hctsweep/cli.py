@@ -20,7 +20,19 @@ from .errors import UserError
 log = logging.getLogger("hctsweep")
 
 #: the scenes of `hctsweep run` (hctsweep.run.SCENES; listed here so that --help stays fast)
-SCENE_NAMES = ("plasma", "plasma-periodic")
+SCENE_NAMES = ("plasma", "plasma-periodic", "periodic")
+#: `hctsweep plot` figures -> what they show and from which datasets
+PLOTS = {
+    "shape": "Fig. 13, rest-shape relaxation (shape dataset)",
+    "plasma": "plasma verification (plasma run)",
+    "eps": "Fig. 7, eps_M vs Hct (sweep)",
+    "force": "Fig. 9, fluid force vs Hct (sweep)",
+    "dp": "Fig. 12, dp/dp0 vs Hct with Pries (sweep)",
+    "eps-time": "Fig. 6, eps_M(t) (RBC runs, --sweep)",
+    "dp-time": "Fig. 11, dp(t)/dp0 (RBC runs, --sweep)",
+    "profiles": "Fig. 10, velocity profiles (RBC runs)",
+    "snapshots": "Figs. 4-5, RBC shapes at t/T0 = 1 (RBC runs)",
+}
 
 
 def _add_config_args(p: argparse.ArgumentParser) -> None:
@@ -86,8 +98,19 @@ def cmd_run(args) -> int:
 
     cfg = _load(args)
     _set_threads(args)
-    ds = run_and_write(cfg, args.scene, args.out, t_end=args.t_end)
+    ds = run_and_write(cfg, args.scene, args.out, t_end=args.t_end, hct=args.hct, shape_path=args.shape)
     a = ds.attrs
+    if "hct" in a:
+        from .summary import run_summary
+
+        m = run_summary(ds, cfg.analysis.t_start, cfg.analysis.t_end)
+        print(f"{args.scene}: Hct {a['hct']:g}, {a['n_rbc']} RBC(s), {a['steps']} steps, {a['wall_time']:.1f} s; over "
+              f"t/T0 in [{cfg.analysis.t_start:g}, {cfg.analysis.t_end:g}] ({m['samples']} records): "
+              f"eps_M = {m['eps_M_mean']:.4f} +- {m['eps_M_mean_sem']:.4f}, dp = {m['dp_mean']:.4g} Pa, "
+              f"F total/pressure/viscous = {m['F_total']:.4g}/{m['F_pressure']:.4g}/{m['F_viscous']:.4g}, "
+              f"max area drift {a['max_area_drift']:.2e}")
+        log.info("wrote %s", args.out)
+        return 0
     print(f"{args.scene}: {a['steps']} steps, {a['wall_time']:.1f} s, steady={bool(a['steady'])}, "
           f"dp = {a['dp_final']:.4g} Pa ({a['dp_error'] * 100:+.2f} % of Poiseuille {a['dp0_poiseuille']:.4g} Pa), "
           f"profile L2 error {a['profile_l2_error'] * 100:.2f} %, "
@@ -96,13 +119,43 @@ def cmd_run(args) -> int:
     return 0
 
 
+def cmd_summarize(args) -> int:
+    from .io import write_netcdf
+    from .summary import write_table, sweep_dataset
+
+    cfg = _load(args)
+    a = cfg.analysis
+    ds = sweep_dataset(args.runs, args.plasma, a.t_start, a.t_end)
+    write_netcdf(ds, args.out)
+    if args.csv:
+        from .io import atomic_path
+
+        with atomic_path(args.csv) as tmp:
+            ds.to_dataframe().to_csv(tmp, float_format="%.6g")
+    if args.table:
+        text = write_table(ds, args.table + ".csv", args.table + ".md")
+        print(text, end="")
+    log.info("wrote %s", args.out)
+    return 0
+
+
 def cmd_plot(args) -> int:
     from . import plots
 
-    if args.what == "shape":
-        plots.plot_shape_relaxation(args.inputs[0], args.out)
-    elif args.what == "plasma":
-        plots.plot_plasma(args.inputs[0], args.out)
+    one = {"shape": plots.plot_shape_relaxation, "plasma": plots.plot_plasma, "eps": plots.plot_eps_vs_hct,
+           "force": plots.plot_force_vs_hct, "dp": plots.plot_dp_vs_hct}
+    if args.what in one:
+        if len(args.inputs) != 1:
+            raise UserError(f"plot {args.what}: give exactly one dataset")
+        one[args.what](args.inputs[0], args.out)
+    elif args.what in ("eps-time", "dp-time"):
+        if not args.sweep:
+            raise UserError(f"plot {args.what}: give --sweep (for (Δp)0 and the window)")
+        plots.plot_time_series(args.inputs, args.sweep, args.out, args.what.split("-")[0])
+    elif args.what == "profiles":
+        plots.plot_profiles(args.inputs, args.out)
+    elif args.what == "snapshots":
+        plots.plot_rbc_snapshots(args.inputs, args.out)
     log.info("wrote %s", args.out)
     return 0
 
@@ -171,18 +224,36 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("run", help="run a flow scene and write its dataset",
                        description="Run a scene (plasma: the paper's channel without RBCs; plasma-periodic: "
-                                   "periodic channel at fixed flow rate) and write the run dataset (netCDF).")
+                                   "periodic channel at fixed flow rate; periodic: RBCs in a periodic channel "
+                                   "at fixed flow rate, --hct) and write the run dataset (netCDF).")
     s.add_argument("scene", choices=SCENE_NAMES, help="scene name")
     _add_config_args(s)
     _add_threads(s)
     s.add_argument("--out", required=True, metavar="NC", help="output netCDF file")
     s.add_argument("--t-end", type=float, default=None, metavar="T",
                    help="stop at this time in units of T0 (default: analysis.t_end; steady scenes stop earlier)")
+    s.add_argument("--hct", type=float, default=None, metavar="H",
+                   help="RBC scenes: hematocrit s0/(D d_RBC) (the workflow runs one per sweep.hct value)")
+    s.add_argument("--shape", default=None, metavar="NC",
+                   help="RBC scenes: rest-shape file from `hctsweep shape` (default: relaxed on the fly, ~1 s)")
     s.set_defaults(func=cmd_run)
 
+    s = sub.add_parser("summarize", help="reduce RBC run datasets to the sweep dataset and the comparison table",
+                       description="Time means over t/T0 in [analysis.t_start, analysis.t_end] with block-averaged "
+                                   "standard errors, Δp/Δp0 with (Δp)0 from the plasma run, the Pries formula; "
+                                   "writes sweep.nc (coordinate hct), a CSV twin and the comparison table.")
+    _add_config_args(s)
+    s.add_argument("runs", nargs="+", metavar="RUN_NC", help="RBC run datasets (one per Hct)")
+    s.add_argument("--plasma", required=True, metavar="NC", help="plasma run dataset ((Δp)0, same numerics)")
+    s.add_argument("--out", required=True, metavar="NC", help="sweep dataset (netCDF)")
+    s.add_argument("--csv", metavar="CSV", help="CSV twin of the sweep dataset")
+    s.add_argument("--table", metavar="STEM", help="comparison table: writes STEM.csv and STEM.md and prints it")
+    s.set_defaults(func=cmd_summarize)
+
     s = sub.add_parser("plot", help="draw a figure from datasets", description="Draw a figure from datasets only.")
-    s.add_argument("what", choices=("shape", "plasma"), help="which figure")
+    s.add_argument("what", choices=PLOTS, help="which figure: " + "; ".join(f"{k}: {v}" for k, v in PLOTS.items()))
     s.add_argument("inputs", nargs="+", metavar="NC", help="input dataset(s)")
+    s.add_argument("--sweep", metavar="NC", help="eps-time, dp-time: the sweep dataset")
     s.add_argument("--out", required=True, metavar="PNG", help="output image")
     s.set_defaults(func=cmd_plot)
 

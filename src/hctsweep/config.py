@@ -67,6 +67,7 @@ class Geometry:
                              choices=("area", "clearance"))
     rbc_clearance: float = param(0.6, "d0", "RBC scenes, rbc_carving = clearance: lattice particles closer than this to a membrane segment are removed, in units of d0", gt=0.0, lt=1.5)
     rbc_packing_iterations: int = param(100, "1", "RBC scenes: smoothing iterations of the carved lattice near the membranes (0: none)", ge=0)
+    rbc_pitches: int = param(1, "1", "periodic RBC scene: number of RBC pitches d_RBC in the periodic channel (one RBC each; the channel is rbc_pitches * d_RBC long)", ge=1, le=64)
 
 
 @dataclass(frozen=True)
@@ -146,8 +147,8 @@ class Numerics:
                             choices=("amg", "cg", "direct"))
     ppe_source: str = param("mixed", "", "source term of the pressure Poisson equation: density (Koshizuka-Oka, (n* - n0)/n0) or mixed (velocity divergence plus alpha x density error)",
                             choices=("density", "mixed"))
-    gradient: str = param("corrected", "", "pressure gradient of Eq. 5: corrected (difference form renormalised by the inverse moment matrix, exact for linear fields, the PPE divergence renormalised alike, the min variant within re of RBC membranes; needed by the open channel), difference (p_j - p_i) or min (p_j - min p, the usual stability variant; with difference, fluid particles are drawn into RBC membranes)",
-                          choices=("corrected", "difference", "min"))
+    gradient: str = param("auto", "", "pressure gradient of Eq. 5: auto (corrected in the open channel, min in periodic scenes; the default), corrected (difference form renormalised by the inverse moment matrix, exact for linear fields, the PPE divergence renormalised alike, the min variant within re of RBC membranes; needed by the open channel; with RBCs in the periodic channel it blows up after ~0.1 T0 at Hct 0.10), difference (p_j - p_i) or min (p_j - min p, the usual stability variant; stable with RBCs to t/T0 = 3)",
+                          choices=("auto", "corrected", "difference", "min"))
     shift: float = param(0.1, "1", "particle shifting of the interior plasma and inner fluid: dr = -shift * C * d0^2 grad n / n0 per step, C = max|u| dt / d0, at most 0.2 d0 (0: off; keeps particles from pairing in shear)", ge=0.0, le=2.0)
     ppe_rtol: float = param(1.0e-6, "1", "relative residual tolerance of the pressure solve (of the increment: 1e-6 and 1e-8 give the same Δp to 4 digits)", gt=0.0, lt=1.0)
     amg_reuse: int = param(10, "1", "steps an AMG hierarchy is reused before it is rebuilt", ge=1)
@@ -184,6 +185,8 @@ class Workflow:
 
     plasma_scene: str = param("plasma-periodic", "", "scene of the plasma run: plasma-periodic (periodic, fixed flow rate; the validated default) or plasma (the paper's open channel: inflow/outflow still unstable, see README)",
                               choices=("plasma", "plasma-periodic"))
+    rbc_scene: str = param("periodic", "", "scene of the RBC runs: periodic (RBCs in a periodic channel of geometry.rbc_pitches pitches, fixed flow rate; the paper's open channel with RBC inflow is not built yet)",
+                           choices=("periodic",))
 
 
 SECTIONS: dict[str, type] = {

@@ -94,3 +94,69 @@ def rbc_measures(s: State, h0: float, period: float = 0.0) -> dict:
         out["v"][r] = s.v[sel].mean()
     out["eps"] = np.abs(out["h"] - h0) / h0
     return out
+
+
+# ----------------------------------------------------------------------------- RBC scenes
+def membrane_lengths(xm: np.ndarray, ym: np.ndarray) -> np.ndarray:
+    """Local membrane length per node (m): the mean of its two adjacent segment lengths.
+
+    ``xm``, ``ym``: (..., node) unwrapped ring coordinates (closed rings along the last axis).
+    """
+    seg = np.hypot(np.roll(xm, -1, axis=-1) - xm, np.roll(ym, -1, axis=-1) - ym)
+    return 0.5 * (seg + np.roll(seg, 1, axis=-1))
+
+
+def force_rms(fx: np.ndarray, fy: np.ndarray, xm: np.ndarray, ym: np.ndarray) -> np.ndarray:
+    """Eq. 8: length-weighted RMS over each ring of the force per unit length (N/m).
+
+    ``fx``, ``fy``: force per membrane particle (N per unit depth), shape (..., node);
+    ``f_i = F_i / l_i`` with ``l_i`` the local membrane length (:func:`membrane_lengths`);
+    returns ``sqrt(sum_i l_i |f_i|² / sum_i l_i)`` over the last axis.
+    """
+    ln = membrane_lengths(xm, ym)
+    f2 = (fx * fx + fy * fy) / (ln * ln)
+    return np.sqrt((ln * f2).sum(axis=-1) / ln.sum(axis=-1))
+
+
+def middle_mean(values: np.ndarray, in_middle: np.ndarray) -> np.ndarray:
+    """Per time: the mean of ``values`` (time, rbc) over the RBCs flagged in the middle part
+    (NaN at a time without one)."""
+    w = np.asarray(in_middle, float)
+    n = w.sum(axis=1)
+    tot = (np.asarray(values, float) * w).sum(axis=1)
+    return np.divide(tot, n, out=np.full(n.shape, np.nan), where=n > 0)
+
+
+def block_sem(x: np.ndarray, min_blocks: int = 4) -> float:
+    """Standard error of the mean of a correlated series by block averaging.
+
+    Flyvbjerg & Petersen (1989): the series is halved into blocks of 1, 2, 4, ... samples;
+    the standard error of the block means grows with the block length until the blocks are
+    longer than the correlation time and then levels off.  Returned: the largest value over
+    the block lengths that still leave ``min_blocks`` blocks (a conservative plateau
+    estimate).  NaN for fewer than 2 samples.
+    """
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    if x.size < 2:
+        return float("nan")
+    best = 0.0
+    b = x.copy()
+    while b.size >= min_blocks:
+        best = max(best, float(b.std(ddof=1) / np.sqrt(b.size)))
+        m = b.size // 2
+        b = 0.5 * (b[: 2 * m : 2] + b[1 : 2 * m : 2])
+    return best
+
+
+def time_mean(t_T0: np.ndarray, x: np.ndarray, start: float, end: float) -> tuple[float, float, int]:
+    """(mean, block-averaged SEM, samples) of ``x`` over ``start <= t/T0 <= end``."""
+    t_T0 = np.asarray(t_T0, float)
+    x = np.asarray(x, float)
+    sel = (t_T0 >= start - 1e-9) & (t_T0 <= end + 1e-9) & np.isfinite(x)
+    if not sel.any():
+        return float("nan"), float("nan"), 0
+    return float(x[sel].mean()), block_sem(x[sel]), int(sel.sum())
+
+
+__all__ += ["membrane_lengths", "force_rms", "middle_mean", "block_sem", "time_mean"]

@@ -91,3 +91,168 @@ def plot_plasma(run_nc, out) -> None:
     ax1.set_title(f"profile: relative L2 error {a['profile_l2_error'] * 100:.2f} %", fontsize=10)
     fig.tight_layout()
     _save(fig, out)
+
+
+# ------------------------------------------------------------------------ the sweep figures
+def _open_runs(run_ncs):
+    runs = []
+    for p in run_ncs:
+        ds = xr.open_dataset(p)
+        ds.load()
+        ds.close()
+        runs.append(ds)
+    runs.sort(key=lambda d: d.attrs["hct"])
+    return runs
+
+
+def _window(ax, sweep_or_run):
+    a = sweep_or_run.attrs
+    if "t_start" in a:
+        ax.axvspan(a["t_start"], a["t_end"], color="0.92", zorder=0, label="averaging window")
+
+
+def plot_eps_vs_hct(sweep_nc, out) -> None:
+    """Fig. 7: mean deformation index ε̄_M against Hct (error bars: block-averaged SEM)."""
+    with xr.open_dataset(sweep_nc) as s:
+        h, e, se = s.hct.values, s.eps_M_mean.values, s.eps_M_mean_sem.values
+        a = s.attrs
+    fig, ax = plt.subplots(figsize=(5, 3.8))
+    ax.errorbar(h, e, yerr=se, marker="o", capsize=3, label="hctsweep")
+    ax.set_xlabel("Hct [-]")
+    ax.set_ylabel(r"mean deformation index $\bar\varepsilon_M$ [-]")
+    ax.set_title(f"Fig. 7: RBC deformation vs Hct (t/T0 in [{a['t_start']:g}, {a['t_end']:g}])", fontsize=9)
+    ax.set_ylim(bottom=0)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    _save(fig, out)
+
+
+def plot_force_vs_hct(sweep_nc, out) -> None:
+    """Fig. 9: RMS fluid force on the membrane (pressure, viscous, total), F l0²/k_l, vs Hct."""
+    with xr.open_dataset(sweep_nc) as s:
+        h = s.hct.values
+        parts = {k: (s[f"F_{k}"].values, s[f"F_{k}_sem"].values) for k in ("total", "pressure", "viscous")}
+        a = s.attrs
+    fig, ax = plt.subplots(figsize=(5, 3.8))
+    for (k, (v, se)), m in zip(parts.items(), ("o", "s", "^")):
+        ax.errorbar(h, v, yerr=se, marker=m, capsize=3, label=k)
+    ax.set_xlabel("Hct [-]")
+    ax.set_ylabel(r"fluid force $F\,l_0^2/k_l$ [-] (Eq. 8 RMS)")
+    ax.set_title(f"Fig. 9: fluid force on the membrane vs Hct (t/T0 in [{a['t_start']:g}, {a['t_end']:g}])",
+                 fontsize=9)
+    ax.set_ylim(bottom=0)
+    ax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    _save(fig, out)
+
+
+def plot_dp_vs_hct(sweep_nc, out) -> None:
+    """Fig. 12: Δp/Δp0 vs Hct with the Pries (1992) curve and the paper's endpoints."""
+    from .pries import relative_viscosity
+    from .summary import PAPER_DP_RATIO
+
+    with xr.open_dataset(sweep_nc) as s:
+        h, r, se = s.hct.values, s.dp_ratio.values, s.dp_ratio_sem.values
+        a = s.attrs
+        gap_um = float(s.pries.attrs["long_name"].split("D = ")[1].split(" um")[0])
+    hh = np.linspace(0.0, 0.55, 111)
+    fig, ax = plt.subplots(figsize=(5, 3.8))
+    ax.plot(hh, [relative_viscosity(gap_um, x) for x in hh], ":", color="k",
+            label=f"Pries et al. 1992 (in vitro, D = {gap_um:g} µm)")
+    ax.errorbar(h, r, yerr=se, marker="o", capsize=3, label="hctsweep")
+    ax.plot(list(PAPER_DP_RATIO), list(PAPER_DP_RATIO.values()), "x", color="C3", ms=8,
+            label="Tsubota et al. 2006 (reported)")
+    ax.set_xlabel("Hct [-]")
+    ax.set_ylabel(r"pressure drop $\overline{\Delta p}/(\Delta p)_0$ [-]")
+    ax.set_title(f"Fig. 12: apparent pressure drop vs Hct ((Δp)0 = {a['dp0']:.4g} Pa)", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    _save(fig, out)
+
+
+def plot_time_series(run_ncs, sweep_nc, out, what: str) -> None:
+    """Fig. 6 (``what = eps``: ε_M(t)) or Fig. 11 (``dp``: Δp(t)/(Δp)0) per Hct."""
+    runs = _open_runs(run_ncs)
+    with xr.open_dataset(sweep_nc) as s:
+        dp0 = float(s.attrs["dp0"])
+        attrs = dict(s.attrs)
+    fig, ax = plt.subplots(figsize=(6, 3.8))
+    ax.axvspan(attrs["t_start"], attrs["t_end"], color="0.93", zorder=0)
+    for ds in runs:
+        y = ds.eps_M.values if what == "eps" else ds.dp.values / dp0
+        ax.plot(ds.t_T0.values, y, lw=1, label=f"Hct {ds.attrs['hct']:.2f}")
+    ax.set_xlabel(r"$t/T_0$ [-]")
+    if what == "eps":
+        ax.set_ylabel(r"deformation index $\varepsilon_M$ [-]")
+        ax.set_title("Fig. 6: mean deformation index of the RBCs in the middle part", fontsize=9)
+    else:
+        ax.set_ylabel(r"pressure drop $\Delta p/(\Delta p)_0$ [-]")
+        ax.set_title("Fig. 11: pressure drop over the middle part (grey: averaging window)", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, ncol=2)
+    _save(fig, out)
+
+
+def plot_profiles(run_ncs, out, hcts=(0.10, 0.30, 0.49)) -> None:
+    """Fig. 10: axial velocity of plasma and inner fluid vs y, time-averaged over the window."""
+    runs = [d for d in _open_runs(run_ncs) if any(abs(d.attrs["hct"] - h) < 1e-6 for h in hcts)] or \
+        _open_runs(run_ncs)
+    fig, ax = plt.subplots(figsize=(5, 3.8))
+    for k, ds in enumerate(runs):
+        cfg = __import__("json").loads(ds.attrs["config"])
+        u0 = cfg["fluid"]["inlet_velocity"]
+        a = cfg["analysis"]
+        sel = (ds.t_T0 >= a["t_start"] - 1e-9) & (ds.t_T0 <= a["t_end"] + 1e-9)
+        yy = ds.y.values * UM
+        for var, ls, lab in (("u_profile_plasma", "-", "plasma"), ("u_profile_inner", "--", "inner fluid")):
+            prof = ds[var].where(sel, drop=True)
+            # rows without particles of that kind are 0 in a record; average over records that have them
+            has = (prof != 0).sum("time")
+            mean = (prof.sum("time") / has.where(has > 0)).values / u0
+            ok = np.isfinite(mean)
+            ax.plot(mean[ok], yy[ok], ls, color=f"C{k}", label=f"{lab}, Hct {ds.attrs['hct']:.2f}")
+    ax.plot(ds.u_poiseuille.values / u0, yy, ":", color="k", label="plane Poiseuille (no RBCs)")
+    ax.set_xlabel(r"axial velocity $u/u_0$ [-]")
+    ax.set_ylabel("y [µm]")
+    ax.set_title("Fig. 10: velocity profiles of plasma and RBC inner fluid", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    _save(fig, out)
+
+
+def plot_rbc_snapshots(run_ncs, out, t_T0=1.0) -> None:
+    """Figs. 4-5: the RBC membranes at t/T0 (nearest record) for each Hct, with the plates."""
+    runs = _open_runs(run_ncs)
+    fig, axes = plt.subplots(len(runs), 1, figsize=(7, 1.55 * len(runs) + 0.6), squeeze=False)
+    for ax, ds in zip(axes[:, 0], runs):
+        cfg = __import__("json").loads(ds.attrs["config"])
+        D = cfg["geometry"]["gap"] * UM
+        width = cfg["geometry"]["length"] * UM / 3  # the paper's middle part, L/3
+        k = int(np.argmin(np.abs(ds.t_T0.values - t_T0)))
+        x, y = ds.rbc_x.values[k] * UM, ds.rbc_y.values[k] * UM
+        xc = ds.rbc_xc.values[k] * UM
+        period = ds.attrs["d_rbc"] * ds.attrs["n_rbc"] * UM
+        reps = range(-1, int(np.ceil(width / period)) + 1)
+        for r in range(x.shape[0]):
+            dx = xc[r] - x[r].mean()  # draw each RBC at its wrapped centroid
+            for rep in reps:  # and its periodic images, tiling the width L/3
+                xx = np.append(x[r], x[r][0]) + dx + rep * period
+                ax.fill(xx, np.append(y[r], y[r][0]), color="#c33", alpha=0.5, lw=0.8, ec="#800")
+        ax.axhline(0, color="k", lw=1.5)
+        ax.axhline(D, color="k", lw=1.5)
+        ax.set_xlim(0, width)
+        ax.set_ylim(-0.5, D + 0.5)
+        ax.set_aspect("equal")
+        ax.set_ylabel("y [µm]", fontsize=8)
+        ax.set_title(f"Hct {ds.attrs['hct']:.2f}, t/T0 = {ds.t_T0.values[k]:.2f}, "
+                     f"ε_M = {float(ds.eps_M.values[k]):.3f} (flow to the right)", fontsize=8)
+        ax.tick_params(labelsize=7)
+    axes[-1, 0].set_xlabel("x [µm] (periodic channel of period d_RBC: the RBC and its images over L/3)", fontsize=8)
+    fig.tight_layout(rect=(0, 0, 1, 0.96))
+    fig.suptitle("Figs. 4-5: RBC shapes in the flow", fontsize=9)
+    _save(fig, out)
+
+
+__all__ += ["plot_eps_vs_hct", "plot_force_vs_hct", "plot_dp_vs_hct", "plot_time_series", "plot_profiles",
+            "plot_rbc_snapshots"]

@@ -1,6 +1,6 @@
 """Run a scene: the main loop, output records, snapshots, steadiness, progress, dataset.
 
-Scenes handled here (fluid only; RBC scenes build on the same loop):
+Scenes handled here:
 
 ``plasma``
     The paper's channel without RBCs (inlet velocity u0, outlet p = 0).  It is steady:
@@ -11,6 +11,18 @@ Scenes handled here (fluid only; RBC scenes build on the same loop):
     A periodic channel of length L driven at the flow rate u0·D (body force controlled
     every step); same stop rule.  Δp is then the equivalent drop ρ·g·L/3 plus the (small)
     pressure difference between the slabs.
+
+``periodic``
+    RBCs in a periodic channel of ``geometry.rbc_pitches`` pitches d_RBC = s0/(D Hct), one
+    relaxed RBC per pitch on the centre line (:mod:`hctsweep.scenes.rbc`), flow-rate driven
+    at u0 from rest; runs to ``analysis.t_end`` (RBC flows are not steady in the sense above:
+    the averages of Sec. 3 are over t/T0 in [t_start, t_end]).  The channel is homogeneous
+    along x, so every RBC counts as "in the middle part" and Δp is the equivalent drop
+    ρ g L/3 over the paper's L/3.  Per output time the dataset holds, per RBC, the membrane
+    particle positions (unwrapped along the ring), the pressure and viscous force of the
+    discrete NS equation on each membrane particle (m_i times the terms,
+    :meth:`Simulation.fluid_accelerations`), centroid, h, ε, area and velocity; and the
+    axial velocity profiles of plasma and inner fluid.
 
 Outputs are recorded at ``output.output_interval`` (the time step is shortened to land on
 each output time); particle snapshots at ``output.snapshot_interval``.
@@ -38,24 +50,41 @@ log = logging.getLogger(__name__)
 __all__ = ["SCENES", "RunResult", "run_scene", "run_dataset"]
 
 
-def _build_plasma(cfg: Config):
+def _build_plasma(cfg: Config, hct=None, shape_path=None):
     st, geo = open_channel(cfg)
-    return Simulation(cfg, st, geo, drive="open")
+    return Simulation(cfg, st, geo, drive="open"), None
 
 
-def _build_plasma_periodic(cfg: Config):
+def _build_plasma_periodic(cfg: Config, hct=None, shape_path=None):
     st, geo = periodic_channel(cfg, cfg.geometry.length, initial="poiseuille")
     rho, mu, u0, D = cfg.fluid.density, cfg.fluid.viscosity, cfg.fluid.inlet_velocity, cfg.geometry.gap
-    return Simulation(cfg, st, geo, drive="flow_rate", body_force=12.0 * mu * u0 / (rho * D * D))
+    return Simulation(cfg, st, geo, drive="flow_rate", body_force=12.0 * mu * u0 / (rho * D * D)), None
 
 
-#: scene name -> (builder, earliest steady stop in T0 or None for "runs to t_end")
-#: The open channel must first carry the fluid disturbed by the inlet through the middle
-#: third (measured at d0 = 0.5 µm: the 0.05-T0 window test fires at t/T0 = 0.1 with Δp
-#: -1.87 %, while the mean over t/T0 = 0.7-1.0 is -1.42 %); the periodic one is uniform.
+def _build_rbc_periodic(cfg: Config, hct=None, shape_path=None):
+    from .scenes.rbc import periodic_rbc_channel
+
+    if hct is None:
+        raise UserError("scene periodic: give the hematocrit (--hct)")
+    st, geo, info = periodic_rbc_channel(cfg, hct, n_pitch=cfg.geometry.rbc_pitches, shape_path=shape_path)
+    return Simulation(cfg, st, geo, drive="flow_rate"), info
+
+
+@dataclass(frozen=True)
+class Scene:
+    build: object  # (cfg, hct, shape_path) -> (Simulation, RBCScene | None)
+    steady_after: float | None  # earliest steady stop in T0; None: runs to t_end
+    rbc: bool  # has RBCs (needs --hct)
+
+
+#: scene name -> Scene.  The open channel must first carry the fluid disturbed by the inlet
+#: through the middle third (measured at d0 = 0.5 µm: the 0.05-T0 window test fires at
+#: t/T0 = 0.1 with Δp -1.87 %, while the mean over t/T0 = 0.7-1.0 is -1.42 %); the periodic
+#: one is uniform.
 SCENES = {
-    "plasma": (_build_plasma, 0.5),
-    "plasma-periodic": (_build_plasma_periodic, 0.0),
+    "plasma": Scene(_build_plasma, 0.5, False),
+    "plasma-periodic": Scene(_build_plasma_periodic, 0.0, False),
+    "periodic": Scene(_build_rbc_periodic, None, True),
 }
 
 
@@ -71,6 +100,8 @@ class RunResult:
     ppe_it: list = field(default_factory=list)
     profile: list = field(default_factory=list)
     snapshots: list = field(default_factory=list)
+    rbc: dict = field(default_factory=dict)  # RBC scenes: name -> list of per-record arrays
+    info: object = None  # RBC scenes: the RBCScene of the builder
     steady_time: float = float("nan")
     wall_time: float = 0.0
     sim: Simulation | None = None
@@ -80,9 +111,14 @@ def _measure(sim: Simulation, res: RunResult, info) -> None:
     s, geo, cfg = sim.state, sim.geo, sim.cfg
     width = cfg.analysis.slab_width * geo.d0
     period = geo.length if geo.periodic else None
-    dp = metrics.pressure_drop(s, geo.length, width, period)
-    if geo.periodic:
-        dp += cfg.fluid.density * sim.g * geo.length / 3.0
+    if geo.periodic and sim.membrane is not None:
+        # the mean pressure gradient of a periodic channel is -rho g exactly; over the paper's
+        # L/3 (the short RBC channel's own thirds would be a fraction of a pitch)
+        dp = cfg.fluid.density * sim.g * cfg.geometry.length / 3.0
+    else:
+        dp = metrics.pressure_drop(s, geo.length, width, period)
+        if geo.periodic:
+            dp += cfg.fluid.density * sim.g * geo.length / 3.0
     res.t.append(s.t)
     res.dp.append(dp)
     res.flow.append(metrics.flow_rate(s, geo.length, geo.gap, geo.d0))
@@ -90,7 +126,71 @@ def _measure(sim: Simulation, res: RunResult, info) -> None:
     res.dt.append(info.dt if info else 0.0)
     res.n_fluid.append(int(s.fluid.sum()))
     res.ppe_it.append(info.ppe_iterations if info else 0)
-    res.profile.append(metrics.velocity_profile(s, geo.length, geo.gap, geo.d0)[1])
+    if sim.membrane is None:
+        res.profile.append(metrics.velocity_profile(s, geo.length, geo.gap, geo.d0)[1])
+    else:
+        _measure_rbc(sim, res)
+
+
+#: per-record RBC variables: name -> (dims after time, units, long_name)
+RBC_VARS = {
+    "rbc_x": (("rbc", "node"), "m", "membrane particle x, unwrapped along the ring (periodic: add multiples of the period)"),
+    "rbc_y": (("rbc", "node"), "m", "membrane particle y"),
+    "fp_x": (("rbc", "node"), "N", "pressure force on the membrane particle, x (m_i times -grad p / rho; per unit depth)"),
+    "fp_y": (("rbc", "node"), "N", "pressure force on the membrane particle, y (per unit depth)"),
+    "fv_x": (("rbc", "node"), "N", "viscous force on the membrane particle, x (m_i times nu lap u; per unit depth)"),
+    "fv_y": (("rbc", "node"), "N", "viscous force on the membrane particle, y (per unit depth)"),
+    "rbc_xc": (("rbc",), "m", "RBC area centroid x (wrapped into the period)"),
+    "rbc_yc": (("rbc",), "m", "RBC area centroid y"),
+    "rbc_h": (("rbc",), "m", "projection length h of the RBC on the cross-section (max y - min y of its membrane)"),
+    "rbc_eps": (("rbc",), "1", "deformation index eps = |h - h0| / h0"),
+    "rbc_area": (("rbc",), "m2", "RBC membrane polygon area"),
+    "rbc_u": (("rbc",), "m s-1", "mean axial velocity of the RBC's membrane and inner particles"),
+    "rbc_in_middle": (("rbc",), "1", "1 if the RBC's centroid is in the middle part (periodic: always)"),
+    "F_pressure_rbc": (("rbc",), "1", "Eq. 8 RMS over the membrane of the pressure force per unit length, times l0**2 / k_l"),
+    "F_viscous_rbc": (("rbc",), "1", "Eq. 8 RMS over the membrane of the viscous force per unit length, times l0**2 / k_l"),
+    "F_total_rbc": (("rbc",), "1", "Eq. 8 RMS over the membrane of the total fluid force per unit length, times l0**2 / k_l"),
+    "u_profile_plasma": (("y",), "m s-1", "mean axial velocity of plasma per row (periodic: whole channel; else the D x D square at the centre)"),
+    "u_profile_inner": (("y",), "m s-1", "mean axial velocity of RBC inner fluid per row (same region; 0 where a row has none)"),
+}
+
+
+def _measure_rbc(sim: Simulation, res: RunResult) -> None:
+    from .coupling import unwrapped_rings
+    from .state import INNER, PLASMA
+
+    s, geo, cfg = sim.state, sim.geo, sim.cfg
+    period = (geo.x_max - geo.x_min) if geo.periodic else 0.0
+    rings = s.rings
+    nr, nn = rings.n_rings, int(rings.ptr[1] - rings.ptr[0])
+    xm, ym = unwrapped_rings(s.x, s.y, rings, period)
+    xm, ym = xm.reshape(nr, nn), ym.reshape(nr, nn)
+    m = metrics.rbc_measures(s, res.info.h0, period)
+    apx, apy, avx, avy = sim.fluid_accelerations()
+    mass = cfg.fluid.density * geo.d0**2
+    ii = rings.idx.reshape(nr, nn)
+    rec = dict(rbc_x=xm, rbc_y=ym, fp_x=mass * apx[ii], fp_y=mass * apy[ii], fv_x=mass * avx[ii],
+               fv_y=mass * avy[ii], rbc_xc=m["xc"], rbc_yc=m["yc"], rbc_h=m["h"], rbc_eps=m["eps"],
+               rbc_area=m["area"], rbc_u=m["u"])
+    scale = cfg.membrane.rest_length**2 / cfg.membrane.k_l
+    rec["F_pressure_rbc"] = scale * metrics.force_rms(rec["fp_x"], rec["fp_y"], xm, ym)
+    rec["F_viscous_rbc"] = scale * metrics.force_rms(rec["fv_x"], rec["fv_y"], xm, ym)
+    rec["F_total_rbc"] = scale * metrics.force_rms(rec["fp_x"] + rec["fv_x"], rec["fp_y"] + rec["fv_y"], xm, ym)
+    if geo.periodic:
+        rec["rbc_in_middle"] = np.ones(nr, np.int8)
+        x_lo, x_hi = -np.inf, np.inf
+    else:
+        rec["rbc_in_middle"] = ((m["xc"] >= geo.length / 3) & (m["xc"] < 2 * geo.length / 3)).astype(np.int8)
+        x_lo, x_hi = 0.5 * (geo.length - geo.gap), 0.5 * (geo.length + geo.gap)
+    ny = geo.ny
+    for name, kind in (("u_profile_plasma", PLASMA), ("u_profile_inner", INNER)):
+        sel = (s.kind == kind) & (s.zone == 0) & (s.x >= x_lo) & (s.x < x_hi)
+        k = np.clip((s.y[sel] / geo.d0).astype(np.int64), 0, ny - 1)
+        cnt = np.bincount(k, minlength=ny)
+        tot = np.bincount(k, weights=s.u[sel], minlength=ny)
+        rec[name] = np.divide(tot, cnt, out=np.zeros(ny), where=cnt > 0)
+    for k, v in rec.items():
+        res.rbc.setdefault(k, []).append(np.asarray(v))
 
 
 def _steady(res: RunResult, n_win: int, tol: float) -> bool:
@@ -104,19 +204,28 @@ def _steady(res: RunResult, n_win: int, tol: float) -> bool:
     return True
 
 
-def run_scene(cfg: Config, scene: str, *, t_end: float | None = None) -> RunResult:
-    """Run ``scene`` to steady state or to ``t_end`` (in T0; default analysis.t_end)."""
+def run_scene(cfg: Config, scene: str, *, t_end: float | None = None, hct: float | None = None,
+              shape_path=None) -> RunResult:
+    """Run ``scene`` to steady state or to ``t_end`` (in T0; default analysis.t_end).
+
+    ``hct``: hematocrit of an RBC scene; ``shape_path``: rest-shape file (rule ``shape``;
+    default: relaxed on the fly).
+    """
     if scene not in SCENES:
         raise UserError(f"unknown scene {scene!r}; allowed: {', '.join(SCENES)}")
-    build, steady_after = SCENES[scene]
+    spec = SCENES[scene]
+    if not spec.rbc and hct is not None:
+        raise UserError(f"scene {scene} has no RBCs; --hct applies to: "
+                        f"{', '.join(k for k, v in SCENES.items() if v.rbc)}")
+    steady_after = spec.steady_after
     stops_when_steady = steady_after is not None
     T0 = cfg.T0
     t_stop = (cfg.analysis.t_end if t_end is None else t_end) * T0
     out_dt = cfg.output.output_interval * T0
     snap_dt = cfg.output.snapshot_interval * T0
     n_win = max(2, int(round(cfg.analysis.steady_window / cfg.output.output_interval)))
-    sim = build(cfg)
-    res = RunResult(scene, sim=sim)
+    sim, scene_info = spec.build(cfg, hct, shape_path)
+    res = RunResult(scene, sim=sim, info=scene_info)
     s = sim.state
     _measure(sim, res, None)
     res.snapshots.append(_snapshot(sim))
@@ -149,9 +258,13 @@ def run_scene(cfg: Config, scene: str, *, t_end: float | None = None) -> RunResu
             last_log = now
             n = max(sim.counters["steps"], 1)
             rate = sim.counters["fluid_particle_steps"] / max(now - t_wall0, 1e-9)
+            extra = ""
+            if res.rbc:
+                extra = (f", eps_M = {np.mean(res.rbc['rbc_eps'][-1]):.4f}, area drift "
+                         f"{np.max(np.abs(res.rbc['rbc_area'][-1] / info_area0(res) - 1)):.1e}")
             log.info("%s: step %d, t = %.5g s, t/T0 = %.4f, dt = %.3g s (%s), ppe it %d, visc it %d, "
-                     "Δp = %.4g Pa, %.3g fluid-particle-steps/s, %.1f ms/step", scene, s.step, s.t, s.t / T0, info.dt,
-                     info.limit, info.ppe_iterations, info.visc_iterations, res.dp[-1], rate,
+                     "Δp = %.4g Pa%s, %.3g fluid-particle-steps/s, %.1f ms/step", scene, s.step, s.t, s.t / T0,
+                     info.dt, info.limit, info.ppe_iterations, info.visc_iterations, res.dp[-1], extra, rate,
                      1e3 * (now - t_wall0) / n)
     res.wall_time = time.perf_counter() - t_wall0
     if not res.snapshots or res.snapshots[-1]["t"] < s.t:
@@ -159,6 +272,11 @@ def run_scene(cfg: Config, scene: str, *, t_end: float | None = None) -> RunResu
     log.info("%s: %d steps in %.1f s; ms/step %s", scene, sim.counters["steps"], res.wall_time,
              json.dumps({k: round(v, 2) for k, v in sim.timing_table().items()}))
     return res
+
+
+def info_area0(res: RunResult) -> np.ndarray:
+    """Initial area of each RBC (m²), from the membrane coupling."""
+    return res.sim.membrane.area0
 
 
 def _snapshot(sim: Simulation) -> dict:
@@ -174,7 +292,7 @@ def run_dataset(res: RunResult, cfg: Config) -> xr.Dataset:
     T0 = cfg.T0
     t = np.asarray(res.t)
     y_c = (np.arange(geo.ny) + 0.5) * geo.d0
-    dp0 = metrics.poiseuille_dp(cfg.fluid.viscosity, cfg.fluid.inlet_velocity, geo.length / 3, geo.gap)
+    dp0 = metrics.poiseuille_dp(cfg.fluid.viscosity, cfg.fluid.inlet_velocity, cfg.geometry.length / 3, geo.gap)
     snaps = res.snapshots
     counts = np.array([sn["x"].size for sn in snaps], dtype=np.int64)
     cat = lambda k: np.concatenate([sn[k] for sn in snaps])  # noqa: E731
@@ -189,8 +307,6 @@ def run_dataset(res: RunResult, cfg: Config) -> xr.Dataset:
             n_fluid=("time", np.asarray(res.n_fluid, dtype=np.int64), dict(units="1", long_name="fluid particles")),
             ppe_iterations=("time", np.asarray(res.ppe_it, dtype=np.int64),
                             dict(units="1", long_name="pressure-solver iterations of the last step")),
-            u_profile=(("time", "y"), np.asarray(res.profile),
-                       dict(units="m s-1", long_name="mean axial velocity per row in the middle part")),
             u_poiseuille=("y", poiseuille(y_c, geo.gap, cfg.fluid.inlet_velocity),
                           dict(units="m s-1", long_name="plane-Poiseuille profile with mean velocity u0")),
             snapshot_time=("snapshot", np.array([sn["t"] for sn in snaps]),
@@ -218,8 +334,17 @@ def run_dataset(res: RunResult, cfg: Config) -> xr.Dataset:
     # the open channel's instantaneous Δp scatters by ~1 % (measured at d0 = 0.5 µm)
     n_win = max(2, int(round(cfg.analysis.steady_window / cfg.output.output_interval)), len(res.t) // 2)
     dp_mean = float(np.mean(res.dp[-n_win:]))
-    prof = np.mean(np.asarray(res.profile)[-n_win:], axis=0)
     ua = ds.u_poiseuille.values
+    extra = {}
+    if res.rbc:
+        _add_rbc_vars(ds, res, cfg)
+        extra = _rbc_attrs(ds, res, cfg)
+        prof_err = float("nan")
+    else:
+        ds["u_profile"] = (("time", "y"), np.asarray(res.profile),
+                           dict(units="m s-1", long_name="mean axial velocity per row in the middle part"))
+        prof = np.mean(np.asarray(res.profile)[-n_win:], axis=0)
+        prof_err = float(np.linalg.norm(prof - ua) / np.linalg.norm(ua))
     c = sim.counters
     ds.attrs = dict(
         title=f"hctsweep run: scene {res.scene}",
@@ -227,7 +352,7 @@ def run_dataset(res: RunResult, cfg: Config) -> xr.Dataset:
         dp0_poiseuille=dp0,
         dp_final=dp_mean,
         dp_error=dp_mean / dp0 - 1.0,
-        profile_l2_error=float(np.linalg.norm(prof - ua) / np.linalg.norm(ua)),
+        profile_l2_error=prof_err if np.isfinite(prof_err) else -1.0,
         steady=int(np.isfinite(res.steady_time)),
         steady_time=float(res.steady_time) if np.isfinite(res.steady_time) else -1.0,
         steps=int(c["steps"]),
@@ -241,6 +366,9 @@ def run_dataset(res: RunResult, cfg: Config) -> xr.Dataset:
         ppe_rebuilds=int(c["ppe_rebuilds"]),
         viscosity=cfg.numerics.viscosity,
         ppe_solver=cfg.numerics.ppe_solver,
+        integrator=cfg.numerics.integrator,
+        gradient=sim.gradient,
+        **extra,
         attrs_units=json.dumps(dict(dp0_poiseuille="Pa", dp_final="Pa", steady_time="s (-1: not steady)",
                                     wall_time="s", ms_per_step="ms")),
         **provenance_attrs(cfg),
@@ -248,8 +376,29 @@ def run_dataset(res: RunResult, cfg: Config) -> xr.Dataset:
     return ds
 
 
-def run_and_write(cfg: Config, scene: str, out, *, t_end: float | None = None) -> xr.Dataset:
-    res = run_scene(cfg, scene, t_end=t_end)
+def _add_rbc_vars(ds: xr.Dataset, res: RunResult, cfg: Config) -> None:
+    for name, (dims, units, long_name) in RBC_VARS.items():
+        ds[name] = (("time",) + dims, np.stack(res.rbc[name]), dict(units=units, long_name=long_name))
+    ds["eps_M"] = ("time", metrics.middle_mean(ds.rbc_eps.values, ds.rbc_in_middle.values),
+                   dict(units="1", long_name="mean deformation index of the RBCs in the middle part"))
+    for part in ("pressure", "viscous", "total"):
+        ds[f"F_{part}"] = ("time", metrics.middle_mean(ds[f"F_{part}_rbc"].values, ds.rbc_in_middle.values),
+                           dict(units="1", long_name=f"Eq. 8 {part} fluid force F l0**2/k_l, mean over the RBCs "
+                                                     "in the middle part"))
+    ds["rbc"] = ("rbc", np.arange(ds.sizes["rbc"]), dict(units="1", long_name="RBC index"))
+    ds["node"] = ("node", np.arange(ds.sizes["node"]), dict(units="1", long_name="membrane node (ring order, CCW)"))
+
+
+def _rbc_attrs(ds: xr.Dataset, res: RunResult, cfg: Config) -> dict:
+    info = res.info
+    drift = ds.rbc_area.values / res.sim.membrane.area0[None, :] - 1.0
+    return dict(hct=info.hct, d_rbc=info.d_rbc, n_rbc=int(ds.sizes["rbc"]), h0=info.h0, rbc_area0=info.area0,
+                max_area_drift=float(np.abs(drift).max()), k_l=cfg.membrane.k_l, l0=cfg.membrane.rest_length)
+
+
+def run_and_write(cfg: Config, scene: str, out, *, t_end: float | None = None, hct: float | None = None,
+                  shape_path=None) -> xr.Dataset:
+    res = run_scene(cfg, scene, t_end=t_end, hct=hct, shape_path=shape_path)
     ds = run_dataset(res, cfg)
     write_netcdf(ds, out)
     return ds

@@ -132,8 +132,13 @@ def _relax_minimize(cfg: Config, x, y, rings, s0):
     record(z)
     res = minimize(fun, z, jac=True, method="L-BFGS-B", callback=record,
                    options=dict(maxiter=100_000, gtol=1e-12, ftol=1e-15, maxcor=50))
-    res = minimize(fun, res.x, jac=True, method="BFGS", callback=record,
-                   options=dict(maxiter=100_000, gtol=0.1 * sh.force_tol))
+    # BFGS to the force tolerance; it can stop early on a lost line search (precision loss
+    # near the minimum, seen with N = 38 nodes), so restart it a few times from where it stopped
+    for _ in range(5):
+        res = minimize(fun, res.x, jac=True, method="BFGS", callback=record,
+                       options=dict(maxiter=100_000, gtol=0.1 * sh.force_tol))
+        if hist_f[-1] < force_stop(cfg):
+            break
     x[:] = res.x[:n] * l0
     y[:] = res.x[n:] * l0
     record(res.x)

@@ -31,7 +31,11 @@ minimum-pressure variant, with the plain divergence.  The open channel needs
 error (the divergence of plane Poiseuille flow is +-1e-3 u0/d0 everywhere in the channel,
 in phase), which the Dirichlet outlet turns into flow-rate swings of +-10-20 % along the
 channel (measured at d0 = 0.5 um, t/T0 = 0.4-0.6: flow-rate std 9 % and Δp std 4.6 Pa with
-``difference`` or ``min``, 0.7 % and 0.34 Pa with ``corrected``).
+``difference`` or ``min``, 0.7 % and 0.34 Pa with ``corrected``).  With RBCs in the
+periodic channel ``corrected`` (even with the min variant next to the membranes) blows up
+(measured at Hct 0.10, t/T0 ~0.09-0.13 at d0 = 0.25 and 0.5 um: a fluid particle next to a
+membrane accelerates to 25 u0) while ``min`` runs to t/T0 = 1.5 and beyond; so ``auto``
+(the default) takes ``corrected`` in the open channel and ``min`` in periodic scenes.
 
 RBC membranes (:mod:`hctsweep.coupling`, only when the state has rings): in step 3 the
 membrane particles also get the spring force of Eq. 4 (plus the optional area term) as the
@@ -157,6 +161,8 @@ class Simulation:
         self._near_cache = None  # (neighbour list, mask) of _near_membrane
         #: particle shifting coefficient (see _shift); numerics.shift
         self.shift_coefficient = float(num.shift)
+        #: the gradient in use (numerics.gradient; auto: corrected in the open channel, min when periodic)
+        self.gradient = num.gradient if num.gradient != "auto" else ("corrected" if drive == "open" else "min")
         # RBC membranes: spring forces (Eq. 4) as the external force of Eq. 7; None without RBCs
         self.membrane = MembraneCoupling.for_state(cfg, state, geo)
 
@@ -230,7 +236,7 @@ class Simulation:
         lets fluid particles be drawn into a membrane: measured blow-up at 0.39 ms in the
         coarse periodic RBC channel, stable with min).
         """
-        kind = self.cfg.numerics.gradient
+        kind = self.gradient
         if kind == "corrected":
             gx, gy = corrected_gradient(nl, phi, self.re_n, self.n0_n, mask)
             if self.membrane is not None:
@@ -252,7 +258,7 @@ class Simulation:
 
     def _div(self, nl, u, v, mask) -> np.ndarray:
         """Divergence of the PPE source, renormalised together with the gradient."""
-        if self.cfg.numerics.gradient == "corrected":
+        if self.gradient == "corrected":
             return corrected_divergence(nl, u, v, self.re_n, self.n0_n, mask)
         return mps.divergence(nl, u, v, self.re_n, self.n0_n, mask=mask)
 
@@ -596,6 +602,29 @@ class Simulation:
         if out.any():
             j = int(np.flatnonzero(out)[0])
             raise SimulationError(f"{where}: fluid particle {j} crossed a wall (x = {s.x[j]:.4g}, y = {s.y[j]:.4g} m)")
+
+    # ------------------------------------------------------------- diagnostics
+    def fluid_accelerations(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Pressure and viscous terms of the discrete NS equation at the current state (m/s²).
+
+        ``(apx, apy, avx, avy)`` per particle: ``-grad p / rho`` with the solver's gradient
+        (``numerics.gradient`` as resolved, the roles of the pressure step) and
+        ``nu lap u`` with the viscous operator of the step (pair viscosity, no-slip wall
+        term), both on the positions and velocities now.  Times m_i = rho d0² they are the
+        fluid force on a particle (Eq. 8's pressure and viscous parts).  Costs one neighbour
+        build; called at output times only.
+        """
+        s = self.state
+        nl = self._build(s.x, s.y)
+        kind_ppe, _ = self._ppe_roles(nl)  # not cached: a diagnostic must not change the run
+        gx, gy = self._grad(nl, s.p, (kind_ppe != DUMMY) | (s.fluid & (s.zone == INFLOW)))
+        au, av = np.zeros(s.n), np.zeros(s.n)
+        explicit_viscous_acceleration(nl, s.kind, s.u, s.v, self.re_l, self.n0_l, self.lam_l, self.nu(), au, av,
+                                      wall_kinds=WALL_KINDS)
+        extra = self.coef_l * self.nu() * self._wall_extra(nl)
+        au -= extra * s.u
+        av -= extra * s.v
+        return -gx / self.rho, -gy / self.rho, au, av
 
     # ------------------------------------------------------------------ summary
     def timing_table(self) -> dict:

@@ -60,6 +60,13 @@ properties:
         default: 100
         description: 'RBC scenes: smoothing iterations of the carved lattice near the membranes (0: none)
           [1]'
+      rbc_pitches:
+        type: integer
+        minimum: 1
+        maximum: 64
+        default: 1
+        description: 'periodic RBC scene: number of RBC pitches d_RBC in the periodic channel (one RBC
+          each; the channel is rbc_pitches * d_RBC long) [1]'
   fluid:
     type: object
     description: Plasma and RBC inner fluid (Sec. 2.2).
@@ -305,14 +312,17 @@ properties:
       gradient:
         type: string
         enum:
+        - auto
         - corrected
         - difference
         - min
-        default: corrected
-        description: 'pressure gradient of Eq. 5: corrected (difference form renormalised by the inverse
-          moment matrix, exact for linear fields, the PPE divergence renormalised alike, the min variant
-          within re of RBC membranes; needed by the open channel), difference (p_j - p_i) or min (p_j
-          - min p, the usual stability variant; with difference, fluid particles are drawn into RBC membranes)'
+        default: auto
+        description: 'pressure gradient of Eq. 5: auto (corrected in the open channel, min in periodic
+          scenes; the default), corrected (difference form renormalised by the inverse moment matrix,
+          exact for linear fields, the PPE divergence renormalised alike, the min variant within re of
+          RBC membranes; needed by the open channel; with RBCs in the periodic channel it blows up after
+          ~0.1 T0 at Hct 0.10), difference (p_j - p_i) or min (p_j - min p, the usual stability variant;
+          stable with RBCs to t/T0 = 3)'
       shift:
         type: number
         minimum: 0.0
@@ -453,3 +463,10 @@ properties:
         default: plasma-periodic
         description: 'scene of the plasma run: plasma-periodic (periodic, fixed flow rate; the validated
           default) or plasma (the paper''s open channel: inflow/outflow still unstable, see README)'
+      rbc_scene:
+        type: string
+        enum:
+        - periodic
+        default: periodic
+        description: 'scene of the RBC runs: periodic (RBCs in a periodic channel of geometry.rbc_pitches
+          pitches, fixed flow rate; the paper''s open channel with RBC inflow is not built yet)'

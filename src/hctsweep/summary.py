@@ -1,0 +1,175 @@
+"""From run datasets to the sweep: time means with standard errors, Δp/Δp0, Pries, the table.
+
+Per RBC run (DESIGN.md §2; paper Sec. 3), over t/T0 in [analysis.t_start, analysis.t_end]:
+
+- ``eps_M_mean``: the time mean of ε_M(t) (mean deformation index of the RBCs in the middle
+  part; Fig. 7);
+- ``F_pressure``, ``F_viscous``, ``F_total``: time means of the Eq. 8 RMS fluid force per
+  unit length, normalised F l0²/k_l, averaged over the RBCs in the middle part (Fig. 9);
+- ``dp_mean``: the time mean of Δp(t) over the middle part (Pa); ``dp_ratio`` = dp_mean /
+  (Δp)0 with (Δp)0 the final Δp of the plasma run with the same numerics (Figs. 11-12).
+
+Each with a ``_sem`` twin: the standard error of the time mean by block averaging
+(:func:`hctsweep.metrics.block_sem`; the record interval is output.output_interval, so
+the samples are correlated and the naive SEM would be too small).  ``dp_ratio_sem``
+propagates the SEM of dp_mean only ((Δp)0 of a steady plasma run scatters far less).
+
+The sweep dataset (``results/summary/sweep.nc``) has the coordinate ``hct`` and, for every
+metric above, a variable with its ``_sem`` twin, plus ``pries`` (the 1992 in-vitro
+relative apparent viscosity at the same Hct and D, :mod:`hctsweep.pries`), ``dp0`` and
+per-run provenance (wall time, steps).  :func:`comparison_table` prints and saves our
+Δp/Δp0 against Pries and the paper's reported endpoints.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import xarray as xr
+
+from . import metrics
+from .errors import UserError
+from .pries import relative_viscosity
+
+__all__ = ["METRICS", "PAPER_DP_RATIO", "run_summary", "sweep_dataset", "comparison_table", "write_table"]
+
+#: summary metric -> (time-series variable of the run dataset, units, long_name)
+METRICS = {
+    "eps_M_mean": ("eps_M", "1", "time mean of the mean deformation index eps_M (RBCs in the middle part)"),
+    "F_pressure": ("F_pressure", "1", "time mean of the Eq. 8 pressure fluid force F l0**2/k_l"),
+    "F_viscous": ("F_viscous", "1", "time mean of the Eq. 8 viscous fluid force F l0**2/k_l"),
+    "F_total": ("F_total", "1", "time mean of the Eq. 8 total fluid force F l0**2/k_l"),
+    "dp_mean": ("dp", "Pa", "time mean of the pressure drop over the middle part"),
+}
+
+#: Δp/Δp0 the paper reports (Sec. 3, Fig. 12): Hct -> value
+PAPER_DP_RATIO = {0.10: 1.02, 0.49: 1.36}
+
+
+def run_summary(ds: xr.Dataset, t_start: float, t_end: float) -> dict:
+    """Time means and block-averaged SEMs of one RBC run over t/T0 in [t_start, t_end]."""
+    missing = [v for v, *_ in METRICS.values() if v not in ds]
+    if missing:
+        raise UserError(f"run dataset has no {', '.join(missing)} (is it an RBC run?)")
+    t = ds.t_T0.values
+    if t.max() < t_end - 1e-6:
+        raise UserError(f"run ends at t/T0 = {t.max():.3g}, before the end of the averaging window "
+                        f"analysis.t_end = {t_end:g}")
+    out: dict = {}
+    for name, (var, *_) in METRICS.items():
+        mean, sem, n = metrics.time_mean(t, ds[var].values, t_start, t_end)
+        out[name], out[name + "_sem"] = mean, sem
+        out["samples"] = n
+    return out
+
+
+def _plasma_dp0(plasma: xr.Dataset) -> float:
+    if "dp_final" not in plasma.attrs or "hct" in plasma.attrs:
+        raise UserError("the (Δp)0 dataset must be a plasma run (attribute dp_final, no RBCs)")
+    return float(plasma.attrs["dp_final"])
+
+
+def sweep_dataset(run_paths, plasma_path, t_start: float, t_end: float) -> xr.Dataset:
+    """The sweep dataset from RBC run datasets and the plasma run ((Δp)0)."""
+    with xr.open_dataset(plasma_path) as pl:
+        dp0 = _plasma_dp0(pl)
+        plasma_cfg = json.loads(pl.attrs["config"])
+    rows = []
+    for p in run_paths:
+        with xr.open_dataset(p) as ds:
+            if "hct" not in ds.attrs:
+                raise UserError(f"{p}: not an RBC run dataset (no attribute hct)")
+            cfg = json.loads(ds.attrs["config"])
+            for sec in ("mps", "numerics"):
+                if cfg[sec] != plasma_cfg[sec]:
+                    diff = sorted(k for k in cfg[sec] if cfg[sec][k] != plasma_cfg[sec].get(k))
+                    raise UserError(f"{p}: {sec} differs from the plasma run's ({', '.join(diff)}); (Δp)0 must "
+                                    "come from the same numerics")
+            s = run_summary(ds, t_start, t_end)
+            s.update(hct=float(ds.attrs["hct"]), wall_time=float(ds.attrs["wall_time"]),
+                     steps=int(ds.attrs["steps"]), max_area_drift=float(ds.attrs["max_area_drift"]),
+                     n_rbc=int(ds.attrs["n_rbc"]), scene=ds.attrs["scene"], gap=cfg["geometry"]["gap"])
+            rows.append(s)
+    if not rows:
+        raise UserError("no run datasets given")
+    rows.sort(key=lambda r: r["hct"])
+    hct = np.array([r["hct"] for r in rows])
+    if np.unique(hct).size != hct.size:
+        raise UserError(f"two runs with the same Hct: {hct.tolist()}")
+    data = {}
+    for name, (_, units, long_name) in METRICS.items():
+        data[name] = ("hct", np.array([r[name] for r in rows]), dict(units=units, long_name=long_name))
+        data[name + "_sem"] = ("hct", np.array([r[name + "_sem"] for r in rows]),
+                               dict(units=units, long_name=f"standard error (block averaging) of {name}"))
+    data["dp_ratio"] = ("hct", data["dp_mean"][1] / dp0,
+                        dict(units="1", long_name="time-mean pressure drop over the plasma run's (Δp)0"))
+    data["dp_ratio_sem"] = ("hct", data["dp_mean_sem"][1] / dp0,
+                            dict(units="1", long_name="standard error of dp_ratio (from dp_mean_sem)"))
+    gap_um = rows[0]["gap"] * 1e6
+    data["pries"] = ("hct", np.array([relative_viscosity(gap_um, h) for h in hct]),
+                     dict(units="1", long_name=f"Pries et al. (1992) in-vitro relative apparent viscosity at "
+                                               f"D = {gap_um:g} um and H = Hct"))
+    data["wall_time"] = ("hct", np.array([r["wall_time"] for r in rows]), dict(units="s", long_name="run wall time"))
+    data["steps"] = ("hct", np.array([r["steps"] for r in rows], np.int64), dict(units="1", long_name="time steps"))
+    data["max_area_drift"] = ("hct", np.array([r["max_area_drift"] for r in rows]),
+                              dict(units="1", long_name="largest |area/area0 - 1| of any RBC during the run"))
+    data["n_rbc"] = ("hct", np.array([r["n_rbc"] for r in rows], np.int64), dict(units="1", long_name="RBCs"))
+    ds = xr.Dataset(data, coords=dict(hct=("hct", hct, dict(units="1", long_name="hematocrit s0 / (D d_RBC)"))))
+    ds.attrs = dict(title="hctsweep sweep summary", dp0=dp0, dp0_units="Pa", t_start=t_start, t_end=t_end,
+                    window_units="T0", scene=",".join(sorted({r["scene"] for r in rows})),
+                    samples_per_run=json.dumps([r["samples"] for r in rows]))
+    return ds
+
+
+def comparison_table(sweep: xr.Dataset) -> pd.DataFrame:
+    """Δp/Δp0 vs Pries vs the paper per Hct, with relative differences."""
+    df = pd.DataFrame({
+        "hct": sweep.hct.values,
+        "dp_ratio": sweep.dp_ratio.values,
+        "dp_ratio_sem": sweep.dp_ratio_sem.values,
+        "pries": sweep.pries.values,
+        "paper": [PAPER_DP_RATIO.get(round(float(h), 2), np.nan) for h in sweep.hct.values],
+        "eps_M_mean": sweep.eps_M_mean.values,
+        "F_total": sweep.F_total.values,
+    })
+    df["diff_vs_pries"] = df.dp_ratio / df.pries - 1.0
+    df["diff_vs_paper"] = df.dp_ratio / df.paper - 1.0
+    return df
+
+
+def eps_ratio(sweep: xr.Dataset, lo: float = 0.10, hi: float = 0.49) -> float:
+    """ε̄_M(hi) / ε̄_M(lo) (the paper: 0.63, "smaller by 37 %"); NaN if either is missing."""
+    h = np.round(sweep.hct.values, 6)
+    if lo not in h or hi not in h:
+        return float("nan")
+    e = sweep.eps_M_mean.values
+    return float(e[h == hi][0] / e[h == lo][0])
+
+
+def write_table(sweep: xr.Dataset, csv_path, md_path) -> str:
+    """Write the comparison table as CSV and Markdown; returns the Markdown text."""
+    df = comparison_table(sweep)
+    Path(csv_path).parent.mkdir(parents=True, exist_ok=True)
+    from .io import atomic_path
+
+    with atomic_path(csv_path) as tmp:
+        df.to_csv(tmp, index=False, float_format="%.6g")
+    pct = lambda v: "" if not np.isfinite(v) else f"{v * 100:+.1f} %"  # noqa: E731
+    num = lambda v, f="{:.3f}": "" if not np.isfinite(v) else f.format(v)  # noqa: E731
+    lines = ["| Hct | Δp/Δp0 (ours) | ± SEM | Pries 1992 | paper | ours vs Pries | ours vs paper | ε̄_M | F_total |",
+             "|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in df.itertuples():
+        lines.append(f"| {r.hct:.2f} | {num(r.dp_ratio)} | {num(r.dp_ratio_sem)} | {num(r.pries)} | {num(r.paper, '{:.2f}')} "
+                     f"| {pct(r.diff_vs_pries)} | {pct(r.diff_vs_paper)} | {num(r.eps_M_mean, '{:.4f}')} "
+                     f"| {num(r.F_total, '{:.4g}')} |")
+    er = eps_ratio(sweep)
+    lines += ["", f"ε̄_M(0.49) / ε̄_M(0.10) = {num(er)} (paper: 0.63, i.e. 37 % smaller); "
+                  f"(Δp)0 = {sweep.attrs['dp0']:.4g} Pa; averages over t/T0 in "
+                  f"[{sweep.attrs['t_start']:g}, {sweep.attrs['t_end']:g}], scene {sweep.attrs['scene']}."]
+    text = "\n".join(lines) + "\n"
+    with atomic_path(md_path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    return text
