@@ -46,6 +46,7 @@ sweep:  # The hematocrit sweep (Sec. 2.2).
 analysis:  # Time window of the averages (Sec. 3) and measurement regions (DESIGN.md Sec. 2).
   t_start: 1.0  # start of the averaging window, in units of T0 = L/u0 [T0]
   t_end: 3.0  # end of the simulated time and of the averaging window, in units of T0 [T0]
+  window: transit  # averaging window of the periodic RBC scene: transit (the RBC ages at which an RBC of the paper's open channel is inside its middle part, L/(3 u_RBC) to 2L/(3 u_RBC); the run stops just after it) or time (t/T0 in [t_start, t_end], the long-time state of the periodic channel)
   steady_window: 0.05  # steady-scene stop test: window over which Δp and flux means are compared, in units of T0 [T0]
   steady_tol: 2.0e-3  # steady when the means over the last two windows differ by less than this (relative) [1]
   slab_width: 2.0  # width of the slabs at x = L/3 and 2L/3 over which pressure is averaged, in units of d0 [d0]
@@ -81,6 +82,7 @@ output:  # What a run writes, and how often.
   output_interval: 0.01  # interval of the time series written to the run dataset, in units of T0 [T0]
   snapshot_interval: 0.5  # interval of full particle snapshots, in units of T0 (0: none) [T0]
   log_interval: 10.0  # wall-clock seconds between progress lines in the log [s]
+  checkpoint_interval: 0.25  # interval of run checkpoints (with --checkpoint; --resume continues from the last), in units of T0 (0: none) [T0]
 
 workflow:  # Choices of the Snakemake workflow (which scenes its rules run).
   plasma_scene: plasma-periodic  # scene of the plasma run: plasma-periodic (periodic, fixed flow rate; the validated default) or plasma (the paper's open channel: inflow/outflow still unstable, see README)

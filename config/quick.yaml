@@ -16,7 +16,7 @@ shape:
 sweep:
   hct: [0.10, 0.30, 0.49]  # [1]
 analysis:
-  t_start: 0.5  # [T0]
-  t_end: 1.0  # [T0]
+  t_start: 0.5  # window = time only [T0]
+  t_end: 1.0  # cap on the simulated time (the transit window ends at ~0.6 T0) [T0]
 output:
   snapshot_interval: 0.5  # [T0]

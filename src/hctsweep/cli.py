@@ -30,7 +30,7 @@ PLOTS = {
     "dp": "Fig. 12, dp/dp0 vs Hct with Pries (sweep)",
     "eps-time": "Fig. 6, eps_M(t) (RBC runs, --sweep)",
     "dp-time": "Fig. 11, dp(t)/dp0 (RBC runs, --sweep)",
-    "profiles": "Fig. 10, velocity profiles (RBC runs)",
+    "profiles": "Fig. 10, velocity profiles (RBC runs, --sweep)",
     "snapshots": "Figs. 4-5, RBC shapes at t/T0 = 1 (RBC runs)",
 }
 
@@ -98,17 +98,28 @@ def cmd_run(args) -> int:
 
     cfg = _load(args)
     _set_threads(args)
-    ds = run_and_write(cfg, args.scene, args.out, t_end=args.t_end, hct=args.hct, shape_path=args.shape)
+    ckpt = args.checkpoint
+    if args.resume and ckpt is None:
+        ckpt = args.out + ".ckpt"
+    ds = run_and_write(cfg, args.scene, args.out, t_end=args.t_end, hct=args.hct, shape_path=args.shape,
+                       checkpoint=ckpt, resume=args.resume)
     a = ds.attrs
     if "hct" in a:
         from .summary import run_summary
 
-        m = run_summary(ds, cfg.analysis.t_start, cfg.analysis.t_end)
-        print(f"{args.scene}: Hct {a['hct']:g}, {a['n_rbc']} RBC(s), {a['steps']} steps, {a['wall_time']:.1f} s; over "
-              f"t/T0 in [{cfg.analysis.t_start:g}, {cfg.analysis.t_end:g}] ({m['samples']} records): "
-              f"eps_M = {m['eps_M_mean']:.4f} +- {m['eps_M_mean_sem']:.4f}, dp = {m['dp_mean']:.4g} Pa, "
-              f"F total/pressure/viscous = {m['F_total']:.4g}/{m['F_pressure']:.4g}/{m['F_viscous']:.4g}, "
-              f"max area drift {a['max_area_drift']:.2e}")
+        t_last = float(ds.t_T0.values[-1])
+        try:
+            m = run_summary(ds, cfg.analysis.t_start, cfg.analysis.t_end, cfg.analysis.window)
+        except (UserError, ValueError) as exc:
+            print(f"{args.scene}: Hct {a['hct']:g}, {a['steps']} steps, {a['wall_time']:.1f} s, ends at t/T0 = "
+                  f"{t_last:.3g}; no averages ({exc}); final eps_M = {float(ds.eps_M.values[-1]):.4f}")
+        else:
+            print(f"{args.scene}: Hct {a['hct']:g}, {a['n_rbc']} RBC(s), {a['steps']} steps, {a['wall_time']:.1f} s; "
+                  f"over t/T0 in [{m['window_start']:.3g}, {m['window_end']:.3g}] ({cfg.analysis.window} window, "
+                  f"{m['samples']} records): eps_M = {m['eps_M_mean']:.4f} +- {m['eps_M_mean_sem']:.4f}, "
+                  f"dp = {m['dp_mean']:.4g} Pa, F total/pressure/viscous = "
+                  f"{m['F_total']:.4g}/{m['F_pressure']:.4g}/{m['F_viscous']:.4g}, "
+                  f"max area drift {a['max_area_drift']:.2e}")
         log.info("wrote %s", args.out)
         return 0
     print(f"{args.scene}: {a['steps']} steps, {a['wall_time']:.1f} s, steady={bool(a['steady'])}, "
@@ -125,7 +136,7 @@ def cmd_summarize(args) -> int:
 
     cfg = _load(args)
     a = cfg.analysis
-    ds = sweep_dataset(args.runs, args.plasma, a.t_start, a.t_end)
+    ds = sweep_dataset(args.runs, args.plasma, a.t_start, a.t_end, a.window)
     write_netcdf(ds, args.out)
     if args.csv:
         from .io import atomic_path
@@ -153,7 +164,9 @@ def cmd_plot(args) -> int:
             raise UserError(f"plot {args.what}: give --sweep (for (Δp)0 and the window)")
         plots.plot_time_series(args.inputs, args.sweep, args.out, args.what.split("-")[0])
     elif args.what == "profiles":
-        plots.plot_profiles(args.inputs, args.out)
+        if not args.sweep:
+            raise UserError("plot profiles: give --sweep (for the averaging windows)")
+        plots.plot_profiles(args.inputs, args.sweep, args.out)
     elif args.what == "snapshots":
         plots.plot_rbc_snapshots(args.inputs, args.out)
     log.info("wrote %s", args.out)
@@ -234,6 +247,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="stop at this time in units of T0 (default: analysis.t_end; steady scenes stop earlier)")
     s.add_argument("--hct", type=float, default=None, metavar="H",
                    help="RBC scenes: hematocrit s0/(D d_RBC) (the workflow runs one per sweep.hct value)")
+    s.add_argument("--checkpoint", default=None, metavar="FILE",
+                   help="write a checkpoint every output.checkpoint_interval T0 to FILE (removed when the run "
+                        "completes; on a guard failure the failed state goes to FILE.failed)")
+    s.add_argument("--resume", action="store_true",
+                   help="continue from the checkpoint (default FILE: OUT.ckpt); starts at t = 0 if there is none")
     s.add_argument("--shape", default=None, metavar="NC",
                    help="RBC scenes: rest-shape file from `hctsweep shape` (default: relaxed on the fly, ~1 s)")
     s.set_defaults(func=cmd_run)
@@ -253,7 +271,7 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("plot", help="draw a figure from datasets", description="Draw a figure from datasets only.")
     s.add_argument("what", choices=PLOTS, help="which figure: " + "; ".join(f"{k}: {v}" for k, v in PLOTS.items()))
     s.add_argument("inputs", nargs="+", metavar="NC", help="input dataset(s)")
-    s.add_argument("--sweep", metavar="NC", help="eps-time, dp-time: the sweep dataset")
+    s.add_argument("--sweep", metavar="NC", help="eps-time, dp-time, profiles: the sweep dataset")
     s.add_argument("--out", required=True, metavar="PNG", help="output image")
     s.set_defaults(func=cmd_plot)
 

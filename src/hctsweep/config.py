@@ -124,6 +124,8 @@ class Analysis:
 
     t_start: float = param(1.0, "T0", "start of the averaging window, in units of T0 = L/u0", ge=0.0)
     t_end: float = param(3.0, "T0", "end of the simulated time and of the averaging window, in units of T0", gt=0.0)
+    window: str = param("transit", "", "averaging window of the periodic RBC scene: transit (the RBC ages at which an RBC of the paper's open channel is inside its middle part, from L/(3 u_RBC) to 2L/(3 u_RBC) with u_RBC the mean RBC velocity over that window; the run stops just after it) or time (t/T0 in [t_start, t_end], the long-time state of the periodic channel)",
+                        choices=("transit", "time"))
     steady_window: float = param(0.05, "T0", "steady-scene stop test: window over which Δp and flux means are compared, in units of T0", gt=0.0)
     steady_tol: float = param(2.0e-3, "1", "steady when the means over the last two windows differ by less than this (relative)", gt=0.0, lt=1.0)
     slab_width: float = param(2.0, "d0", "width of the slabs at x = L/3 and 2L/3 over which pressure is averaged, in units of d0", gt=0.0)
@@ -177,6 +179,7 @@ class Output:
     output_interval: float = param(0.01, "T0", "interval of the time series written to the run dataset, in units of T0", gt=0.0)
     snapshot_interval: float = param(0.5, "T0", "interval of full particle snapshots, in units of T0 (0: none)", ge=0.0)
     log_interval: float = param(10.0, "s", "wall-clock seconds between progress lines in the log", gt=0.0)
+    checkpoint_interval: float = param(0.25, "T0", "interval of run checkpoints (with --checkpoint; --resume continues from the last), in units of T0 (0: none)", ge=0.0)
 
 
 @dataclass(frozen=True)

@@ -159,4 +159,34 @@ def time_mean(t_T0: np.ndarray, x: np.ndarray, start: float, end: float) -> tupl
     return float(x[sel].mean()), block_sem(x[sel]), int(sel.sum())
 
 
-__all__ += ["membrane_lengths", "force_rms", "middle_mean", "block_sem", "time_mean"]
+def transit_window(t: np.ndarray, u_rbc: np.ndarray, length: float, iterations: int = 20) -> tuple[float, float]:
+    """RBC-age window (s) during which an RBC of the open channel is in its middle part.
+
+    An RBC entering the paper's channel at x = 0 is inside the middle part [L/3, 2L/3]
+    from age ``L/(3 u)`` to ``2L/(3 u)``, ``u`` its mean axial velocity over that span.  In
+    the periodic scene (all RBCs start at rest at t = 0, so age = t) this is solved by
+    fixed-point iteration with ``u`` the mean of ``u_rbc`` (per record, averaged over RBCs)
+    over the current window; it starts from the mean over the whole record.
+    """
+    t = np.asarray(t, float)
+    u_rbc = np.asarray(u_rbc, float)
+    sel = t > 0
+    if not sel.any() or not np.isfinite(u_rbc[sel]).all():
+        raise ValueError("transit window: no records after t = 0")
+    u = float(u_rbc[sel].mean())
+    lo = hi = float("nan")
+    for _ in range(iterations):
+        if not u > 0:
+            raise ValueError(f"transit window: mean RBC velocity {u:.3g} m/s is not positive")
+        lo, hi = length / (3 * u), 2 * length / (3 * u)
+        w = (t >= lo) & (t <= hi)
+        if not w.any():
+            break
+        u_new = float(u_rbc[w].mean())
+        if abs(u_new - u) <= 1e-9 * u:
+            break
+        u = u_new
+    return lo, hi
+
+
+__all__ += ["membrane_lengths", "force_rms", "middle_mean", "block_sem", "time_mean", "transit_window"]

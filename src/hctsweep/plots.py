@@ -176,25 +176,29 @@ def plot_time_series(run_ncs, sweep_nc, out, what: str) -> None:
     runs = _open_runs(run_ncs)
     with xr.open_dataset(sweep_nc) as s:
         dp0 = float(s.attrs["dp0"])
-        attrs = dict(s.attrs)
+        win = {round(float(h), 6): (float(a), float(b)) for h, a, b in
+               zip(s.hct.values, s.window_start.values, s.window_end.values)}
     fig, ax = plt.subplots(figsize=(6, 3.8))
-    ax.axvspan(attrs["t_start"], attrs["t_end"], color="0.93", zorder=0)
-    for ds in runs:
+    for k, ds in enumerate(runs):
         y = ds.eps_M.values if what == "eps" else ds.dp.values / dp0
-        ax.plot(ds.t_T0.values, y, lw=1, label=f"Hct {ds.attrs['hct']:.2f}")
+        t = ds.t_T0.values
+        ax.plot(t, y, lw=0.8, color=f"C{k}", alpha=0.6)
+        a, b = win.get(round(float(ds.attrs["hct"]), 6), (np.nan, np.nan))
+        w = (t >= a) & (t <= b)
+        ax.plot(t[w], y[w], lw=2.5, color=f"C{k}", label=f"Hct {ds.attrs['hct']:.2f}")
     ax.set_xlabel(r"$t/T_0$ [-]")
     if what == "eps":
         ax.set_ylabel(r"deformation index $\varepsilon_M$ [-]")
-        ax.set_title("Fig. 6: mean deformation index of the RBCs in the middle part", fontsize=9)
+        ax.set_title("Fig. 6: mean deformation index of the RBCs (thick: averaging window)", fontsize=9)
     else:
         ax.set_ylabel(r"pressure drop $\Delta p/(\Delta p)_0$ [-]")
-        ax.set_title("Fig. 11: pressure drop over the middle part (grey: averaging window)", fontsize=9)
+        ax.set_title("Fig. 11: pressure drop over the middle part (thick: averaging window)", fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, ncol=2)
     _save(fig, out)
 
 
-def plot_profiles(run_ncs, out, hcts=(0.10, 0.30, 0.49)) -> None:
+def plot_profiles(run_ncs, sweep_nc, out, hcts=(0.10, 0.30, 0.49)) -> None:
     """Fig. 10: axial velocity of plasma and inner fluid vs y, time-averaged over the window."""
     runs = [d for d in _open_runs(run_ncs) if any(abs(d.attrs["hct"] - h) < 1e-6 for h in hcts)] or \
         _open_runs(run_ncs)
@@ -202,8 +206,10 @@ def plot_profiles(run_ncs, out, hcts=(0.10, 0.30, 0.49)) -> None:
     for k, ds in enumerate(runs):
         cfg = __import__("json").loads(ds.attrs["config"])
         u0 = cfg["fluid"]["inlet_velocity"]
-        a = cfg["analysis"]
-        sel = (ds.t_T0 >= a["t_start"] - 1e-9) & (ds.t_T0 <= a["t_end"] + 1e-9)
+        with xr.open_dataset(sweep_nc) as sw:
+            k_h = int(np.argmin(np.abs(sw.hct.values - ds.attrs["hct"])))
+            a0, a1 = float(sw.window_start.values[k_h]), float(sw.window_end.values[k_h])
+        sel = (ds.t_T0 >= a0 - 1e-9) & (ds.t_T0 <= a1 + 1e-9)
         yy = ds.y.values * UM
         for var, ls, lab in (("u_profile_plasma", "-", "plasma"), ("u_profile_inner", "--", "inner fluid")):
             prof = ds[var].where(sel, drop=True)

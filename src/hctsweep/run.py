@@ -16,7 +16,10 @@ Scenes handled here:
     RBCs in a periodic channel of ``geometry.rbc_pitches`` pitches d_RBC = s0/(D Hct), one
     relaxed RBC per pitch on the centre line (:mod:`hctsweep.scenes.rbc`), flow-rate driven
     at u0 from rest; runs to ``analysis.t_end`` (RBC flows are not steady in the sense above:
-    the averages of Sec. 3 are over t/T0 in [t_start, t_end]).  The channel is homogeneous
+    the averages are over ``analysis.window``: ``transit``, the default, the RBC ages at which
+    an RBC of the paper's open channel is in its middle part, L/(3 u_RBC) to 2L/(3 u_RBC),
+    and the run stops just after it; ``time``, t/T0 in [t_start, t_end], the long-time
+    state; see README "Periodic scene and the paper's channel").  The channel is homogeneous
     along x, so every RBC counts as "in the middle part" and Δp is the equivalent drop
     ρ g L/3 over the paper's L/3.  Per output time the dataset holds, per RBC, the membrane
     particle positions (unwrapped along the ring), the pressure and viscous force of the
@@ -34,13 +37,14 @@ import json
 import logging
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
 from . import metrics
 from .config import Config
-from .errors import UserError
+from .errors import SimulationError, UserError
 from .io import provenance_attrs, write_netcdf
 from .scenes.channel import open_channel, periodic_channel, poiseuille
 from .solver import PHASES, Simulation
@@ -205,11 +209,13 @@ def _steady(res: RunResult, n_win: int, tol: float) -> bool:
 
 
 def run_scene(cfg: Config, scene: str, *, t_end: float | None = None, hct: float | None = None,
-              shape_path=None) -> RunResult:
+              shape_path=None, checkpoint=None, resume: bool = False) -> RunResult:
     """Run ``scene`` to steady state or to ``t_end`` (in T0; default analysis.t_end).
 
     ``hct``: hematocrit of an RBC scene; ``shape_path``: rest-shape file (rule ``shape``;
-    default: relaxed on the fly).
+    default: relaxed on the fly).  ``checkpoint``: path of the checkpoint file, written
+    every ``output.checkpoint_interval`` T0 (:func:`write_checkpoint`); with ``resume`` the
+    run continues from it (same config, scene and Hct, else an error).
     """
     if scene not in SCENES:
         raise UserError(f"unknown scene {scene!r}; allowed: {', '.join(SCENES)}")
@@ -217,21 +223,35 @@ def run_scene(cfg: Config, scene: str, *, t_end: float | None = None, hct: float
     if not spec.rbc and hct is not None:
         raise UserError(f"scene {scene} has no RBCs; --hct applies to: "
                         f"{', '.join(k for k, v in SCENES.items() if v.rbc)}")
+    if resume and checkpoint is None:
+        raise UserError("--resume needs a checkpoint file (--checkpoint)")
     steady_after = spec.steady_after
     stops_when_steady = steady_after is not None
     T0 = cfg.T0
     t_stop = (cfg.analysis.t_end if t_end is None else t_end) * T0
     out_dt = cfg.output.output_interval * T0
     snap_dt = cfg.output.snapshot_interval * T0
+    ckpt_dt = cfg.output.checkpoint_interval * T0 if checkpoint is not None else 0.0
     n_win = max(2, int(round(cfg.analysis.steady_window / cfg.output.output_interval)))
+    transit = spec.rbc and cfg.analysis.window == "transit"
     sim, scene_info = spec.build(cfg, hct, shape_path)
-    res = RunResult(scene, sim=sim, info=scene_info)
+    wall_before = 0.0
+    if resume and Path(checkpoint).exists():
+        res, next_out, next_snap, next_ckpt, wall_before = read_checkpoint(checkpoint, sim, cfg, scene, hct)
+        log.info("%s: resumed from %s at step %d, t/T0 = %.4f", scene, checkpoint, sim.state.step,
+                 sim.state.t / T0)
+    else:
+        if resume:
+            log.warning("%s: no checkpoint %s yet; starting from t = 0", scene, checkpoint)
+        res = RunResult(scene, sim=sim, info=scene_info)
+        _measure(sim, res, None)
+        res.snapshots.append(_snapshot(sim))
+        next_out, next_snap = out_dt, (snap_dt if snap_dt > 0 else np.inf)
+        next_ckpt = ckpt_dt if ckpt_dt > 0 else np.inf
     s = sim.state
-    _measure(sim, res, None)
-    res.snapshots.append(_snapshot(sim))
-    next_out, next_snap = out_dt, (snap_dt if snap_dt > 0 else np.inf)
     t_wall0 = time.perf_counter()
     last_log = t_wall0
+    steps0, fps0 = sim.counters["steps"], sim.counters["fluid_particle_steps"]
     log.info("%s: t_end = %.3g T0 (%.4g s), output every %.3g T0, %d fluid particles", scene, t_stop / T0, t_stop,
              cfg.output.output_interval, int(s.fluid.sum()))
     while s.t < t_stop * (1 - 1e-12):
@@ -241,7 +261,15 @@ def run_scene(cfg: Config, scene: str, *, t_end: float | None = None, hct: float
             dt, limit = gap, f"{limit}+output"
         elif dt > 0.5 * gap:  # two even steps instead of a long and a sliver
             dt, limit = 0.5 * gap, f"{limit}+output"
-        info = sim.step(dt, limit)
+        try:
+            info = sim.step(dt, limit)
+        except SimulationError:
+            if checkpoint is not None:  # the failed state, for diagnosis (not for --resume)
+                failed = Path(str(checkpoint) + ".failed")
+                write_checkpoint(failed, sim, res, cfg, scene, hct, next_out, next_snap, next_ckpt,
+                                 wall_before + time.perf_counter() - t_wall0)
+                log.error("%s: wrote the failed state to %s", scene, failed)
+            raise
         if s.t >= next_out * (1 - 1e-9) or s.t >= t_stop * (1 - 1e-12):
             _measure(sim, res, info)
             next_out += out_dt
@@ -253,11 +281,23 @@ def run_scene(cfg: Config, scene: str, *, t_end: float | None = None, hct: float
                 log.info("%s: steady at t = %.4g T0 (Δp and flux changed < %.1e over %.3g T0)", scene, s.t / T0,
                          cfg.analysis.steady_tol, cfg.analysis.steady_window)
                 break
+            if transit and _past_transit(res, cfg, out_dt):
+                log.info("%s: past the transit window (RBC ages %.4g-%.4g T0): stopping at t/T0 = %.4f", scene,
+                         *(np.array(_transit(res, cfg)) / T0), s.t / T0)
+                break
+            if s.t >= next_ckpt * (1 - 1e-9) and s.t < t_stop * (1 - 1e-12):
+                next_ckpt += ckpt_dt
+                # the next step rebuilds the pressure hierarchy, with or without an interruption
+                # here, so that a resumed run repeats the uninterrupted one exactly
+                sim._force_rebuild = True
+                write_checkpoint(checkpoint, sim, res, cfg, scene, hct, next_out, next_snap, next_ckpt,
+                                 wall_before + time.perf_counter() - t_wall0)
+                log.info("%s: checkpoint at t/T0 = %.4f -> %s", scene, s.t / T0, checkpoint)
         now = time.perf_counter()
         if now - last_log > cfg.output.log_interval:
             last_log = now
-            n = max(sim.counters["steps"], 1)
-            rate = sim.counters["fluid_particle_steps"] / max(now - t_wall0, 1e-9)
+            n = max(sim.counters["steps"] - steps0, 1)
+            rate = (sim.counters["fluid_particle_steps"] - fps0) / max(now - t_wall0, 1e-9)
             extra = ""
             if res.rbc:
                 extra = (f", eps_M = {np.mean(res.rbc['rbc_eps'][-1]):.4f}, area drift "
@@ -266,12 +306,82 @@ def run_scene(cfg: Config, scene: str, *, t_end: float | None = None, hct: float
                      "Δp = %.4g Pa%s, %.3g fluid-particle-steps/s, %.1f ms/step", scene, s.step, s.t, s.t / T0,
                      info.dt, info.limit, info.ppe_iterations, info.visc_iterations, res.dp[-1], extra, rate,
                      1e3 * (now - t_wall0) / n)
-    res.wall_time = time.perf_counter() - t_wall0
+    res.wall_time = wall_before + time.perf_counter() - t_wall0
     if not res.snapshots or res.snapshots[-1]["t"] < s.t:
         res.snapshots.append(_snapshot(sim))
     log.info("%s: %d steps in %.1f s; ms/step %s", scene, sim.counters["steps"], res.wall_time,
              json.dumps({k: round(v, 2) for k, v in sim.timing_table().items()}))
     return res
+
+
+def _transit(res: RunResult, cfg: Config) -> tuple[float, float]:
+    u = np.array([r.mean() for r in res.rbc["rbc_u"]])
+    return metrics.transit_window(np.asarray(res.t), u, cfg.geometry.length)
+
+
+def _past_transit(res: RunResult, cfg: Config, out_dt: float) -> bool:
+    """True once the run has covered the transit window (analysis.window = transit) by two records."""
+    t = res.t[-1]
+    if t < 0.1 * cfg.T0:
+        return False
+    return t >= _transit(res, cfg)[1] + 2 * out_dt
+
+
+CHECKPOINT_FORMAT = 1
+
+
+def write_checkpoint(path, sim: Simulation, res: RunResult, cfg: Config, scene: str, hct, next_out, next_snap,
+                     next_ckpt, wall: float) -> None:
+    """Everything the loop needs to continue, pickled atomically (temp file + rename).
+
+    The solver's pressure hierarchy is not stored: the loop forces a rebuild at the step
+    after each checkpoint in every run, so a resumed run repeats the uninterrupted one.
+    """
+    import pickle
+
+    from .io import atomic_path
+
+    payload = dict(
+        format=CHECKPOINT_FORMAT, version=__import__("hctsweep").__version__, config=cfg.to_json(), scene=scene,
+        hct=hct, state=sim.state, g=sim.g, counters=dict(sim.counters), timers=dict(sim.timers),
+        since_rebuild=sim._since_rebuild, bounds=sim.bounds,
+        area0=None if sim.membrane is None else sim.membrane.area0,
+        result={k: v for k, v in res.__dict__.items() if k not in ("sim",)},
+        loop=dict(next_out=next_out, next_snap=next_snap, next_ckpt=next_ckpt, wall=wall),
+    )
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            pickle.dump(payload, fh, protocol=pickle.HIGHEST_PROTOCOL)
+
+
+def read_checkpoint(path, sim: Simulation, cfg: Config, scene: str, hct):
+    """Restore ``sim`` from a checkpoint; returns (result, next_out, next_snap, next_ckpt, wall)."""
+    import pickle
+
+    try:
+        with open(path, "rb") as fh:
+            p = pickle.load(fh)
+    except Exception as exc:  # noqa: BLE001 - any unreadable file is the user's to remove
+        raise UserError(f"checkpoint {path}: unreadable ({type(exc).__name__}: {exc}); delete it to start over") \
+            from None
+    if not isinstance(p, dict) or p.get("format") != CHECKPOINT_FORMAT:
+        raise UserError(f"checkpoint {path}: not a hctsweep checkpoint of format {CHECKPOINT_FORMAT}")
+    for key, want in (("scene", scene), ("hct", hct), ("config", cfg.to_json())):
+        if p[key] != want:
+            raise UserError(f"checkpoint {path}: written for another {key} than this run's; delete it to start over")
+    sim.state = p["state"]
+    sim.g = p["g"]
+    sim.counters.update(p["counters"])
+    sim.timers.update(p["timers"])
+    sim.bounds = p["bounds"]
+    sim._force_rebuild = True
+    if sim.membrane is not None:
+        sim.membrane.rings = sim.state.rings
+        sim.membrane.area0 = p["area0"]
+    res = RunResult(scene, sim=sim)
+    res.__dict__.update(p["result"])
+    lp = p["loop"]
+    return res, lp["next_out"], lp["next_snap"], lp["next_ckpt"], lp["wall"]
 
 
 def info_area0(res: RunResult) -> np.ndarray:
@@ -397,10 +507,13 @@ def _rbc_attrs(ds: xr.Dataset, res: RunResult, cfg: Config) -> dict:
 
 
 def run_and_write(cfg: Config, scene: str, out, *, t_end: float | None = None, hct: float | None = None,
-                  shape_path=None) -> xr.Dataset:
-    res = run_scene(cfg, scene, t_end=t_end, hct=hct, shape_path=shape_path)
+                  shape_path=None, checkpoint=None, resume: bool = False) -> xr.Dataset:
+    """Run, write the dataset atomically, then remove the (now superseded) checkpoint."""
+    res = run_scene(cfg, scene, t_end=t_end, hct=hct, shape_path=shape_path, checkpoint=checkpoint, resume=resume)
     ds = run_dataset(res, cfg)
     write_netcdf(ds, out)
+    if checkpoint is not None:
+        Path(checkpoint).unlink(missing_ok=True)
     return ds
 
 

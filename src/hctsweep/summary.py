@@ -49,16 +49,31 @@ METRICS = {
 PAPER_DP_RATIO = {0.10: 1.02, 0.49: 1.36}
 
 
-def run_summary(ds: xr.Dataset, t_start: float, t_end: float) -> dict:
-    """Time means and block-averaged SEMs of one RBC run over t/T0 in [t_start, t_end]."""
+def averaging_window(ds: xr.Dataset, t_start: float, t_end: float, window: str = "time") -> tuple[float, float]:
+    """The averaging window (t/T0) of a run: [t_start, t_end], or the transit window
+    (:func:`hctsweep.metrics.transit_window`) for ``window = transit`` in a periodic scene."""
+    if window == "time" or ds.attrs.get("scene") != "periodic":
+        return t_start, t_end
+    if window != "transit":
+        raise UserError(f"analysis.window: {window!r} is not one of transit, time")
+    cfg = json.loads(ds.attrs["config"])
+    length = cfg["geometry"]["length"]
+    T0 = length / cfg["fluid"]["inlet_velocity"]
+    lo, hi = metrics.transit_window(ds.time.values, ds.rbc_u.mean("rbc").values, length)
+    return lo / T0, hi / T0
+
+
+def run_summary(ds: xr.Dataset, t_start: float, t_end: float, window: str = "time") -> dict:
+    """Time means and block-averaged SEMs of one RBC run over its averaging window."""
     missing = [v for v, *_ in METRICS.values() if v not in ds]
     if missing:
         raise UserError(f"run dataset has no {', '.join(missing)} (is it an RBC run?)")
+    t_start, t_end = averaging_window(ds, t_start, t_end, window)
     t = ds.t_T0.values
     if t.max() < t_end - 1e-6:
         raise UserError(f"run ends at t/T0 = {t.max():.3g}, before the end of the averaging window "
-                        f"analysis.t_end = {t_end:g}")
-    out: dict = {}
+                        f"t/T0 = {t_end:.4g}")
+    out: dict = dict(window_start=t_start, window_end=t_end)
     for name, (var, *_) in METRICS.items():
         mean, sem, n = metrics.time_mean(t, ds[var].values, t_start, t_end)
         out[name], out[name + "_sem"] = mean, sem
@@ -72,7 +87,7 @@ def _plasma_dp0(plasma: xr.Dataset) -> float:
     return float(plasma.attrs["dp_final"])
 
 
-def sweep_dataset(run_paths, plasma_path, t_start: float, t_end: float) -> xr.Dataset:
+def sweep_dataset(run_paths, plasma_path, t_start: float, t_end: float, window: str = "time") -> xr.Dataset:
     """The sweep dataset from RBC run datasets and the plasma run ((Δp)0)."""
     with xr.open_dataset(plasma_path) as pl:
         dp0 = _plasma_dp0(pl)
@@ -88,7 +103,7 @@ def sweep_dataset(run_paths, plasma_path, t_start: float, t_end: float) -> xr.Da
                     diff = sorted(k for k in cfg[sec] if cfg[sec][k] != plasma_cfg[sec].get(k))
                     raise UserError(f"{p}: {sec} differs from the plasma run's ({', '.join(diff)}); (Δp)0 must "
                                     "come from the same numerics")
-            s = run_summary(ds, t_start, t_end)
+            s = run_summary(ds, t_start, t_end, window)
             s.update(hct=float(ds.attrs["hct"]), wall_time=float(ds.attrs["wall_time"]),
                      steps=int(ds.attrs["steps"]), max_area_drift=float(ds.attrs["max_area_drift"]),
                      n_rbc=int(ds.attrs["n_rbc"]), scene=ds.attrs["scene"], gap=cfg["geometry"]["gap"])
@@ -116,10 +131,13 @@ def sweep_dataset(run_paths, plasma_path, t_start: float, t_end: float) -> xr.Da
     data["steps"] = ("hct", np.array([r["steps"] for r in rows], np.int64), dict(units="1", long_name="time steps"))
     data["max_area_drift"] = ("hct", np.array([r["max_area_drift"] for r in rows]),
                               dict(units="1", long_name="largest |area/area0 - 1| of any RBC during the run"))
+    for k, what in (("window_start", "start"), ("window_end", "end")):
+        data[k] = ("hct", np.array([r[k] for r in rows]), dict(units="T0", long_name=f"{what} of the averaging "
+                                                                                     "window, t/T0"))
     data["n_rbc"] = ("hct", np.array([r["n_rbc"] for r in rows], np.int64), dict(units="1", long_name="RBCs"))
     ds = xr.Dataset(data, coords=dict(hct=("hct", hct, dict(units="1", long_name="hematocrit s0 / (D d_RBC)"))))
-    ds.attrs = dict(title="hctsweep sweep summary", dp0=dp0, dp0_units="Pa", t_start=t_start, t_end=t_end,
-                    window_units="T0", scene=",".join(sorted({r["scene"] for r in rows})),
+    ds.attrs = dict(title="hctsweep sweep summary", dp0=dp0, dp0_units="Pa", window=window,
+                    t_start=t_start, t_end=t_end, window_units="T0", scene=",".join(sorted({r["scene"] for r in rows})),
                     samples_per_run=json.dumps([r["samples"] for r in rows]))
     return ds
 
@@ -149,6 +167,15 @@ def eps_ratio(sweep: xr.Dataset, lo: float = 0.10, hi: float = 0.49) -> float:
     return float(e[h == hi][0] / e[h == lo][0])
 
 
+def _window_text(sweep: xr.Dataset) -> str:
+    if sweep.attrs.get("window") == "transit":
+        spans = ", ".join(f"{h:.2f}: {a:.3f}-{b:.3f}" for h, a, b in
+                          zip(sweep.hct.values, sweep.window_start.values, sweep.window_end.values))
+        return ("averages over the transit window (RBC ages L/(3 u_RBC) to 2L/(3 u_RBC), t/T0 per Hct: "
+                f"{spans}).")
+    return f"averages over t/T0 in [{sweep.attrs['t_start']:g}, {sweep.attrs['t_end']:g}]."
+
+
 def write_table(sweep: xr.Dataset, csv_path, md_path) -> str:
     """Write the comparison table as CSV and Markdown; returns the Markdown text."""
     df = comparison_table(sweep)
@@ -167,8 +194,7 @@ def write_table(sweep: xr.Dataset, csv_path, md_path) -> str:
                      f"| {num(r.F_total, '{:.4g}')} |")
     er = eps_ratio(sweep)
     lines += ["", f"ε̄_M(0.49) / ε̄_M(0.10) = {num(er)} (paper: 0.63, i.e. 37 % smaller); "
-                  f"(Δp)0 = {sweep.attrs['dp0']:.4g} Pa; averages over t/T0 in "
-                  f"[{sweep.attrs['t_start']:g}, {sweep.attrs['t_end']:g}], scene {sweep.attrs['scene']}."]
+                  f"(Δp)0 = {sweep.attrs['dp0']:.4g} Pa; scene {sweep.attrs['scene']}; " + _window_text(sweep)]
     text = "\n".join(lines) + "\n"
     with atomic_path(md_path) as tmp:
         tmp.write_text(text, encoding="utf-8")

@@ -29,3 +29,10 @@ def config_json(*sections):
     rerun the rest-shape relaxation (Snakemake reruns a rule when its params change).
     """
     return json.dumps({s: config[s] for s in sections}, sort_keys=True)
+
+
+def config_hash(*sections):
+    """Short hash of the named config sections (names files that depend on them)."""
+    import hashlib
+
+    return hashlib.sha1(config_json(*sections).encode()).hexdigest()[:12]

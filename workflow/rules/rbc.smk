@@ -7,6 +7,7 @@ def hct_tag(h):
     return f"hct{float(h):.2f}"
 
 
+RBC_SECTIONS = ("geometry", "fluid", "membrane", "mps", "numerics", "analysis", "output")
 HCTS = {hct_tag(h): float(h) for h in config["sweep"]["hct"]}
 RBC_SCENE = config["workflow"]["rbc_scene"]
 RUNS = [f"{RESULTS}/runs/{RBC_SCENE}/{tag}.nc" for tag in HCTS]
@@ -32,8 +33,11 @@ rule rbc:
     wildcard_constraints:
         tag=r"hct[0-9]\.[0-9]+",
     params:
-        cfg=config_json("geometry", "fluid", "membrane", "mps", "numerics", "analysis", "output"),
+        cfg=config_json(*RBC_SECTIONS),
         hct=lambda w: HCTS[w.tag],
+        # a killed or failed job resumes from its checkpoint when rerun; the name carries a
+        # hash of the run's config, so a changed config starts afresh
+        ckpt=lambda w: f"{RESULTS}/checkpoints/{w.scene}/{w.tag}-{config_hash(*RBC_SECTIONS)}.ckpt",
         version=VERSION,
     log:
         f"{LOGS}/rbc_{{scene}}_{{tag}}.log",
@@ -45,7 +49,8 @@ rule rbc:
         runtime=60,
     shell:
         "OPENBLAS_NUM_THREADS=1 hctsweep run {wildcards.scene} --hct {params.hct} --shape {input.shape} "
-        "--config-json {params.cfg:q} --threads {threads} --out {output.nc} > {log} 2>&1"
+        "--config-json {params.cfg:q} --threads {threads} --checkpoint {params.ckpt} --resume "
+        "--out {output.nc} > {log} 2>&1"
 
 
 rule summarize:

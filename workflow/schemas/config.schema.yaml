@@ -236,6 +236,16 @@ properties:
         exclusiveMinimum: 0.0
         default: 3.0
         description: end of the simulated time and of the averaging window, in units of T0 [T0]
+      window:
+        type: string
+        enum:
+        - transit
+        - time
+        default: transit
+        description: 'averaging window of the periodic RBC scene: transit (the RBC ages at which an RBC
+          of the paper''s open channel is inside its middle part, from L/(3 u_RBC) to 2L/(3 u_RBC) with
+          u_RBC the mean RBC velocity over that window; the run stops just after it) or time (t/T0 in
+          [t_start, t_end], the long-time state of the periodic channel)'
       steady_window:
         type: number
         exclusiveMinimum: 0.0
@@ -449,6 +459,12 @@ properties:
         exclusiveMinimum: 0.0
         default: 10.0
         description: wall-clock seconds between progress lines in the log [s]
+      checkpoint_interval:
+        type: number
+        minimum: 0.0
+        default: 0.25
+        description: 'interval of run checkpoints (with --checkpoint; --resume continues from the last),
+          in units of T0 (0: none) [T0]'
   workflow:
     type: object
     description: Choices of the Snakemake workflow (which scenes its rules run).

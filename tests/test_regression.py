@@ -1,0 +1,86 @@
+"""CI regression: the quick workflow end to end, summary metrics against a stored reference.
+
+Runs ``snakemake --cores 2 --configfile config/quick.yaml`` in a scratch copy of the
+workflow (every rule: warmup, shape, plasma, one RBC run per Hct, summarize, all figures),
+builds the HTML report, and compares every summary variable of ``sweep.csv`` with
+``tests/data/quick_sweep_reference.csv``: a value passes when
+
+    |new - ref| <= max(RTOL * |ref|, 2 * sem_ref)
+
+(RTOL = 1 %; sem_ref the block-averaged standard error stored with it).  Measured spread
+of the quick summary under perturbations that should not matter: numba threads 1 vs 2 and
+ppe_rtol 1e-6 vs 1e-7 change eps_M_mean, F_* and dp_mean by < 0.05 %.
+
+Regenerate the reference after an intended change (and say why in the commit):
+
+    HCTSWEEP_UPDATE_REFERENCE=1 python -m pytest tests/test_regression.py
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from test_workflow import snakemake
+
+REFERENCE = "quick_sweep_reference.csv"
+RTOL = 0.01
+COMPARED = ("eps_M_mean", "F_pressure", "F_viscous", "F_total", "dp_mean", "dp_ratio", "pries")
+FIGURES = ("fig07_eps_vs_hct", "fig09_force_vs_hct", "fig12_dp_vs_hct", "fig06_eps_time", "fig11_dp_time",
+           "fig10_profiles", "fig04_05_rbc_shapes", "shape_relaxation", "plasma_verification")
+
+
+@pytest.fixture(scope="module")
+def quick(root, tmp_path_factory):
+    work = tmp_path_factory.mktemp("quick")
+    for item in ("Snakefile", "workflow", "config"):
+        src = root / item
+        (shutil.copytree if src.is_dir() else shutil.copy)(src, work / item)
+    proc = snakemake("--cores", "2", "--configfile", "config/quick.yaml", cwd=work)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    return work
+
+
+def test_quick_workflow_makes_every_output(quick):
+    res = quick / "results"
+    for name in FIGURES:
+        assert (res / "figures" / f"{name}.png").stat().st_size > 10_000, name
+    for name in ("sweep.nc", "sweep.csv", "comparison.csv", "comparison.md"):
+        assert (res / "summary" / name).stat().st_size > 0
+    # every rule left a benchmark record
+    bench = {p.stem.split("_")[0] for p in (res / "benchmarks").glob("*.tsv")}
+    assert {"warmup", "shape", "plasma", "rbc", "summarize", "figure"} <= bench
+    # checkpoints are removed once a run's dataset is written
+    assert not list((res / "checkpoints").rglob("*.ckpt")) if (res / "checkpoints").exists() else True
+    # a second run has nothing to do
+    proc = snakemake("-n", "--cores", "2", "--configfile", "config/quick.yaml", cwd=quick)
+    assert "Nothing to be done" in proc.stdout + proc.stderr
+
+
+def test_report_builds(quick):
+    proc = snakemake("--configfile", "config/quick.yaml", "--report", "report.html", cwd=quick)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert (quick / "report.html").stat().st_size > 100_000
+
+
+def test_summary_matches_the_reference(quick, root):
+    new = pd.read_csv(quick / "results" / "summary" / "sweep.csv")
+    ref_path = root / "tests" / "data" / REFERENCE
+    if os.environ.get("HCTSWEEP_UPDATE_REFERENCE") == "1":
+        new.to_csv(ref_path, index=False, float_format="%.8g")
+        pytest.skip(f"reference written to {ref_path}")
+    ref = pd.read_csv(ref_path)
+    assert list(new.hct) == list(ref.hct)
+    bad = []
+    for var in COMPARED:
+        sem = ref[var + "_sem"].values if var + "_sem" in ref else 0.0
+        tol = np.maximum(RTOL * np.abs(ref[var].values), 2 * sem)
+        diff = np.abs(new[var].values - ref[var].values)
+        for h, d, t, a, b in zip(ref.hct, diff, tol * np.ones_like(diff), new[var].values, ref[var].values):
+            if not d <= t:
+                bad.append(f"{var} at Hct {h}: {a:.6g} vs reference {b:.6g} (|diff| {d:.3g} > tolerance {t:.3g})")
+    assert not bad, "summary moved:\n" + "\n".join(bad)
