@@ -1,6 +1,7 @@
 # hctsweep workflow: the paper's figures from one config.
 #   snakemake --cores 2                          # default target (see rule all)
 #   snakemake --cores 2 --configfile config/quick.yaml
+#   snakemake --cores 2 benchmark                # run time against error (config/benchmark.yaml)
 # Rules call the hctsweep CLI; no physics lives in the .smk files.
 
 configfile: "config/config.yaml"
@@ -10,12 +11,14 @@ include: "workflow/rules/common.smk"
 include: "workflow/rules/shape.smk"
 include: "workflow/rules/plasma.smk"
 include: "workflow/rules/rbc.smk"
+include: "workflow/rules/benchmark.smk"
 
 
 rule all:
     input:
-        rules.shape.output,
-        rules.plot_plasma.output,
-        rules.summarize.output,
+        [shape_path(c) for c in COMBOS],
+        EXTRA_FIGURES,
+        SUMMARIES,
+        COMBINED,
         FIGURE_FILES,
     default_target: True

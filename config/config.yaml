@@ -13,6 +13,9 @@ geometry:  # Channel between parallel plates (paper Sec. 2.2, Fig. 3).
   rbc_clearance: 0.6  # RBC scenes, rbc_carving = clearance: removal distance from a membrane segment, in units of d0 [d0]
   rbc_packing_iterations: 100  # RBC scenes: smoothing iterations of the carved lattice near the membranes (0: none) [1]
   rbc_pitches: 1  # periodic RBC scene: number of RBC pitches d_RBC in the periodic channel (one RBC each; the channel is rbc_pitches * d_RBC long) [1]
+  rbc_arrangement: single-file  # periodic RBC scene: single-file (the paper: long axis across the flow, centroids on the centre line) or random (per RBC a random rotation and y/x offset that keep it one spacing from the plates and inside its pitch; geometry.seed)
+  jitter: 0.0  # random initial displacement of the lattice fluid particles, uniform in +-jitter*d0 per coordinate (0: none; stress tests) [d0]
+  seed: 0  # seed of the random arrangement and jitter [1]
 
 fluid:  # Plasma and RBC inner fluid (Sec. 2.2).
   density: 1.0e+3  # density rho of plasma and inner fluid [kg m-3]
@@ -42,6 +45,7 @@ shape:  # Relaxation of the swollen circle to the biconcave rest shape (Appendix
 
 sweep:  # The hematocrit sweep (Sec. 2.2).
   hct: [0.10, 0.20, 0.30, 0.40, 0.49]  # hematocrit values Hct = s0 / (D d_RBC) [1]
+  grid: {}  # more sweep axes: 'section.key': [values, ...] (e.g. membrane.k_b: [2.5e-10, 5.0e-10]); every combination runs with every Hct under readable paths, and sweep.nc gains one dimension per key
 
 analysis:  # Time window of the averages (Sec. 3) and measurement regions (DESIGN.md Sec. 2).
   t_start: 1.0  # start of the averaging window, in units of T0 = L/u0 [T0]
@@ -77,6 +81,7 @@ numerics:  # Solver and time-step choices (named, so the benchmark can sweep the
   guard_strain: 0.2  # guard: stop when a membrane segment's strain |l/l0 - 1| exceeds this [1]
   guard_bend_angle: 1.5  # guard: stop when a membrane turning angle |theta| exceeds this [rad]
   guard_area_drift: 0.05  # guard: stop when an RBC's area drifts from its initial value by more than this (relative) [1]
+  guard_dt_min: 1.0e-10  # guard: stop when the chosen time step falls below this (a velocity blow-up shrinking the CFL step; keeps a diverging run from crawling on) [s]
 
 output:  # What a run writes, and how often.
   output_interval: 0.01  # interval of the time series written to the run dataset, in units of T0 [T0]

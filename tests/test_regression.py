@@ -52,7 +52,8 @@ def test_quick_workflow_makes_every_output(quick):
     for name in ("sweep.nc", "sweep.csv", "comparison.csv", "comparison.md"):
         assert (res / "summary" / name).stat().st_size > 0
     # every rule left a benchmark record
-    bench = {p.stem.split("_")[0] for p in (res / "benchmarks").glob("*.tsv")}
+    bench = {p.relative_to(res / "benchmarks").parts[0].split("_")[0].removesuffix(".tsv")
+             for p in (res / "benchmarks").rglob("*.tsv")}
     assert {"warmup", "shape", "plasma", "rbc", "summarize", "figure"} <= bench
     # checkpoints are removed once a run's dataset is written
     assert not list((res / "checkpoints").rglob("*.ckpt")) if (res / "checkpoints").exists() else True
@@ -84,3 +85,23 @@ def test_summary_matches_the_reference(quick, root):
             if not d <= t:
                 bad.append(f"{var} at Hct {h}: {a:.6g} vs reference {b:.6g} (|diff| {d:.3g} > tolerance {t:.3g})")
     assert not bad, "summary moved:\n" + "\n".join(bad)
+
+
+def test_grid_sweep_end_to_end(root, tmp_path):
+    """A two-value k_b grid at one Hct: per-combination runs and a combined sweep.nc."""
+    import xarray as xr
+
+    for item in ("Snakefile", "workflow", "config"):
+        src = root / item
+        (shutil.copytree if src.is_dir() else shutil.copy)(src, tmp_path / item)
+    proc = snakemake("--cores", "2", "--configfile", "config/quick.yaml", "--config",
+                     "sweep={'hct': [0.49], 'grid': {'membrane.k_b': [2.5e-10, 1e-9]}}", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    with xr.open_dataset(tmp_path / "results" / "summary" / "sweep.nc") as ds:
+        assert dict(ds.sizes) == {"k_b": 2, "hct": 1}
+        assert list(ds.k_b.values) == [2.5e-10, 1e-9] and ds.k_b.attrs["units"] == "N m"
+        e = ds.eps_M_mean.values[:, 0]
+        assert e[1] < e[0]  # a stiffer membrane deforms less
+        for v in ds.data_vars.values():
+            assert "units" in v.attrs and "long_name" in v.attrs
+    assert (tmp_path / "results" / "figures" / "k_b=1e-09" / "fig12_dp_vs_hct.png").exists()

@@ -134,7 +134,7 @@ def test_sweep_dataset_and_table(runs, tmp_path):
     # CLI: sweep.nc, CSV twin, table
     out = tmp_path / "sweep.nc"
     proc = run_cli("summarize", *map(str, paths.values()), "--plasma", pl, *_sets("analysis.t_start=0.05",
-                   "analysis.t_end=0.1"), "--out", out, "--csv", tmp_path / "sweep.csv", "--table",
+                   "analysis.t_end=0.1", "analysis.window=time"), "--out", out, "--csv", tmp_path / "sweep.csv", "--table",
                    tmp_path / "cmp", check=True)
     assert "| 0.49 |" in proc.stdout and (tmp_path / "cmp.csv").exists() and (tmp_path / "sweep.csv").exists()
 

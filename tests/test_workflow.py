@@ -35,10 +35,16 @@ def test_invalid_config_stops_the_workflow(root, tmp_path):
 
 
 def test_every_rule_has_a_log(root):
+    import re
+
     for smk in (root / "workflow" / "rules").glob("*.smk"):
         text = smk.read_text()
-        n_rules = text.count("\nrule ") + text.startswith("rule ")
-        assert text.count("    log:") >= n_rules, f"{smk.name}: a rule without log:"
+        # every rule that runs a command has log:, benchmark-free targets (input only) are exempt
+        for m in re.finditer(r"^( *)rule (\w+):\n(.*?)(?=^\1rule |^\S|\Z)", text, re.S | re.M):
+            body = m.group(3)
+            if "shell:" in body:
+                assert "log:" in body, f"{smk.name}: rule {m.group(2)} runs a command without log:"
+                assert "threads:" in body and "resources:" in body, f"{smk.name}: rule {m.group(2)}"
 
 
 def test_cli_scene_names_match_the_registry():
@@ -46,3 +52,28 @@ def test_cli_scene_names_match_the_registry():
     from hctsweep.run import SCENES
 
     assert set(SCENE_NAMES) == set(SCENES)
+
+
+def test_grid_sweep_dry_run_paths(root):
+    grid = "sweep={'hct': [0.3, 0.49], 'grid': {'membrane.k_b': [2.5e-10, 5e-10], 'fluid.inner_viscosity_ratio': [1, 5]}}"
+    proc = snakemake("-n", "--forceall", "--cores", "2", "--configfile", "config/quick.yaml", "--config", grid,
+                     cwd=root)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 0, out[-3000:]
+    # one run per combination and Hct, under readable paths; the shape only per k_b (it does
+    # not read the fluid section); one combined sweep
+    for kb in ("2.5e-10", "5e-10"):
+        for ivr in ("1", "5"):
+            for h in ("0.30", "0.49"):
+                assert f"results/runs/periodic/k_b={kb},inner_viscosity_ratio={ivr}/hct{h}.nc" in out
+        assert f"results/shape/k_b={kb}/rbc_shape.nc" in out
+    assert "results/summary/sweep.nc" in out and "rule combine" in out.replace("localrule", "rule")
+
+
+def test_grid_sweep_refuses_bad_keys(root):
+    proc = snakemake("-n", "--cores", "1", "--config", "sweep={'grid': {'membrane.k_q': [1, 2]}}", cwd=root)
+    assert proc.returncode != 0 and "membrane.k_q" in proc.stdout + proc.stderr
+    # a combination that breaks a cross-check is refused before anything runs
+    proc = snakemake("-n", "--cores", "1", "--config", "sweep={'grid': {'geometry.spacing': [2.5e-7, 2e-6]}}",
+                     cwd=root)
+    assert proc.returncode != 0 and "geometry.spacing" in proc.stdout + proc.stderr

@@ -150,6 +150,78 @@ def cmd_summarize(args) -> int:
     return 0
 
 
+def cmd_combine(args) -> int:
+    from .io import atomic_path, write_netcdf
+    from .summary import combine_sweeps
+
+    try:
+        grid = json.loads(args.grid)
+    except json.JSONDecodeError as exc:
+        raise UserError(f"--grid is not valid JSON ({exc.msg})") from None
+    ds = combine_sweeps(args.sweeps, grid)
+    write_netcdf(ds, args.out)
+    if args.csv:
+        with atomic_path(args.csv) as tmp:
+            ds.to_dataframe().to_csv(tmp, float_format="%.6g")
+    log.info("wrote %s (dimensions %s)", args.out, dict(ds.sizes))
+    return 0
+
+
+def cmd_benchmark_table(args) -> int:
+    from pathlib import Path
+
+    from .benchmarking import ERROR_METRICS, benchmark_dataset, plot_pareto
+    from .io import atomic_path, write_netcdf
+
+    d = Path(args.dir)
+    summaries = {v: d / "summary" / v / "sweep.nc" for v in args.variants}
+    timings = {(v, round(h, 6)): d / "timings" / v / f"hct{h:.2f}.tsv" for v in args.variants for h in args.hct}
+    ds = benchmark_dataset(summaries, timings, args.reference)
+    write_netcdf(ds, d / "benchmark.nc")
+    df = ds.to_dataframe().reset_index()
+    with atomic_path(d / "benchmark.csv") as tmp:
+        df.to_csv(tmp, index=False, float_format="%.6g")
+    lines = ["| variant | Hct | wall time (s) | steps | " + " | ".join(f"{m} err" for m in ERROR_METRICS) + " |",
+             "|---|---:|---:|---:|" + "---:|" * len(ERROR_METRICS)]
+    for r in df.itertuples():
+        errs = " | ".join(f"{getattr(r, m + '_error') * 100:.2f} %" for m in ERROR_METRICS)
+        lines.append(f"| {r.variant} | {r.hct:.2f} | {r.wall_time:.1f} | {int(r.steps)} | {errs} |")
+    text = "\n".join(lines) + f"\n\nerrors relative to the reference variant {args.reference!r}\n"
+    with atomic_path(d / "benchmark.md") as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    for m in ERROR_METRICS:
+        plot_pareto(ds, m, d / f"pareto_{m}.png")
+    print(text, end="")
+    return 0
+
+
+def cmd_stress(args) -> int:
+    import yaml
+
+    from .io import atomic_path, write_netcdf
+    from .stress import plot_stability_map, run_stress
+
+    cfg = _load(args)
+    _set_threads(args)
+    try:
+        with open(args.spec) as fh:
+            spec = yaml.safe_load(fh) or {}
+    except OSError as exc:
+        raise UserError(f"--spec {args.spec}: {exc.strerror}") from None
+    ds = run_stress(spec, cfg)
+    write_netcdf(ds, args.out)
+    if args.csv:
+        with atomic_path(args.csv) as tmp:
+            ds.to_dataframe().to_csv(tmp, float_format="%.6g")
+    if args.figure:
+        plot_stability_map(ds, args.figure)
+    for i in range(ds.sizes["case"]):
+        print(f"{ds.axis.values[i]:>12s} {ds.label.values[i]:>10s}  Hct {ds.hct.values[i]:.3f}  "
+              f"{ds.status.values[i]:9s} {ds.guard.values[i]:16s} t/T0 {ds.t_fail.values[i]:.4f}  "
+              f"{int(ds.steps.values[i])} steps {ds.wall.values[i]:.1f} s")
+    return 0
+
+
 def cmd_plot(args) -> int:
     from . import plots
 
@@ -267,6 +339,36 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--csv", metavar="CSV", help="CSV twin of the sweep dataset")
     s.add_argument("--table", metavar="STEM", help="comparison table: writes STEM.csv and STEM.md and prints it")
     s.set_defaults(func=cmd_summarize)
+
+    s = sub.add_parser("combine", help="combine per-combination sweep datasets of a sweep.grid",
+                       description="Stack the sweep datasets of the sweep.grid combinations into one dataset "
+                                   "with a dimension per grid key (read from each file's run config).")
+    s.add_argument("sweeps", nargs="+", metavar="NC", help="per-combination sweep datasets")
+    s.add_argument("--grid", required=True, metavar="JSON", help="sweep.grid as JSON ('section.key' -> values)")
+    s.add_argument("--out", required=True, metavar="NC", help="combined sweep dataset")
+    s.add_argument("--csv", metavar="CSV", help="CSV twin")
+    s.set_defaults(func=cmd_combine)
+
+    s = sub.add_parser("benchmark-table", help="run time against error: table and Pareto plots",
+                       description="Collect the benchmark variants' sweep datasets (DIR/summary/<variant>/sweep.nc) "
+                                   "and Snakemake timings (DIR/timings/<variant>/hct0.10.tsv) into DIR/benchmark.nc, "
+                                   ".csv, .md and DIR/pareto_<metric>.png.")
+    s.add_argument("--dir", required=True, help="benchmark directory (results/benchmark)")
+    s.add_argument("--variants", nargs="+", required=True, help="variant names")
+    s.add_argument("--hct", nargs="+", type=float, required=True, help="hematocrit values")
+    s.add_argument("--reference", required=True, help="reference variant (errors are relative to it)")
+    s.set_defaults(func=cmd_benchmark_table)
+
+    s = sub.add_parser("stress", help="numerical-stability stress map of short RBC runs",
+                       description="Run the cases of a stress spec (config/stress.yaml) and record, per case, "
+                                   "stable / diverged (time and guard) / timeout.")
+    _add_config_args(s)
+    _add_threads(s)
+    s.add_argument("--spec", default="config/stress.yaml", metavar="YAML", help="the stress spec")
+    s.add_argument("--out", required=True, metavar="NC", help="stress dataset")
+    s.add_argument("--csv", metavar="CSV", help="CSV twin")
+    s.add_argument("--figure", metavar="PNG", help="stability map")
+    s.set_defaults(func=cmd_stress)
 
     s = sub.add_parser("plot", help="draw a figure from datasets", description="Draw a figure from datasets only.")
     s.add_argument("what", choices=PLOTS, help="which figure: " + "; ".join(f"{k}: {v}" for k, v in PLOTS.items()))

@@ -44,10 +44,16 @@ class ConfigError(UserError, ValueError):
 
 
 def param(default, unit: str, doc: str, *, gt=None, ge=None, lt=None, le=None,
-          choices=None, min_items: int | None = None):
-    """A config field: default, unit, one-line meaning and allowed range."""
+          choices=None, min_items: int | None = None, grid: bool = False):
+    """A config field: default, unit, one-line meaning and allowed range.
+
+    ``grid``: a mapping ``"section.key" -> list of values`` (the sweep grid), stored as a
+    tuple of ``(key, values)`` pairs so that the config stays hashable.
+    """
     meta = dict(unit=unit, doc=doc, gt=gt, ge=ge, lt=lt, le=le, choices=choices,
-                min_items=min_items)
+                min_items=min_items, grid=grid)
+    if grid:
+        return field(default_factory=tuple, metadata=meta)
     if isinstance(default, (list, tuple)):
         return field(default_factory=lambda d=tuple(default): d, metadata=meta)
     return field(default=default, metadata=meta)
@@ -68,6 +74,10 @@ class Geometry:
     rbc_clearance: float = param(0.6, "d0", "RBC scenes, rbc_carving = clearance: lattice particles closer than this to a membrane segment are removed, in units of d0", gt=0.0, lt=1.5)
     rbc_packing_iterations: int = param(100, "1", "RBC scenes: smoothing iterations of the carved lattice near the membranes (0: none)", ge=0)
     rbc_pitches: int = param(1, "1", "periodic RBC scene: number of RBC pitches d_RBC in the periodic channel (one RBC each; the channel is rbc_pitches * d_RBC long)", ge=1, le=64)
+    rbc_arrangement: str = param("single-file", "", "periodic RBC scene: single-file (the paper: long axis across the flow, centroids on the centre line) or random (per RBC a random rotation and y/x offset that keep it one spacing from the plates and inside its pitch; geometry.seed)",
+                                 choices=("single-file", "random"))
+    jitter: float = param(0.0, "d0", "random initial displacement of the lattice fluid particles, uniform in +-jitter*d0 per coordinate (0: none; stress tests)", ge=0.0, le=0.45)
+    seed: int = param(0, "1", "seed of the random arrangement and jitter", ge=0)
 
 
 @dataclass(frozen=True)
@@ -116,6 +126,8 @@ class Sweep:
 
     hct: tuple = param((0.10, 0.20, 0.30, 0.40, 0.49), "1",
                        "hematocrit values Hct = s0 / (D d_RBC)", gt=0.0, lt=1.0, min_items=1)
+    grid: tuple = param(None, "", "more sweep axes: a mapping 'section.key' -> list of values (e.g. membrane.k_b: [2.5e-10, 5.0e-10]); the workflow runs every combination with every Hct, under readable paths (results/runs/<scene>/k_b=2.5e-10/hct0.10.nc), and sweep.nc gains one dimension per key",
+                        grid=True)
 
 
 @dataclass(frozen=True)
@@ -170,6 +182,7 @@ class Numerics:
     guard_strain: float = param(0.2, "1", "guard: stop when a membrane segment's strain |l/l0 - 1| exceeds this", gt=0.0)
     guard_bend_angle: float = param(1.5, "rad", "guard: stop when a membrane turning angle |theta| exceeds this", gt=0.0, lt=3.14159)
     guard_area_drift: float = param(0.05, "1", "guard: stop when an RBC's area drifts from its initial value by more than this (relative)", gt=0.0, lt=1.0)
+    guard_dt_min: float = param(1.0e-10, "s", "guard: stop when the chosen time step falls below this (a velocity blow-up shrinking the CFL step; keeps a diverging run from crawling on)", gt=0.0)
 
 
 @dataclass(frozen=True)
@@ -237,6 +250,8 @@ class Config:
         for name in SECTIONS:
             sec = dataclasses.asdict(getattr(self, name))
             out[name] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in sec.items()}
+            if name == "sweep":
+                out[name]["grid"] = {k: list(v) for k, v in self.sweep.grid}
         return out
 
     def to_json(self) -> str:
@@ -287,8 +302,35 @@ def _check_number(key: str, value, kind: type, meta) -> float | int:
     return value
 
 
+def _check_grid(key: str, value) -> tuple:
+    if value is None:
+        return ()
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{key}: expected a mapping 'section.key' -> list of values, got {type(value).__name__}")
+    out = []
+    for path, values in value.items():
+        parts = str(path).split(".")
+        if len(parts) != 2 or parts[0] not in SECTIONS:
+            raise ConfigError(f"{key}.{path}: expected 'section.key' with a section of {', '.join(SECTIONS)}")
+        sec, name = parts
+        if sec in ("sweep", "workflow", "output"):
+            raise ConfigError(f"{key}.{path}: the {sec} section cannot be swept")
+        known = {f.name: f for f in fields(SECTIONS[sec])}
+        if name not in known:
+            raise ConfigError(f"{key}.{path}: unknown key; allowed in '{sec}': {', '.join(known)}")
+        if not isinstance(values, (list, tuple)) or not values:
+            raise ConfigError(f"{key}.{path}: expected a non-empty list of values")
+        checked = tuple(_check_value(f"{key}.{path}[{i}]", v, known[name]) for i, v in enumerate(values))
+        if len(set(checked)) != len(checked):
+            raise ConfigError(f"{key}.{path}: values must be distinct, got {list(checked)}")
+        out.append((f"{sec}.{name}", checked))
+    return tuple(out)
+
+
 def _check_value(key: str, value, f: dataclasses.Field):
     meta = f.metadata
+    if meta.get("grid"):
+        return _check_grid(key, value)
     default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
     if meta["choices"] is not None:
         if not isinstance(value, str) or value not in meta["choices"]:
@@ -398,6 +440,9 @@ def load_config(path: str | os.PathLike | None = None, overrides: list[str] | No
 # ----------------------------------------------------------------------- JSON Schema
 def _field_schema(f: dataclasses.Field) -> dict:
     meta = f.metadata
+    if meta.get("grid"):
+        return {"type": ["object", "null"], "additionalProperties": {"type": "array", "minItems": 1},
+                "default": {}, "description": meta["doc"]}
     default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
     desc = meta["doc"] + (f" [{meta['unit']}]" if meta["unit"] else "")
     if meta["choices"] is not None:

@@ -99,6 +99,10 @@ DEFAULT_AMG_KIND = "rs"
 AMG_KINDS = ("rs", "sa")
 
 
+class SingularPPEError(SimulationError, ValueError):
+    """A pressure unknown without neighbours (number-density collapse): the PPE is singular."""
+
+
 class SolverError(SimulationError):
     """A linear solve did not reach its tolerance (message: residual reached, iterations)."""
 
@@ -192,8 +196,9 @@ def assemble_ppe(nl, kind, dirichlet, re, n0, lam, rho, dt, n_star, div_u=None, 
     ones = np.ones(n)
     A, unknowns, n_empty = csr_from_roles(nl, role, ones, re, coef, 0.0)
     if n_empty:
-        raise ValueError(f"{n_empty} pressure unknown(s) have no neighbour within re = {re:g} m "
-                         "that takes part in the solve: the PPE is singular")
+        raise SingularPPEError(f"number-density collapse: {n_empty} pressure unknown(s) have no neighbour within "
+                               f"re = {re:g} m that takes part in the solve (a particle cut off from the fluid): "
+                               "the PPE is singular")
     if pin_mean:
         b = b_all[1:].copy()
     else:

@@ -71,7 +71,7 @@ from .coupling import MembraneCoupling
 from .errors import SimulationError
 from .kernels import corrected as _corr
 from .kernels import walls as _walls
-from .pressure import PressureSolver, assemble_ppe, laplacian_coefficient
+from .pressure import PressureSolver, SingularPPEError, assemble_ppe, laplacian_coefficient
 from .state import DUMMY, INNER, INTERIOR, INFLOW, MEMBRANE, OUTFLOW, WALL, State
 from .viscosity import (WALL_KINDS, ViscousSolver, assemble_viscous, explicit_viscous_acceleration, explicit_viscous_dt_limit,
                         viscous_boundary_rhs)
@@ -360,6 +360,11 @@ class Simulation:
         if self.membrane is not None:
             cands.update(self.membrane.dt_limits())
         limit = min(cands, key=cands.get)
+        if cands[limit] < num.guard_dt_min:
+            s = self.state
+            raise SimulationError(f"step {s.step}, t = {s.t:.6g} s: time step collapsed to {cands[limit]:.3g} s "
+                                  f"({limit}; max |u| = {umax:.3g} m/s) below numerics.guard_dt_min = "
+                                  f"{num.guard_dt_min:g} s")
         return cands[limit], limit
 
     def equilibrium_pressure(self) -> None:
@@ -512,9 +517,12 @@ class Simulation:
             # (n* < n0 there by construction), and its particles are not moved by the correction
             n_star = n_star.copy()
             n_star[fluid & (s.zone == INFLOW)] = self.n0_n
-        A, b, unk = assemble_ppe(nl2, kind_ppe, dirichlet, self.re_p, self.n0_p, self.lam_p, self.rho, dt, n_star,
-                                 div_u=div, alpha=cfg.mps.relaxation, source=cfg.numerics.ppe_source,
-                                 pin_mean=periodic)
+        try:
+            A, b, unk = assemble_ppe(nl2, kind_ppe, dirichlet, self.re_p, self.n0_p, self.lam_p, self.rho, dt,
+                                     n_star, div_u=div, alpha=cfg.mps.relaxation, source=cfg.numerics.ppe_source,
+                                     pin_mean=periodic)
+        except SingularPPEError as exc:
+            raise SimulationError(f"step {s.step}, t = {s.t:.6g} s: {exc}") from None
         t6 = time.perf_counter()
         T["ppe_assembly"] += t6 - t5
         if rebuild:

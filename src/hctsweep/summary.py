@@ -34,7 +34,8 @@ from . import metrics
 from .errors import UserError
 from .pries import relative_viscosity
 
-__all__ = ["METRICS", "PAPER_DP_RATIO", "run_summary", "sweep_dataset", "comparison_table", "write_table"]
+__all__ = ["METRICS", "PAPER_DP_RATIO", "run_summary", "sweep_dataset", "combine_sweeps", "comparison_table",
+           "write_table"]
 
 #: summary metric -> (time-series variable of the run dataset, units, long_name)
 METRICS = {
@@ -93,11 +94,14 @@ def sweep_dataset(run_paths, plasma_path, t_start: float, t_end: float, window: 
         dp0 = _plasma_dp0(pl)
         plasma_cfg = json.loads(pl.attrs["config"])
     rows = []
+    run_config = None
     for p in run_paths:
         with xr.open_dataset(p) as ds:
             if "hct" not in ds.attrs:
                 raise UserError(f"{p}: not an RBC run dataset (no attribute hct)")
             cfg = json.loads(ds.attrs["config"])
+            if run_config is None:
+                run_config = ds.attrs["config"]
             for sec in ("mps", "numerics"):
                 if cfg[sec] != plasma_cfg[sec]:
                     diff = sorted(k for k in cfg[sec] if cfg[sec][k] != plasma_cfg[sec].get(k))
@@ -138,8 +142,53 @@ def sweep_dataset(run_paths, plasma_path, t_start: float, t_end: float, window: 
     ds = xr.Dataset(data, coords=dict(hct=("hct", hct, dict(units="1", long_name="hematocrit s0 / (D d_RBC)"))))
     ds.attrs = dict(title="hctsweep sweep summary", dp0=dp0, dp0_units="Pa", window=window,
                     t_start=t_start, t_end=t_end, window_units="T0", scene=",".join(sorted({r["scene"] for r in rows})),
-                    samples_per_run=json.dumps([r["samples"] for r in rows]))
+                    samples_per_run=json.dumps([r["samples"] for r in rows]), run_config=run_config)
     return ds
+
+
+def grid_label(key: str, keys) -> str:
+    """Dimension name of a grid key: its short name ('k_b') unless two keys share it."""
+    name = key.split(".")[1]
+    return name if [k.split(".")[1] for k in keys].count(name) == 1 else key
+
+
+def combine_sweeps(paths, grid: dict) -> xr.Dataset:
+    """One sweep dataset from per-combination ones: a dimension per ``sweep.grid`` key.
+
+    Each input's grid values are read from the run config it was made from (attribute
+    ``run_config``), so a file cannot be filed under the wrong coordinates.
+    """
+    parts = []
+    for p in paths:
+        with xr.open_dataset(p) as ds:
+            ds = ds.load()
+        cfg = json.loads(ds.attrs["run_config"])
+        coords = {}
+        for key in grid:
+            sec, name = key.split(".")
+            coords[grid_label(key, grid)] = cfg[sec][name]
+        parts.append(ds.expand_dims({k: [v] for k, v in coords.items()}))
+    if not parts:
+        raise UserError("combine: no sweep datasets given")
+    keep = {k: v for k, v in parts[0].attrs.items() if all(q.attrs.get(k) == v for q in parts)}
+    for q in parts:
+        q.attrs = {}
+    out = xr.combine_by_coords(parts, combine_attrs="override")
+    for name, var in parts[0].variables.items():  # variable attributes (units, long_name) as in the inputs
+        if name in out.variables:
+            out[name].attrs = dict(var.attrs)
+    from dataclasses import fields
+
+    from .config import SECTIONS
+
+    for key in grid:
+        lab = grid_label(key, grid)
+        sec, name = key.split(".")
+        meta = {f.name: f.metadata for f in fields(SECTIONS[sec])}[name]
+        out[lab].attrs = dict(units=meta["unit"] or "1", long_name=f"sweep.grid axis {key}: {meta['doc']}")
+    out.attrs = dict(keep, title="hctsweep sweep summary (grid)", grid=json.dumps(grid))
+    out.attrs.pop("run_config", None)
+    return out
 
 
 def comparison_table(sweep: xr.Dataset) -> pd.DataFrame:

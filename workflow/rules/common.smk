@@ -22,17 +22,74 @@ VERSION = hctsweep.__version__
 PLASMA_SCENE = config["workflow"]["plasma_scene"]
 
 
-def config_json(*sections):
-    """The named config sections as a JSON string for `hctsweep --config-json`.
+# ---------------------------------------------------------------- the sweep grid
+# sweep.grid: 'section.key' -> values. Every combination is a "combo"; a rule's files live
+# under the part of the combo that touches the sections the rule reads ("" when none), so
+# that, e.g., sweeping membrane.k_b reruns the shape and RBC runs but not the plasma run.
+import copy
+import itertools
+
+GRID = config["sweep"]["grid"] or {}
+_NAMES = [k.split(".")[1] for k in GRID]
+
+
+def _label(key):
+    name = key.split(".")[1]
+    return name if _NAMES.count(name) == 1 else key
+
+
+def _fmt(v):
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+COMBOS = [dict(zip(GRID, values)) for values in itertools.product(*GRID.values())]  # [{} ] without a grid
+
+
+def combo_sub(combo, sections):
+    """Path prefix of a combo for a rule reading ``sections``: 'k_b=5e-10/' or ''."""
+    parts = [f"{_label(k)}={_fmt(v)}" for k, v in combo.items() if k.split(".")[0] in sections]
+    return ",".join(parts) + "/" if parts else ""
+
+
+def combo_of(sub, sections):
+    """The combo (restricted to ``sections``) whose prefix is ``sub``."""
+    for c in COMBOS:
+        if combo_sub(c, sections) == sub:
+            return {k: v for k, v in c.items() if k.split(".")[0] in sections}
+    raise WorkflowError(f"no sweep.grid combination has the path prefix {sub!r}")
+
+
+def combo_config(combo):
+    """The resolved config dict with a combo's values applied (validated)."""
+    data = copy.deepcopy(dict(config))
+    for key, value in combo.items():
+        sec, name = key.split(".")
+        data[sec][name] = value
+    try:
+        return config_from_dict(data).to_dict()
+    except ConfigError as exc:
+        raise WorkflowError(f"sweep.grid combination {combo}: {exc}") from None
+
+
+for _c in COMBOS:  # fail at parse time, not in the middle of a sweep
+    combo_config(_c)
+
+
+def config_json(*sections, combo=None):
+    """The named config sections (of a combo) as a JSON string for `hctsweep --config-json`.
 
     A rule gets only the sections it reads, so that changing, say, the Hct list does not
     rerun the rest-shape relaxation (Snakemake reruns a rule when its params change).
     """
-    return json.dumps({s: config[s] for s in sections}, sort_keys=True)
+    cfg = combo_config(combo) if combo else config
+    return json.dumps({s: cfg[s] for s in sections}, sort_keys=True)
 
 
-def config_hash(*sections):
+SUB = "(|[^/]+/)"  # wildcard constraint of a combo prefix (may be empty)
+
+
+def config_hash(*sections, combo=None):
     """Short hash of the named config sections (names files that depend on them)."""
     import hashlib
 
-    return hashlib.sha1(config_json(*sections).encode()).hexdigest()[:12]
+    return hashlib.sha1(config_json(*sections, combo=combo).encode()).hexdigest()[:12]

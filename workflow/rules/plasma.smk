@@ -18,19 +18,28 @@ rule warmup:
         "hctsweep warmup --stamp {output} > {log} 2>&1"
 
 
+PLASMA_SECTIONS = ("geometry", "fluid", "mps", "numerics", "analysis", "output")
+
+
+def plasma_path(combo):
+    return f"{RESULTS}/runs/{combo_sub(combo, PLASMA_SECTIONS)}plasma.nc"
+
+
 rule plasma:
     input:
         warm=rules.warmup.output,
     output:
-        nc=f"{RESULTS}/runs/plasma.nc",
+        nc=f"{RESULTS}/runs/{{sub}}plasma.nc",
+    wildcard_constraints:
+        sub=SUB,
     params:
-        cfg=config_json("geometry", "fluid", "mps", "numerics", "analysis", "output"),
+        cfg=lambda w: config_json(*PLASMA_SECTIONS, combo=combo_of(w.sub, PLASMA_SECTIONS)),
         scene=lambda w: PLASMA_SCENE,
         version=VERSION,
     log:
-        f"{LOGS}/plasma.log",
+        f"{LOGS}/{{sub}}plasma.log",
     benchmark:
-        f"{RESULTS}/benchmarks/plasma.tsv"
+        f"{RESULTS}/benchmarks/{{sub}}plasma.tsv"
     threads: 1
     resources:
         mem_mb=2000,
@@ -42,13 +51,15 @@ rule plasma:
 
 rule plot_plasma:
     input:
-        nc=rules.plasma.output.nc,
+        nc=f"{RESULTS}/runs/{{sub}}plasma.nc",
     output:
-        f"{RESULTS}/figures/plasma_verification.png",
+        f"{RESULTS}/figures/{{sub}}plasma_verification.png",
+    wildcard_constraints:
+        sub=SUB,
     log:
-        f"{LOGS}/plot_plasma.log",
+        f"{LOGS}/{{sub}}plot_plasma.log",
     benchmark:
-        f"{RESULTS}/benchmarks/plot_plasma.tsv"
+        f"{RESULTS}/benchmarks/{{sub}}plot_plasma.tsv"
     threads: 1
     resources:
         mem_mb=1000,

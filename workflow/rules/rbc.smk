@@ -1,5 +1,8 @@
-# RBC runs (one per Hct of sweep.hct), the sweep reduction, the paper's figures and the table.
-# Scene: workflow.rbc_scene (the periodic channel; see README for the open channel's status).
+# RBC runs (one per Hct of sweep.hct and sweep.grid combination), the sweep reduction, the
+# paper's figures and the comparison table.  Scene: workflow.rbc_scene (periodic channel).
+# Paths: results/runs/<scene>/<combo>/hct0.10.nc, results/summary/<combo>/sweep.nc,
+# results/figures/<combo>/fig07_eps_vs_hct.png, with <combo>/ empty without a grid; with a
+# grid, results/summary/sweep.nc combines all combinations (one dimension per grid key).
 
 
 def hct_tag(h):
@@ -7,10 +10,10 @@ def hct_tag(h):
     return f"hct{float(h):.2f}"
 
 
-RBC_SECTIONS = ("geometry", "fluid", "membrane", "mps", "numerics", "analysis", "output")
+RBC_SECTIONS = ("geometry", "fluid", "membrane", "shape", "mps", "numerics", "analysis", "output")
+RUN_SECTIONS = ("geometry", "fluid", "membrane", "mps", "numerics", "analysis", "output")  # what `run` reads
 HCTS = {hct_tag(h): float(h) for h in config["sweep"]["hct"]}
 RBC_SCENE = config["workflow"]["rbc_scene"]
-RUNS = [f"{RESULTS}/runs/{RBC_SCENE}/{tag}.nc" for tag in HCTS]
 FIGURES = {
     "eps": "fig07_eps_vs_hct.png",
     "force": "fig09_force_vs_hct.png",
@@ -21,28 +24,45 @@ FIGURES = {
     "snapshots": "fig04_05_rbc_shapes.png",
 }
 FIGURE_OF = {v[:-4]: k for k, v in FIGURES.items()}  # file stem -> `hctsweep plot` name
-FIGURE_FILES = [f"{RESULTS}/figures/{v}" for v in FIGURES.values()]
+
+
+def runs_of(sub):
+    return [f"{RESULTS}/runs/{RBC_SCENE}/{sub}{tag}.nc" for tag in HCTS]
+
+
+def summary_dir(combo):
+    return f"{RESULTS}/summary/{combo_sub(combo, RBC_SECTIONS)}"
+
+
+SUMMARIES = [summary_dir(c) + "sweep.nc" for c in COMBOS]
+FIGURE_FILES = [f"{RESULTS}/figures/{combo_sub(c, RBC_SECTIONS)}{v}" for c in COMBOS for v in FIGURES.values()]
+EXTRA_FIGURES = [f"{RESULTS}/figures/{combo_sub(c, SHAPE_SECTIONS)}shape_relaxation.png" for c in COMBOS] + \
+    [f"{RESULTS}/figures/{combo_sub(c, PLASMA_SECTIONS)}plasma_verification.png" for c in COMBOS]
+COMBINED = [f"{RESULTS}/summary/sweep.nc", f"{RESULTS}/summary/sweep.csv"] if GRID else []
 
 
 rule rbc:
     input:
         warm=rules.warmup.output,
-        shape=rules.shape.output.nc,
+        shape=lambda w: shape_path(combo_of(w.sub, RBC_SECTIONS)),
     output:
-        nc=f"{RESULTS}/runs/{{scene}}/{{tag}}.nc",
+        nc=f"{RESULTS}/runs/{{scene}}/{{sub}}{{tag}}.nc",
     wildcard_constraints:
         tag=r"hct[0-9]\.[0-9]+",
+        scene="[a-z-]+",
+        sub=SUB,
     params:
-        cfg=config_json(*RBC_SECTIONS),
+        cfg=lambda w: config_json(*RUN_SECTIONS, combo=combo_of(w.sub, RBC_SECTIONS)),
         hct=lambda w: HCTS[w.tag],
         # a killed or failed job resumes from its checkpoint when rerun; the name carries a
         # hash of the run's config, so a changed config starts afresh
-        ckpt=lambda w: f"{RESULTS}/checkpoints/{w.scene}/{w.tag}-{config_hash(*RBC_SECTIONS)}.ckpt",
+        ckpt=lambda w: (f"{RESULTS}/checkpoints/{w.scene}/{w.sub}{w.tag}-"
+                        f"{config_hash(*RUN_SECTIONS, combo=combo_of(w.sub, RBC_SECTIONS))}.ckpt"),
         version=VERSION,
     log:
-        f"{LOGS}/rbc_{{scene}}_{{tag}}.log",
+        f"{LOGS}/rbc_{{scene}}/{{sub}}{{tag}}.log",
     benchmark:
-        f"{RESULTS}/benchmarks/rbc_{{scene}}_{{tag}}.tsv"
+        f"{RESULTS}/benchmarks/rbc_{{scene}}/{{sub}}{{tag}}.tsv"
     threads: 1
     resources:
         mem_mb=2000,
@@ -55,21 +75,23 @@ rule rbc:
 
 rule summarize:
     input:
-        runs=RUNS,
-        plasma=rules.plasma.output.nc,
+        runs=lambda w: runs_of(w.sub),
+        plasma=lambda w: plasma_path(combo_of(w.sub, RBC_SECTIONS)),
     output:
-        nc=f"{RESULTS}/summary/sweep.nc",
-        csv=f"{RESULTS}/summary/sweep.csv",
-        table_csv=f"{RESULTS}/summary/comparison.csv",
-        table_md=f"{RESULTS}/summary/comparison.md",
+        nc=f"{RESULTS}/summary/{{sub}}sweep.nc",
+        csv=f"{RESULTS}/summary/{{sub}}sweep.csv",
+        table_csv=f"{RESULTS}/summary/{{sub}}comparison.csv",
+        table_md=report(f"{RESULTS}/summary/{{sub}}comparison.md", caption="../report/table.rst", category="Tables"),
+    wildcard_constraints:
+        sub="[^/]+/" if GRID else SUB,  # with a grid, results/summary/sweep.nc is the combined one
     params:
-        cfg=config_json("analysis"),
-        stem=f"{RESULTS}/summary/comparison",
+        cfg=lambda w: config_json("analysis", combo=combo_of(w.sub, RBC_SECTIONS)),
+        stem=lambda w: f"{RESULTS}/summary/{w.sub}comparison",
         version=VERSION,
     log:
-        f"{LOGS}/summarize.log",
+        f"{LOGS}/{{sub}}summarize.log",
     benchmark:
-        f"{RESULTS}/benchmarks/summarize.tsv"
+        f"{RESULTS}/benchmarks/{{sub}}summarize.tsv"
     threads: 1
     resources:
         mem_mb=1000,
@@ -79,12 +101,35 @@ rule summarize:
         "--csv {output.csv} --table {params.stem} > {log} 2>&1"
 
 
+if GRID:  # without a grid, summarize writes results/summary/sweep.nc itself
+
+    rule combine:
+        input:
+            SUMMARIES,
+        output:
+            nc=f"{RESULTS}/summary/sweep.nc",
+            csv=f"{RESULTS}/summary/sweep.csv",
+        params:
+            grid=json.dumps({k: list(v) for k, v in GRID.items()}),
+            version=VERSION,
+        log:
+            f"{LOGS}/combine.log",
+        benchmark:
+            f"{RESULTS}/benchmarks/combine.tsv"
+        threads: 1
+        resources:
+            mem_mb=1000,
+            runtime=5,
+        shell:
+            "hctsweep combine {input} --grid {params.grid:q} --out {output.nc} --csv {output.csv} > {log} 2>&1"
+
+
 rule figure:
     input:
-        sweep=rules.summarize.output.nc,
-        runs=RUNS,
+        sweep=f"{RESULTS}/summary/{{sub}}sweep.nc",
+        runs=lambda w: runs_of(w.sub),
     output:
-        report(f"{RESULTS}/figures/{{name}}.png", caption="../report/figure.rst", category="Figures"),
+        report(f"{RESULTS}/figures/{{sub}}{{name}}.png", caption="../report/figure.rst", category="Figures"),
     params:
         what=lambda w: FIGURE_OF[w.name],
         inputs=lambda w, input: (str(input.sweep) if FIGURE_OF[w.name] in ("eps", "force", "dp")
@@ -92,10 +137,11 @@ rule figure:
         version=VERSION,
     wildcard_constraints:
         name="fig[0-9_]+[a-z_]+",
+        sub="[^/]+/" if GRID else SUB,
     log:
-        f"{LOGS}/figure_{{name}}.log",
+        f"{LOGS}/{{sub}}figure_{{name}}.log",
     benchmark:
-        f"{RESULTS}/benchmarks/figure_{{name}}.tsv"
+        f"{RESULTS}/benchmarks/{{sub}}figure_{{name}}.tsv"
     threads: 1
     resources:
         mem_mb=1000,

@@ -1,17 +1,26 @@
 # The RBC rest shape (paper Appendix, Eqs. 9-11) and its figure (Fig. 13).
+# One per sweep.grid combination of the membrane/shape keys ({sub} is "" without a grid).
+
+SHAPE_SECTIONS = ("membrane", "shape")
+
+
+def shape_path(combo):
+    return f"{RESULTS}/shape/{combo_sub(combo, SHAPE_SECTIONS)}rbc_shape.nc"
 
 
 rule shape:
     output:
-        nc=f"{RESULTS}/shape/rbc_shape.nc",
-        figure=f"{RESULTS}/figures/shape_relaxation.png",
+        nc=f"{RESULTS}/shape/{{sub}}rbc_shape.nc",
+        figure=f"{RESULTS}/figures/{{sub}}shape_relaxation.png",
+    wildcard_constraints:
+        sub=SUB,
     params:
-        cfg=config_json("membrane", "shape"),
+        cfg=lambda w: config_json(*SHAPE_SECTIONS, combo=combo_of(w.sub, SHAPE_SECTIONS)),
         version=VERSION,
     log:
-        f"{LOGS}/shape.log",
+        f"{LOGS}/{{sub}}shape.log",
     benchmark:
-        f"{RESULTS}/benchmarks/shape.tsv"
+        f"{RESULTS}/benchmarks/{{sub}}shape.tsv"
     threads: 1
     resources:
         mem_mb=500,

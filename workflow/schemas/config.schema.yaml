@@ -67,6 +67,27 @@ properties:
         default: 1
         description: 'periodic RBC scene: number of RBC pitches d_RBC in the periodic channel (one RBC
           each; the channel is rbc_pitches * d_RBC long) [1]'
+      rbc_arrangement:
+        type: string
+        enum:
+        - single-file
+        - random
+        default: single-file
+        description: 'periodic RBC scene: single-file (the paper: long axis across the flow, centroids
+          on the centre line) or random (per RBC a random rotation and y/x offset that keep it one spacing
+          from the plates and inside its pitch; geometry.seed)'
+      jitter:
+        type: number
+        minimum: 0.0
+        maximum: 0.45
+        default: 0.0
+        description: 'random initial displacement of the lattice fluid particles, uniform in +-jitter*d0
+          per coordinate (0: none; stress tests) [d0]'
+      seed:
+        type: integer
+        minimum: 0
+        default: 0
+        description: seed of the random arrangement and jitter [1]
   fluid:
     type: object
     description: Plasma and RBC inner fluid (Sec. 2.2).
@@ -220,6 +241,17 @@ properties:
         - 0.49
         description: hematocrit values Hct = s0 / (D d_RBC) [1]
         minItems: 1
+      grid:
+        type:
+        - object
+        - 'null'
+        additionalProperties:
+          type: array
+          minItems: 1
+        default: {}
+        description: 'more sweep axes: a mapping ''section.key'' -> list of values (e.g. membrane.k_b:
+          [2.5e-10, 5.0e-10]); the workflow runs every combination with every Hct, under readable paths
+          (results/runs/<scene>/k_b=2.5e-10/hct0.10.nc), and sweep.nc gains one dimension per key'
   analysis:
     type: object
     description: Time window of the averages (Sec. 3) and measurement regions (DESIGN.md Sec. 2).
@@ -438,6 +470,12 @@ properties:
         default: 0.05
         description: 'guard: stop when an RBC''s area drifts from its initial value by more than this
           (relative) [1]'
+      guard_dt_min:
+        type: number
+        exclusiveMinimum: 0.0
+        default: 1.0e-10
+        description: 'guard: stop when the chosen time step falls below this (a velocity blow-up shrinking
+          the CFL step; keeps a diverging run from crawling on) [s]'
   output:
     type: object
     description: What a run writes, and how often.

@@ -127,7 +127,7 @@ class RBCScene:
     n_reverted: int  # packing moves undone because a particle would have crossed a membrane
 
 
-def _relax_packing(st: State, geo: ChannelGeometry, iterations: int, xs, ys, d_rbc: float) -> int:
+def _relax_packing(st: State, geo: ChannelGeometry, iterations: int, polygons) -> int:
     """Smooth the carved lattice near the membranes (in place); returns the moves undone.
 
     The lattice particles within 3 d0 of a membrane particle move ``iterations`` times by
@@ -167,11 +167,10 @@ def _relax_packing(st: State, geo: ChannelGeometry, iterations: int, xs, ys, d_r
     k = np.flatnonzero(msub)
     was_inner = st.kind[sub[k]] == INNER
     now_inner = np.zeros(k.size, bool)
-    for r in range(st.rings.n_rings):
-        xc = (r + 0.5) * d_rbc
+    for xc, yc, px_, py_ in polygons:  # centre and shape (relative to it) of each RBC
         dx = x[k] - xc
         dx -= period * np.floor(dx / period + 0.5)
-        now_inner |= inside_polygon(dx, y[k] - 0.5 * geo.gap, xs, ys)
+        now_inner |= inside_polygon(dx, y[k] - yc, px_, py_)
     bad = k[was_inner != now_inner]
     x[bad], y[bad] = x_start[bad], y_start[bad]
     st.x[sub[msub]] = x[msub]
@@ -179,13 +178,44 @@ def _relax_packing(st: State, geo: ChannelGeometry, iterations: int, xs, ys, d_r
     return int(bad.size)
 
 
+def _arrangement(rng, n_pitch, xs, ys, d_rbc, D, d0, tries: int = 500):
+    """Random (non-single-file) placement: per RBC a rotation, a y offset and an x offset
+    inside its own pitch, each drawn uniformly among the values that keep the RBC one
+    spacing from the plates and from its neighbours' pitch cells.  Returns [(angle, dx, dy)]."""
+    out = []
+    for _ in range(n_pitch):
+        for _ in range(tries):
+            a = rng.uniform(-0.5 * np.pi, 0.5 * np.pi)
+            c, s_ = np.cos(a), np.sin(a)
+            xr, yr = c * xs - s_ * ys, s_ * xs + c * ys
+            room_y = D - 2 * d0 - (yr.max() - yr.min())
+            room_x = d_rbc - d0 - (xr.max() - xr.min())
+            if room_y >= 0 and room_x >= 0:
+                break
+        else:  # nothing but (near) the single-file orientation fits
+            a, xr, yr = 0.0, xs, ys
+            room_y = D - 2 * d0 - (ys.max() - ys.min())
+            room_x = d_rbc - d0 - (xs.max() - xs.min())
+        ymid = 0.5 * (yr.max() + yr.min())
+        xmid = 0.5 * (xr.max() + xr.min())
+        dy = rng.uniform(-0.5, 0.5) * max(room_y, 0.0) - ymid
+        dx = rng.uniform(-0.5, 0.5) * max(room_x, 0.0) - xmid
+        out.append((float(a), float(dx), float(dy)))
+    return out
+
+
 def periodic_rbc_channel(cfg: Config, hct: float, *, n_pitch: int = 1, shape=None, shape_path=None,
-                         initial: str = "rest") -> tuple[State, ChannelGeometry, RBCScene]:
+                         initial: str = "rest", arrangement: str | None = None, jitter: float | None = None,
+                         seed: int | None = None) -> tuple[State, ChannelGeometry, RBCScene]:
     """Periodic channel of ``n_pitch`` pitches with one RBC each (module docstring).
 
     ``shape``: (x, y) of the rest shape; else :func:`rest_shape` (``shape_path`` or relaxed).
     ``initial``: ``rest`` (default) or ``poiseuille`` (every particle, membrane included,
     gets the plane-Poiseuille velocity of its y with mean u0).
+    ``arrangement`` (default ``geometry.rbc_arrangement``): ``single-file`` (the paper: long
+    axis across the flow, centroid on the centre line) or ``random`` (:func:`_arrangement`);
+    ``jitter`` (default ``geometry.jitter``, in d0): uniform random displacement of the
+    lattice fluid particles before the RBCs are carved in; ``seed``: ``geometry.seed``.
     """
     if int(n_pitch) < 1:
         raise UserError(f"n_pitch: {n_pitch!r} is out of range; allowed: >= 1")
@@ -204,8 +234,22 @@ def periodic_rbc_channel(cfg: Config, hct: float, *, n_pitch: int = 1, shape=Non
         raise UserError(f"RBC scene: Hct = {hct:g} needs a pitch d_RBC = {d_rbc * 1e6:.3g} um, shorter than the "
                         f"RBC's width {width * 1e6:.3g} um plus one spacing d0 = {d0 * 1e6:.3g} um; "
                         f"the largest Hct this geometry holds is {hmax:.3f}")
+    arrangement = g.rbc_arrangement if arrangement is None else arrangement
+    jitter = g.jitter if jitter is None else float(jitter)
+    rng = np.random.default_rng(g.seed if seed is None else seed)
+    if arrangement == "random":
+        placement = _arrangement(rng, n_pitch, xs, ys, d_rbc, D, d0)
+    elif arrangement == "single-file":
+        placement = [(0.0, 0.0, 0.0)] * n_pitch
+    else:
+        raise UserError(f"geometry.rbc_arrangement: {arrangement!r} is not one of single-file, random")
     st, geo = periodic_channel(cfg, n_pitch * d_rbc, initial="rest")
     d0 = geo.d0
+    if jitter > 0:
+        fl = np.flatnonzero(st.fluid)
+        st.x[fl] += jitter * d0 * rng.uniform(-1, 1, fl.size)
+        st.y[fl] += jitter * d0 * rng.uniform(-1, 1, fl.size)
+        st.x[fl] = geo.x_min + np.mod(st.x[fl] - geo.x_min, geo.x_max - geo.x_min)
     clear = g.rbc_clearance * d0
     carving = g.rbc_carving
     period = geo.x_max - geo.x_min
@@ -219,13 +263,19 @@ def periodic_rbc_channel(cfg: Config, hct: float, *, n_pitch: int = 1, shape=Non
     drop = np.zeros(st.n, bool)
     mx, my, mr = [], [], []
     clear_in = []
+    polygons = []
     for k in range(n_pitch):
+        ang, offx, offy = placement[k]
+        c, s_ = np.cos(ang), np.sin(ang)
+        xk, yk = c * xs - s_ * ys + offx, s_ * xs + c * ys + offy  # relative to the pitch centre
         xc, yc = (k + 0.5) * d_rbc, 0.5 * D
-        xm, ym = xs + xc, ys + yc
+        xm, ym = xk + xc, yk + yc
+        polygons.append((xc, yc, xk, yk))
         # lattice particles near this RBC, in coordinates relative to its centre (minimum image)
         dx = st.x - xc
         dx -= period * np.floor(dx / period + 0.5)
-        near = fluid & (np.abs(dx) < 0.5 * width + 2 * d0) & (np.abs(st.y - yc) < 0.5 * h0 + 2 * d0)
+        near = fluid & (dx > xk.min() - 2 * d0) & (dx < xk.max() + 2 * d0) & (st.y - yc > yk.min() - 2 * d0) & \
+            (st.y - yc < yk.max() + 2 * d0)
         cand = np.flatnonzero(near)
         px, py = dx[cand] + xc, st.y[cand]
         dist = segment_distance(px, py, xm, ym)
@@ -279,7 +329,7 @@ def periodic_rbc_channel(cfg: Config, hct: float, *, n_pitch: int = 1, shape=Non
     elif initial != "rest":
         raise ValueError(f"unknown initial state {initial!r}; allowed: rest, poiseuille")
     out = State.from_arrays(x, y, kd, u=u, rbc=rb, rings=rings)
-    n_reverted = _relax_packing(out, geo, g.rbc_packing_iterations, xs, ys, d_rbc)
+    n_reverted = _relax_packing(out, geo, g.rbc_packing_iterations, polygons)
     info = RBCScene(hct=float(hct), d_rbc=d_rbc, n_pitch=int(n_pitch), h0=h0, area0=a0,
                     clearance_inner=min(clear_in) if carving == "area" else clear, clearance_outer=clear_out,
                     n_removed=int(drop.sum()), n_inner=n_inner_first, n_reverted=n_reverted)

@@ -1,0 +1,47 @@
+# Run time against error: the numerical variants of `snakemake --cores 2 benchmark`.
+# Each variant is a set of config overrides on top of the workflow's config (validated like
+# any config); every variant runs the RBC scene at every `hct` below plus its own plasma run
+# ((Δp)0 with the same numerics). Errors of every summary metric are relative to the
+# `reference` variant, the finest affordable one. Wall times come from Snakemake's benchmark
+# files of the RBC runs. The membrane model is the same continuum model at every spacing:
+# l0 = d0, N = 19 um / l0 nodes, k_l = 5e-8 * (l0 / 0.25 um) N m, k_b = 5e-10 * (0.25 um / l0) N m.
+hct: [0.10, 0.49]
+reference: d0_0.18_fine
+variants:
+  production: {}  # the defaults: d0 = 0.25 um, implicit integrator, CFL 0.2, ppe_rtol 1e-6
+  d0_0.50:
+    geometry.spacing: 5.0e-7
+    membrane.n_particles: 38
+    membrane.rest_length: 5.0e-7
+    membrane.k_l: 1.0e-7
+    membrane.k_b: 2.5e-10
+  d0_0.35:
+    geometry.spacing: 3.5e-7
+    membrane.n_particles: 54
+    membrane.rest_length: 3.5e-7
+    membrane.k_l: 7.0e-8
+    membrane.k_b: 3.5714e-10
+  d0_0.18_fine:  # the reference: finer spacing, half the CFL number, tight tolerances
+    geometry.spacing: 1.8e-7
+    membrane.n_particles: 106
+    membrane.rest_length: 1.8e-7
+    membrane.k_l: 3.6e-8
+    membrane.k_b: 6.9444e-10
+    numerics.cfl: 0.1
+    numerics.ppe_rtol: 1.0e-8
+  cfl_0.1:
+    numerics.cfl: 0.1
+  cfl_0.4:
+    numerics.cfl: 0.4
+  ppe_rtol_1e-4:
+    numerics.ppe_rtol: 1.0e-4
+  ppe_rtol_1e-8:
+    numerics.ppe_rtol: 1.0e-8
+  visc_rtol_1e-5:
+    numerics.visc_rtol: 1.0e-5
+  amg_reuse_1:
+    numerics.amg_reuse: 1
+  amg_reuse_40:
+    numerics.amg_reuse: 40
+  softened_kl_0.1:  # a labelled approximation: k_l / 10
+    membrane.k_l: 5.0e-9

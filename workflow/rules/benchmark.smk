@@ -1,0 +1,172 @@
+# Run time against error (issue: "benchmark run time against error"): target `benchmark`.
+#   snakemake --cores 2 benchmark
+# Variants and Hct values: config/benchmark.yaml. Each variant runs the RBC scene at every
+# Hct and its own plasma run; results/benchmark/ gets benchmark.nc/.csv (value, SEM, error
+# against the reference variant, wall time, steps, memory) and pareto_<metric>.png.
+import yaml
+
+BENCH_FILE = "config/benchmark.yaml"
+with open(BENCH_FILE) as _fh:
+    BENCH = yaml.safe_load(_fh)
+BENCH_HCTS = {hct_tag(h): float(h) for h in BENCH["hct"]}
+BENCH_VARIANTS = list(BENCH["variants"])
+BDIR = f"{RESULTS}/benchmark"
+
+
+def variant_config(name):
+    """The workflow config with a benchmark variant's overrides (validated)."""
+    if name not in BENCH["variants"]:
+        raise WorkflowError(f"{BENCH_FILE}: no variant {name!r}")
+    return combo_config(BENCH["variants"][name] or {})
+
+
+for _v in BENCH_VARIANTS:  # fail at parse time
+    variant_config(_v)
+if BENCH["reference"] not in BENCH["variants"]:
+    raise WorkflowError(f"{BENCH_FILE}: reference {BENCH['reference']!r} is not a variant")
+
+
+def variant_json(name, sections):
+    cfg = variant_config(name)
+    return json.dumps({s: cfg[s] for s in sections}, sort_keys=True)
+
+
+# one plasma run per distinct plasma config (most variants only change the RBC runs)
+def _hash(text):
+    import hashlib
+
+    return hashlib.sha1(text.encode()).hexdigest()[:12]
+
+
+BENCH_PLASMA = {_hash(variant_json(v, PLASMA_SECTIONS)): variant_json(v, PLASMA_SECTIONS) for v in BENCH_VARIANTS}
+
+
+def bench_plasma_path(variant):
+    return f"{BDIR}/plasma/{_hash(variant_json(variant, PLASMA_SECTIONS))}.nc"
+
+
+rule bench_rbc:
+    input:
+        warm=rules.warmup.output,
+    output:
+        nc=f"{BDIR}/runs/{{variant}}/{{tag}}.nc",
+    wildcard_constraints:
+        tag=r"hct[0-9]\.[0-9]+",
+        variant="[A-Za-z0-9_.-]+",
+    params:
+        cfg=lambda w: variant_json(w.variant, RUN_SECTIONS),
+        hct=lambda w: BENCH_HCTS[w.tag],
+        version=VERSION,
+    log:
+        f"{LOGS}/benchmark/{{variant}}/{{tag}}.log",
+    benchmark:
+        f"{BDIR}/timings/{{variant}}/{{tag}}.tsv"
+    threads: 1
+    resources:
+        mem_mb=3000,
+        runtime=60,
+    shell:
+        "OPENBLAS_NUM_THREADS=1 hctsweep run periodic --hct {params.hct} --config-json {params.cfg:q} "
+        "--threads {threads} --out {output.nc} > {log} 2>&1"
+
+
+rule bench_plasma:
+    input:
+        warm=rules.warmup.output,
+    output:
+        nc=f"{BDIR}/plasma/{{phash}}.nc",
+    wildcard_constraints:
+        phash="[0-9a-f]{12}",
+    params:
+        cfg=lambda w: BENCH_PLASMA[w.phash],
+        version=VERSION,
+    log:
+        f"{LOGS}/benchmark/plasma_{{phash}}.log",
+    benchmark:
+        f"{BDIR}/timings/plasma_{{phash}}.tsv"
+    threads: 1
+    resources:
+        mem_mb=3000,
+        runtime=30,
+    shell:
+        "OPENBLAS_NUM_THREADS=1 hctsweep run plasma-periodic --config-json {params.cfg:q} --threads {threads} "
+        "--out {output.nc} > {log} 2>&1"
+
+
+rule bench_summarize:
+    input:
+        runs=lambda w: [f"{BDIR}/runs/{w.variant}/{t}.nc" for t in BENCH_HCTS],
+        plasma=lambda w: bench_plasma_path(w.variant),
+    output:
+        nc=f"{BDIR}/summary/{{variant}}/sweep.nc",
+    wildcard_constraints:
+        variant="[A-Za-z0-9_.-]+",
+    params:
+        cfg=lambda w: variant_json(w.variant, ("analysis",)),
+        version=VERSION,
+    log:
+        f"{LOGS}/benchmark/{{variant}}/summarize.log",
+    benchmark:
+        f"{BDIR}/timings/{{variant}}/summarize.tsv"
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    shell:
+        "hctsweep summarize {input.runs} --plasma {input.plasma} --config-json {params.cfg:q} --out {output.nc} "
+        "> {log} 2>&1"
+
+
+rule benchmark_table:
+    input:
+        summaries=expand(f"{BDIR}/summary/{{variant}}/sweep.nc", variant=BENCH_VARIANTS),
+        timings=expand(f"{BDIR}/timings/{{variant}}/{{tag}}.tsv", variant=BENCH_VARIANTS, tag=BENCH_HCTS),
+    output:
+        nc=f"{BDIR}/benchmark.nc",
+        csv=f"{BDIR}/benchmark.csv",
+        md=f"{BDIR}/benchmark.md",
+        figures=[f"{BDIR}/pareto_{m}.png" for m in ("eps_M_mean", "F_pressure", "F_viscous", "F_total", "dp_ratio")],
+    params:
+        variants=" ".join(BENCH_VARIANTS),
+        hct=" ".join(str(h) for h in BENCH_HCTS.values()),
+        reference=BENCH["reference"],
+        version=VERSION,
+    log:
+        f"{LOGS}/benchmark/table.log",
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    shell:
+        "hctsweep benchmark-table --dir {BDIR} --variants {params.variants} --hct {params.hct} "
+        "--reference {params.reference} > {log} 2>&1"
+
+
+rule benchmark:
+    input:
+        rules.benchmark_table.output,
+
+
+# Numerical-stability stress map (config/stress.yaml): `snakemake --cores 2 stress`
+rule stress:
+    input:
+        warm=rules.warmup.output,
+        spec="config/stress.yaml",
+    output:
+        nc=f"{RESULTS}/stress/stress.nc",
+        csv=f"{RESULTS}/stress/stress.csv",
+        figure=f"{RESULTS}/stress/stability_map.png",
+    params:
+        cfg=config_json(*RUN_SECTIONS),
+        version=VERSION,
+    log:
+        f"{LOGS}/stress.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/stress.tsv"
+    threads: 1
+    resources:
+        mem_mb=3000,
+        runtime=120,
+    shell:
+        "OPENBLAS_NUM_THREADS=1 hctsweep stress --spec {input.spec} --config-json {params.cfg:q} --threads {threads} "
+        "--out {output.nc} --csv {output.csv} --figure {output.figure} > {log} 2>&1"
