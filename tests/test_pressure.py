@@ -252,7 +252,9 @@ def test_zero_rhs_and_isolated_particle():
     x, y = np.r_[s.x, 1.0], np.r_[s.y, 1.0]  # a lone particle far away: singular PPE
     kind, dirichlet = np.r_[s.kind, np.int8(0)], np.r_[s.dirichlet, False]
     nl = kdtree_neighbours(x, y, s.re)
-    with pytest.raises(ValueError, match="no neighbour"):
+    from hctsweep.errors import SimulationError
+
+    with pytest.raises(SimulationError, match="number-density collapse: 1 pressure unknown"):
         assemble_ppe(nl, kind, dirichlet, s.re, s.n0, s.lam, RHO, DT, _number_density(nl, s.re, x.size))
 
 

@@ -77,3 +77,18 @@ def test_grid_sweep_refuses_bad_keys(root):
     proc = snakemake("-n", "--cores", "1", "--config", "sweep={'grid': {'geometry.spacing': [2.5e-7, 2e-6]}}",
                      cwd=root)
     assert proc.returncode != 0 and "geometry.spacing" in proc.stdout + proc.stderr
+
+
+def test_benchmark_and_stress_targets_dry_run(root):
+    proc = snakemake("-n", "--forceall", "--cores", "2", "benchmark", cwd=root)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 0, out[-3000:]
+    import yaml
+
+    bench = yaml.safe_load((root / "config" / "benchmark.yaml").read_text())
+    for v in bench["variants"]:
+        for h in bench["hct"]:
+            assert f"results/benchmark/runs/{v}/hct{h:.2f}.nc" in out
+    assert "results/benchmark/benchmark.nc" in out
+    proc = snakemake("-n", "--forceall", "--cores", "2", "stress", cwd=root)
+    assert proc.returncode == 0 and "results/stress/stability_map.png" in proc.stdout + proc.stderr
