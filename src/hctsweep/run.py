@@ -108,6 +108,8 @@ class RunResult:
     info: object = None  # RBC scenes: the RBCScene of the builder
     steady_time: float = float("nan")
     wall_time: float = 0.0
+    diag_time: float = 0.0  # wall time in the output records (s)
+    snap_time: float = 0.0  # wall time in the particle snapshots (s)
     sim: Simulation | None = None
 
 
@@ -271,10 +273,14 @@ def run_scene(cfg: Config, scene: str, *, t_end: float | None = None, hct: float
                 log.error("%s: wrote the failed state to %s", scene, failed)
             raise
         if s.t >= next_out * (1 - 1e-9) or s.t >= t_stop * (1 - 1e-12):
+            tm = time.perf_counter()
             _measure(sim, res, info)
+            res.diag_time += time.perf_counter() - tm
             next_out += out_dt
             if s.t >= next_snap * (1 - 1e-9):
+                tm = time.perf_counter()
                 res.snapshots.append(_snapshot(sim))
+                res.snap_time += time.perf_counter() - tm
                 next_snap += snap_dt
             if stops_when_steady and s.t >= steady_after * T0 and _steady(res, n_win, cfg.analysis.steady_tol):
                 res.steady_time = s.t
@@ -467,6 +473,9 @@ def run_dataset(res: RunResult, cfg: Config) -> xr.Dataset:
         steady_time=float(res.steady_time) if np.isfinite(res.steady_time) else -1.0,
         steps=int(c["steps"]),
         wall_time=res.wall_time,
+        diagnostics_time=res.diag_time,
+        snapshot_wall_time=res.snap_time,
+        records=int(len(res.t)),
         fluid_particle_steps_per_s=c["fluid_particle_steps"] / max(res.wall_time, 1e-9),
         n_spawned=int(sim.state.n_spawned),
         n_removed=int(sim.state.n_removed),
@@ -480,7 +489,7 @@ def run_dataset(res: RunResult, cfg: Config) -> xr.Dataset:
         gradient=sim.gradient,
         **extra,
         attrs_units=json.dumps(dict(dp0_poiseuille="Pa", dp_final="Pa", steady_time="s (-1: not steady)",
-                                    wall_time="s", ms_per_step="ms")),
+                                    wall_time="s", diagnostics_time="s", snapshot_wall_time="s", ms_per_step="ms")),
         **provenance_attrs(cfg),
     )
     return ds
