@@ -75,9 +75,16 @@ def config(resolution, integrator, extra=(), dt=None, tau=None):
     return load_config(overrides=ov)
 
 
+DRIVE = {"name": "flow_rate"}
+
+
 def build(cfg, resolution, hct):
     shape_path = SHAPE if resolution == "paper" and os.path.exists(SHAPE) else None
     st, geo, info = periodic_rbc_channel(cfg, hct, shape_path=shape_path)
+    if DRIVE["name"] == "body_force":  # the plasma's Poiseuille driving acceleration, held fixed
+        f = cfg.fluid
+        g0 = 12.0 * f.viscosity * f.inlet_velocity / (f.density * cfg.geometry.gap**2)
+        return Simulation(cfg, st, geo, drive="body_force", body_force=g0), info
     return Simulation(cfg, st, geo, drive="flow_rate"), info
 
 
@@ -92,7 +99,7 @@ def run(cfg, resolution, hct, dt, t_end, record_every=None):
             tail.append(summary(sim, info, cfg, full=False))
     wall = time.perf_counter() - t0
     out = summary(sim, info, cfg)
-    for key in ("eps", "u_rbc", "dp"):
+    for key in ("eps", "u_rbc", "dp", "flux"):
         out[key + "_mean"] = float(np.mean([r[key] for r in tail]))
     out.update(steps=n, dt=dt, wall=wall, coupled_it=sim.counters["visc_iterations"] / max(n, 1))
     return out
@@ -100,12 +107,13 @@ def run(cfg, resolution, hct, dt, t_end, record_every=None):
 
 def summary(sim, info, cfg, full=True):
     s = sim.state
+    flux = float(s.u[s.fluid].mean())  # mean velocity (fixed at u0 by the flow-rate drive)
     if not full:
         ym = s.y[s.rings.idx[: s.rings.ptr[1]]]
         return dict(eps=abs(ym.max() - ym.min() - info.h0) / info.h0, u_rbc=float(s.u[s.rbc == 0].mean()),
-                    dp=cfg.fluid.density * sim.g * cfg.geometry.length / 3.0)
+                    dp=cfg.fluid.density * sim.g * cfg.geometry.length / 3.0, flux=flux)
     m = metrics.rbc_measures(s, info.h0, sim.geo.length)
-    return dict(t=s.t, eps=float(m["eps"].mean()), u_rbc=float(m["u"].mean()),
+    return dict(t=s.t, eps=float(m["eps"].mean()), u_rbc=float(m["u"].mean()), flux=flux,
                 dp=cfg.fluid.density * sim.g * cfg.geometry.length / 3.0,
                 area_drift=float(np.abs(m["area"] / info.area0 - 1.0).max()))
 
@@ -141,9 +149,11 @@ def compare(args):
                   f"{r['area_drift']:10.2e} {r['coupled_it']:6.1f}")
         if res["explicit"] and res["implicit"]:
             e, i = res["explicit"], res["implicit"]
-            d = {k: i[k + "_mean"] / e[k + "_mean"] - 1 for k in ("eps", "u_rbc", "dp")}
+            d = {k: i[k + "_mean"] / e[k + "_mean"] - 1 for k in ("eps", "u_rbc", "dp", "flux")}
+            third = (f"dp {d['dp']:+.2%}" if DRIVE["name"] == "flow_rate" else
+                     f"mean velocity (flux; at fixed g the stand-in for dp) {d['flux']:+.2%}")
             print("relative difference implicit vs explicit (means over the last tenth): "
-                  f"eps {d['eps']:+.2%} (target 5 %), u_RBC {d['u_rbc']:+.2%} (target 1 %), dp {d['dp']:+.2%} "
+                  f"eps {d['eps']:+.2%} (target 5 %), u_RBC {d['u_rbc']:+.2%} (target 1 %), {third} "
                   f"(target 1 %); {e['steps'] / i['steps']:.0f}x fewer steps, {e['wall'] / max(i['wall'], 1e-9):.0f}x "
                   "less wall time")
 
@@ -220,11 +230,15 @@ def main(argv=None):
                     help="time step of the explicit reference (default: its own limit, spring_safety x bound)")
     ap.add_argument("--relaxation-time", type=float, default=12.5e-6,
                     help="tau = dt/alpha of the PPE's density term, the same for both runs (s)")
+    ap.add_argument("--drive", choices=("flow_rate", "body_force"), default="flow_rate",
+                    help="flow_rate: g set every step to hold u0 (noisy at the reference's small dt); "
+                         "body_force: g fixed at the plasma's Poiseuille value, compare the flux instead of dp")
     ap.add_argument("--stability", action="store_true")
     ap.add_argument("--probe", type=float, default=2e-5, help="--stability: probe time (s)")
     ap.add_argument("--bisect", type=int, default=4)
     ap.add_argument("--solver-stats", action="store_true")
     args = ap.parse_args(argv)
+    DRIVE["name"] = args.drive
     if args.stability:
         stability(args)
     elif args.solver_stats:

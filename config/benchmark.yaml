@@ -31,8 +31,8 @@ variants:
     numerics.ppe_rtol: 1.0e-8
   cfl_0.1:
     numerics.cfl: 0.1
-  cfl_0.3:  # 0.4 trips the CFL guard (0.5 d0 per step) in the first steps at Hct 0.49
-    numerics.cfl: 0.3
+  # (larger CFL numbers are not stable at every Hct: 0.3 diverges at Hct 0.10, t/T0 = 0.18,
+  # 0.4 trips the CFL guard at once; the stress target maps them)
   ppe_rtol_1e-4:
     numerics.ppe_rtol: 1.0e-4
   ppe_rtol_1e-8:

@@ -21,6 +21,7 @@ SPEC = dict(window=0.03, hct=0.49, base=COARSE, wall_limit=60, axes={
     "cfl": {"key": "numerics.cfl", "values": [0.2, 1.0], "extra": {"numerics.dt_max": 1.0e-4}},
     "k_l": {"key": "membrane.k_l", "factors": [0.01, 1]},
     "hct": {"values": [0.49, "max", 0.9], "extra": {"geometry.rbc_pitches": 2}},
+    "jitter": {"key": "geometry.jitter", "values": [0.3]},
     "arrangement": {"key": "geometry.seed", "values": [1], "hct": 0.15,
                     "extra": {"geometry.rbc_arrangement": "random", "geometry.rbc_pitches": 2}},
 })
@@ -50,6 +51,9 @@ def test_stress_cases_end_stable_diverged_or_refused(stress):
     r = _case(ds, "hct", "0.9")
     assert r["status"] == "refused" and "largest Hct" in r["message"]
     assert _case(ds, "arrangement", "1")["status"] == "stable"
+    # a 0.3 d0 jitter once made the initial-pressure defect correction diverge (4e8 Pa, then a
+    # NaN velocity reported as a number-density collapse); it now keeps its best pass
+    assert _case(ds, "jitter", "0.3")["status"] == "stable"
     assert not (ds.status == "unguarded").any()  # every failure was caught by a guard
 
 

@@ -4,7 +4,10 @@ Inputs: one sweep dataset per numerical variant (``hctsweep summarize`` of that 
 RBC runs, one per Hct) and Snakemake's benchmark files of those runs (wall time ``s`` and
 peak memory ``max_rss`` per run).  For every variant, Hct and summary metric
 (:data:`hctsweep.summary.METRICS` plus ``dp_ratio``) the table holds the value, its SEM,
-the relative error against the reference variant, the wall time and the steps.
+the relative error against the reference variant, the wall time and the steps.  The
+Eq. 8 forces are compared as forces per length (N/m, F l0²/k_l times k_l/l0²): the
+normalised value itself scales with l0 when a variant changes the spacing at constant
+continuum moduli (k_l ∝ l0), which is not an error.
 
 The output dataset ``benchmark.nc`` has dimensions (variant, hct); ``benchmark.csv`` is
 the same as a flat table; ``pareto_<metric>.png`` plots, per Hct, wall time against error
@@ -13,6 +16,7 @@ with the Pareto front (the variants no other variant beats on both) joined.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -49,16 +53,26 @@ def benchmark_dataset(summaries: dict, timings: dict, reference: str) -> xr.Data
             raise UserError(f"benchmark: variant {name} has Hct {ds.hct.values.tolist()}, the reference "
                             f"{hct.tolist()}")
     variants = list(summaries)
-    ref = sweeps[reference]
+    # the forces are compared as physical forces per length (N/m): F l0²/k_l itself scales
+    # with l0 when the spacing changes at constant continuum moduli (k_l ∝ l0)
+    scale = {}
+    for v in variants:
+        cfg = json.loads(sweeps[v].attrs["run_config"]) if "run_config" in sweeps[v].attrs else None
+        scale[v] = cfg["membrane"]["k_l"] / cfg["membrane"]["rest_length"] ** 2 if cfg else 1.0
     data = {}
     for m in ERROR_METRICS:
         vals = np.array([sweeps[v][m].values for v in variants])
         sems = np.array([sweeps[v][m + "_sem"].values for v in variants])
-        err = np.abs(vals / ref[m].values[None, :] - 1.0)
-        data[m] = (("variant", "hct"), vals, dict(sweeps[reference][m].attrs))
-        data[m + "_sem"] = (("variant", "hct"), sems, dict(units=ref[m].attrs.get("units", "1"),
+        phys = np.array([scale[v] if m.startswith("F_") else 1.0 for v in variants])[:, None]
+        ref_phys = vals[variants.index(reference)] * phys[variants.index(reference)]
+        err = np.abs(vals * phys / ref_phys[None, :] - 1.0)
+        attrs = dict(sweeps[reference][m].attrs)
+        data[m] = (("variant", "hct"), vals, attrs)
+        data[m + "_sem"] = (("variant", "hct"), sems, dict(units=attrs.get("units", "1"),
                                                            long_name=f"standard error of {m}"))
-        data[m + "_error"] = (("variant", "hct"), err, dict(units="1", long_name=f"|{m} / {m}(reference) - 1|"))
+        what = " (as force per length, N/m)" if m.startswith("F_") else ""
+        data[m + "_error"] = (("variant", "hct"), err,
+                              dict(units="1", long_name=f"|{m} / {m}(reference) - 1|{what}"))
     wall = np.full((len(variants), hct.size), np.nan)
     rss = np.full_like(wall, np.nan)
     for i, v in enumerate(variants):
@@ -73,6 +87,8 @@ def benchmark_dataset(summaries: dict, timings: dict, reference: str) -> xr.Data
     data["max_rss"] = (("variant", "hct"), rss, dict(units="MB", long_name="peak resident memory of the RBC run"))
     data["steps"] = (("variant", "hct"), np.array([sweeps[v].steps.values for v in variants]),
                      dict(units="1", long_name="time steps of the RBC run"))
+    data["force_scale"] = ("variant", np.array([scale[v] for v in variants]),
+                           dict(units="N m-1", long_name="k_l / l0**2: F l0**2/k_l times this is N/m"))
     ds = xr.Dataset(data, coords=dict(
         variant=("variant", np.array(variants, dtype=object), dict(units="1", long_name="numerical variant")),
         hct=("hct", hct, dict(units="1", long_name="hematocrit s0 / (D d_RBC)"))))
@@ -106,21 +122,19 @@ def plot_pareto(ds: xr.Dataset, metric: str, out) -> None:
         e = ds[metric + "_error"].sel(hct=h).values
         names = [str(v) for v in ds.variant.values]
         ref = names.index(ds.attrs["reference"])
-        floor = 1e-5  # the reference itself (error 0) sits on the axis floor
-        ee = np.maximum(e, floor)
-        ax.scatter(t, ee, color="C0", zorder=3)
-        for k, name in enumerate(names):
-            ax.annotate(name + (" (reference)" if k == ref else ""), (t[k], ee[k]), fontsize=7,
-                        xytext=(3, 3), textcoords="offset points")
-        mask = np.arange(len(names)) != ref
-        idx = np.flatnonzero(mask)
-        fr = idx[pareto_front(t[mask], e[mask])]
-        ax.plot(t[fr], ee[fr], "-", color="C3", lw=1, label="Pareto front (without the reference)")
+        idx = np.flatnonzero(np.arange(len(names)) != ref)  # the reference (error 0) is named in the title
+        ee = np.maximum(e, 1e-6)
+        ax.scatter(t[idx], ee[idx], color="C0", zorder=3)
+        for k in idx:
+            ax.annotate(names[k], (t[k], ee[k]), fontsize=6, xytext=(3, 3), textcoords="offset points")
+        fr = idx[pareto_front(t[idx], e[idx])]
+        ax.plot(t[fr], ee[fr], "-", color="C3", lw=1, label="Pareto front")
+        ax.set_title(f"Hct {h:.2f}: run time vs error of {metric}\n(reference {names[ref]}: {t[ref]:.0f} s)",
+                     fontsize=8)
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("wall time of the run [s]")
         ax.set_ylabel(f"relative error of {metric} [-]")
-        ax.set_title(f"Hct {h:.2f}: run time vs error of {metric}", fontsize=9)
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=7)
     Path(out).parent.mkdir(parents=True, exist_ok=True)

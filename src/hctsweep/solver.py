@@ -383,18 +383,30 @@ class Simulation:
         mask = s.kind != DUMMY
         fl = s.fluid
         s.p[:] = 0.0
-        for _ in range(self.cfg.numerics.initial_pressure_iterations):
+        best, best_res = s.p.copy(), np.inf
+        for k in range(self.cfg.numerics.initial_pressure_iterations + 1):
             gx, gy = self._grad(nl, s.p, grad_mask)
             rx, ry = ax - gx / self.rho, ay - gy / self.rho
             rx[~fl] = 0.0
             ry[~fl] = 0.0
             div = self._div(nl, rx, ry, mask)
+            res = float(np.linalg.norm(div[fl]))
+            if not res < best_res:
+                # the defect correction stopped converging (seen on strongly disordered
+                # particles: it diverged to 4e8 Pa at a 0.3 d0 jitter): keep the best pressure
+                log.info("initial pressure: defect correction stopped after %d passes (residual %.3g, best %.3g)",
+                         k, res, best_res)
+                break
+            best, best_res = s.p.copy(), res
+            if k == self.cfg.numerics.initial_pressure_iterations:
+                break
             A, b, unk = assemble_ppe(nl, kind_ppe, dirichlet, self.re_p, self.n0_p, self.lam_p, self.rho, 1.0,
                                      np.full(s.n, self.n0_p), div_u=div, alpha=0.0, source="mixed",
                                      pin_mean=self.geo.periodic)
             dp, _ = self.ppe.solve(A, b)
             s.p[unk] += dp
             s.p[fl] -= s.p[fl].mean()
+        s.p[:] = best
         self.ppe.reset()
 
     # --------------------------------------------------------------------- step
@@ -480,6 +492,11 @@ class Simulation:
             dg = (cfg.fluid.inlet_velocity - float(us[mobile].mean())) / dt
             us[mobile] += dt * dg
             self.g += dg
+        if not (np.isfinite(us[fluid]).all() and np.isfinite(vs[fluid]).all()):
+            i = int(np.flatnonzero(fluid & ~(np.isfinite(us) & np.isfinite(vs)))[0])
+            raise SimulationError(f"step {s.step}, t = {s.t:.6g} s: non-finite predicted velocity at particle {i} "
+                                  f"(kind {s.kind[i]}) after the viscous/spring solve (max |p| = "
+                                  f"{np.abs(s.p).max():.3g} Pa)")
         t3 = time.perf_counter()
         T["viscous"] += t3 - t2
 
