@@ -31,7 +31,7 @@ REFERENCE = "quick_sweep_reference.csv"
 RTOL = 0.01
 COMPARED = ("eps_M_mean", "F_pressure", "F_viscous", "F_total", "dp_mean", "dp_ratio", "pries")
 FIGURES = ("fig07_eps_vs_hct", "fig09_force_vs_hct", "fig12_dp_vs_hct", "fig06_eps_time", "fig11_dp_time",
-           "fig10_profiles", "fig04_05_rbc_shapes", "shape_relaxation", "plasma_verification")
+           "fig10_profiles", "fig04_05_rbc_shapes", "fig08_force_vectors", "shape_relaxation", "plasma_verification")
 
 
 @pytest.fixture(scope="module")

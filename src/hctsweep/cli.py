@@ -32,6 +32,7 @@ PLOTS = {
     "dp-time": "Fig. 11, dp(t)/dp0 (RBC runs, --sweep)",
     "profiles": "Fig. 10, velocity profiles (RBC runs, --sweep)",
     "snapshots": "Figs. 4-5, RBC shapes at t/T0 = 1 (RBC runs)",
+    "force-vectors": "Fig. 8, fluid force vectors on the membrane (RBC runs)",
 }
 
 
@@ -241,6 +242,8 @@ def cmd_plot(args) -> int:
         plots.plot_profiles(args.inputs, args.sweep, args.out)
     elif args.what == "snapshots":
         plots.plot_rbc_snapshots(args.inputs, args.out)
+    elif args.what == "force-vectors":
+        plots.plot_force_vectors(args.inputs, args.out)
     log.info("wrote %s", args.out)
     return 0
 

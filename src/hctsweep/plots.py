@@ -262,3 +262,55 @@ def plot_rbc_snapshots(run_ncs, out, t_T0=1.0) -> None:
 
 __all__ += ["plot_eps_vs_hct", "plot_force_vs_hct", "plot_dp_vs_hct", "plot_time_series", "plot_profiles",
             "plot_rbc_snapshots"]
+
+
+def plot_force_vectors(run_ncs, out, t_T0=None, hcts=(0.10, 0.30, 0.49)) -> None:
+    """Fig. 8: fluid force per unit length on the membrane, f l0²/k_l, as arrows.
+
+    At the middle of each run's transit window (or at ``t_T0``), for the Hct values in
+    ``hcts`` present among the runs (all runs if none is).  Arrows: the total fluid force
+    (pressure + viscous) on each membrane particle divided by its local membrane length.
+    """
+    from . import metrics
+
+    runs = [d for d in _open_runs(run_ncs) if any(abs(d.attrs["hct"] - h) < 1e-6 for h in hcts)] or \
+        _open_runs(run_ncs)
+    fig, axes = plt.subplots(1, len(runs), figsize=(3.2 * len(runs), 4.2), squeeze=False)
+    for ax, ds in zip(axes[0], runs):
+        if t_T0 is None:
+            cfg = __import__("json").loads(ds.attrs["config"])
+            L = cfg["geometry"]["length"]
+            u = ds.rbc_u.mean("rbc").values
+            lo, hi = metrics.transit_window(ds.time.values, u, L)
+            t_show = 0.5 * (lo + hi) / (L / cfg["fluid"]["inlet_velocity"])
+        else:
+            t_show = t_T0
+        k = int(np.argmin(np.abs(ds.t_T0.values - t_show)))
+        x, y = ds.rbc_x.values[k, 0], ds.rbc_y.values[k, 0]
+        fx = ds.fp_x.values[k, 0] + ds.fv_x.values[k, 0]
+        fy = ds.fp_y.values[k, 0] + ds.fv_y.values[k, 0]
+        ln = metrics.membrane_lengths(x, y)
+        scale = ds.attrs["l0"] ** 2 / ds.attrs["k_l"]
+        fxn, fyn = scale * fx / ln, scale * fy / ln
+        xc = x - x.mean()
+        ax.fill(np.append(xc, xc[0]) * UM, np.append(y, y[0]) * UM, color="#f4c7c3", ec="#a33", lw=1)
+        q = ax.quiver(xc * UM, y * UM, fxn, fyn, angles="xy", color="k", width=0.006)
+        ax.quiverkey(q, 0.62, 0.03, float(np.percentile(np.hypot(fxn, fyn), 90)),
+                     f"{np.percentile(np.hypot(fxn, fyn), 90):.1e}", labelpos="E", fontproperties={"size": 7})
+        D = __import__("json").loads(ds.attrs["config"])["geometry"]["gap"] * UM
+        ax.axhline(0, color="k", lw=1.5)
+        ax.axhline(D, color="k", lw=1.5)
+        ax.set_aspect("equal")
+        ax.set_xlim(-0.45 * D, 0.45 * D)
+        ax.set_ylim(-0.3, D + 0.3)
+        ax.set_title(f"Hct {ds.attrs['hct']:.2f}, t/T0 = {ds.t_T0.values[k]:.2f}", fontsize=8)
+        ax.set_xlabel("x - x_c [µm]", fontsize=8)
+        ax.tick_params(labelsize=7)
+    axes[0, 0].set_ylabel("y [µm]", fontsize=8)
+    fig.suptitle(r"Fig. 8: fluid force on the membrane, $f\,l_0^2/k_l$ (pressure + viscous; flow to the right)",
+                 fontsize=9)
+    fig.tight_layout(rect=(0, 0, 1, 0.94))
+    _save(fig, out)
+
+
+__all__ += ["plot_force_vectors"]

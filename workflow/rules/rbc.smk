@@ -22,6 +22,7 @@ FIGURES = {
     "dp-time": "fig11_dp_time.png",
     "profiles": "fig10_profiles.png",
     "snapshots": "fig04_05_rbc_shapes.png",
+    "force-vectors": "fig08_force_vectors.png",
 }
 FIGURE_OF = {v[:-4]: k for k, v in FIGURES.items()}  # file stem -> `hctsweep plot` name
 
