@@ -202,13 +202,14 @@ def plot_profiles(run_ncs, sweep_nc, out, hcts=(0.10, 0.30, 0.49)) -> None:
     """Fig. 10: axial velocity of plasma and inner fluid vs y, time-averaged over the window."""
     runs = [d for d in _open_runs(run_ncs) if any(abs(d.attrs["hct"] - h) < 1e-6 for h in hcts)] or \
         _open_runs(run_ncs)
+    with xr.open_dataset(sweep_nc) as sw:
+        windows = (sw.hct.values.copy(), sw.window_start.values.copy(), sw.window_end.values.copy())
     fig, ax = plt.subplots(figsize=(5, 3.8))
     for k, ds in enumerate(runs):
         cfg = __import__("json").loads(ds.attrs["config"])
         u0 = cfg["fluid"]["inlet_velocity"]
-        with xr.open_dataset(sweep_nc) as sw:
-            k_h = int(np.argmin(np.abs(sw.hct.values - ds.attrs["hct"])))
-            a0, a1 = float(sw.window_start.values[k_h]), float(sw.window_end.values[k_h])
+        k_h = int(np.argmin(np.abs(windows[0] - ds.attrs["hct"])))
+        a0, a1 = float(windows[1][k_h]), float(windows[2][k_h])
         sel = (ds.t_T0 >= a0 - 1e-9) & (ds.t_T0 <= a1 + 1e-9)
         yy = ds.y.values * UM
         for var, ls, lab in (("u_profile_plasma", "-", "plasma"), ("u_profile_inner", "--", "inner fluid")):

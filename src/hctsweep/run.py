@@ -163,7 +163,7 @@ RBC_VARS = {
 
 def _measure_rbc(sim: Simulation, res: RunResult) -> None:
     from .coupling import unwrapped_rings
-    from .state import INNER, PLASMA
+    from .state import INNER, INTERIOR, PLASMA
 
     s, geo, cfg = sim.state, sim.geo, sim.cfg
     period = (geo.x_max - geo.x_min) if geo.periodic else 0.0
@@ -190,7 +190,7 @@ def _measure_rbc(sim: Simulation, res: RunResult) -> None:
         x_lo, x_hi = 0.5 * (geo.length - geo.gap), 0.5 * (geo.length + geo.gap)
     ny = geo.ny
     for name, kind in (("u_profile_plasma", PLASMA), ("u_profile_inner", INNER)):
-        sel = (s.kind == kind) & (s.zone == 0) & (s.x >= x_lo) & (s.x < x_hi)
+        sel = (s.kind == kind) & (s.zone == INTERIOR) & (s.x >= x_lo) & (s.x < x_hi)
         k = np.clip((s.y[sel] / geo.d0).astype(np.int64), 0, ny - 1)
         cnt = np.bincount(k, minlength=ny)
         tot = np.bincount(k, weights=s.u[sel], minlength=ny)

@@ -54,12 +54,10 @@ def classify(message: str) -> str:
 
 
 def max_hct(cfg) -> float:
-    """The largest Hct whose pitch holds the rest shape plus one spacing (scenes.rbc)."""
-    from .scenes.rbc import rest_shape
+    """Just inside the largest Hct the periodic geometry holds (:func:`hctsweep.scenes.rbc.max_hct`)."""
+    from .scenes.rbc import max_hct as limit
 
-    xs, _ = rest_shape(cfg)
-    d0 = cfg.geometry.gap / round(cfg.geometry.gap / cfg.geometry.spacing)
-    return cfg.s0 / (cfg.geometry.gap * (float(xs.max() - xs.min()) + d0)) * (1 - 1e-6)
+    return limit(cfg) * (1 - 1e-6)
 
 
 def _apply(data: dict, overrides: dict) -> dict:

@@ -52,7 +52,18 @@ from .channel import ChannelGeometry, periodic_channel, poiseuille
 
 log = logging.getLogger(__name__)
 
-__all__ = ["RBCScene", "rbc_pitch", "rest_shape", "periodic_rbc_channel", "segment_distance", "inside_polygon"]
+__all__ = ["RBCScene", "rbc_pitch", "max_hct", "rest_shape", "periodic_rbc_channel", "segment_distance", "inside_polygon"]
+
+
+def max_hct(cfg: Config, shape=None) -> float:
+    """The largest Hct whose pitch d_RBC holds the RBC's width plus one spacing (single file).
+
+    ``shape``: (x, y) of the rest shape; default :func:`rest_shape` relaxed from ``cfg``.
+    """
+    xs = (rest_shape(cfg) if shape is None else shape)[0]
+    D = cfg.geometry.gap
+    d0 = D / round(D / cfg.geometry.spacing)  # the lattice spacing periodic_channel will use
+    return cfg.s0 / (D * (float(np.max(xs) - np.min(xs)) + d0))
 
 
 def rbc_pitch(cfg: Config, hct: float) -> float:
@@ -230,7 +241,7 @@ def periodic_rbc_channel(cfg: Config, hct: float, *, n_pitch: int = 1, shape=Non
         raise UserError(f"RBC scene: the RBC's long axis h0 = {h0 * 1e6:.3g} um leaves less than one spacing "
                         f"d0 = {d0 * 1e6:.3g} um to each plate of the gap D = {D * 1e6:.3g} um")
     if width + d0 > d_rbc:
-        hmax = cfg.s0 / (D * (width + d0))
+        hmax = max_hct(cfg, (xs, ys))
         raise UserError(f"RBC scene: Hct = {hct:g} needs a pitch d_RBC = {d_rbc * 1e6:.3g} um, shorter than the "
                         f"RBC's width {width * 1e6:.3g} um plus one spacing d0 = {d0 * 1e6:.3g} um; "
                         f"the largest Hct this geometry holds is {hmax:.3f}")
