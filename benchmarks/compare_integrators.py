@@ -32,7 +32,14 @@ more than the targets; ``--reference-dt`` reruns it at another dt to show that s
 
     OPENBLAS_NUM_THREADS=1 NUMBA_NUM_THREADS=1 python benchmarks/compare_integrators.py
         [--resolution coarse|paper] [--window 0.05] [--dt 2.5e-6] [--hct 0.245 0.49]
-        [--relaxation-time 12.5e-6] [--reference-dt DT] [--stability] [--solver-stats]
+        [--relaxation-time 12.5e-6] [--reference-dt DT] [--drive flow_rate|body_force]
+        [--stability] [--solver-stats]
+
+Measured 2026-12-16 with the `min` gradient that periodic scenes now use (coarse, Hct
+0.49): the explicit reference is not usable -- flow-rate drive: dp_mean 677 Pa (g from the
+velocity deficit / dt is noise at 1.25e-8 s); ``--drive body_force`` (g fixed at the
+plasma's value, the flux compared instead of dp): its RBC velocity averages -0.034 m/s over
+the last tenth against +0.0059 m/s implicit.  See README "The numerical method (RBCs)".
 
 ``--stability`` measures the explicit limits instead (bisection on dt: stable = no guard
 tripped in the first ``--probe`` seconds of the same flow): springs explicit with
