@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from hctsweep.benchmarking import ERROR_METRICS, benchmark_dataset, pareto_front, plot_pareto
+from hctsweep.benchmarking import ERROR_METRICS, benchmark_dataset, pareto_front, plot_pareto, write_benchmark
 from hctsweep.errors import UserError
 
 
@@ -40,6 +40,10 @@ def test_errors_and_timings(tmp_path):
     assert ds.max_rss.values[0, 0] == pytest.approx(123.4)
     plot_pareto(ds, "dp_ratio", tmp_path / "p.png")
     assert (tmp_path / "p.png").stat().st_size > 5000
+    text = write_benchmark(ds, tmp_path / "out")
+    assert "| fast | 0.49 | 5.0 | 8 | 10.00 %" in text
+    for name in ("benchmark.nc", "benchmark.csv", "benchmark.md", "pareto_eps_M_mean.png"):
+        assert (tmp_path / "out" / name).exists()
     with pytest.raises(UserError, match="reference variant"):
         benchmark_dataset(summaries, timings, "nope")
     with pytest.raises(UserError, match="no timing"):

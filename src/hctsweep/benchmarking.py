@@ -25,7 +25,8 @@ import xarray as xr
 
 from .errors import UserError
 
-__all__ = ["ERROR_METRICS", "benchmark_dataset", "pareto_front", "plot_pareto", "read_benchmark_tsv"]
+__all__ = ["ERROR_METRICS", "benchmark_dataset", "pareto_front", "plot_pareto", "read_benchmark_tsv",
+           "write_benchmark"]
 
 ERROR_METRICS = ("eps_M_mean", "F_pressure", "F_viscous", "F_total", "dp_ratio")
 
@@ -141,3 +142,26 @@ def plot_pareto(ds: xr.Dataset, metric: str, out) -> None:
     with atomic_path(out) as tmp:
         fig.savefig(tmp, dpi=130, bbox_inches="tight", format="png")
     plt.close(fig)
+
+
+def write_benchmark(ds: xr.Dataset, directory) -> str:
+    """benchmark.nc, benchmark.csv, benchmark.md and pareto_<metric>.png in ``directory``;
+    returns the Markdown table."""
+    from .io import atomic_path, write_netcdf
+
+    d = Path(directory)
+    write_netcdf(ds, d / "benchmark.nc")
+    df = ds.to_dataframe().reset_index()
+    with atomic_path(d / "benchmark.csv") as tmp:
+        df.to_csv(tmp, index=False, float_format="%.6g")
+    lines = ["| variant | Hct | wall time (s) | steps | " + " | ".join(f"{m} err" for m in ERROR_METRICS) + " |",
+             "|---|---:|---:|---:|" + "---:|" * len(ERROR_METRICS)]
+    for r in df.itertuples():
+        errs = " | ".join(f"{getattr(r, m + '_error') * 100:.2f} %" for m in ERROR_METRICS)
+        lines.append(f"| {r.variant} | {r.hct:.2f} | {r.wall_time:.1f} | {int(r.steps)} | {errs} |")
+    text = "\n".join(lines) + f"\n\nerrors relative to the reference variant {ds.attrs['reference']!r}\n"
+    with atomic_path(d / "benchmark.md") as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    for m in ERROR_METRICS:
+        plot_pareto(ds, m, d / f"pareto_{m}.png")
+    return text

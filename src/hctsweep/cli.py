@@ -171,28 +171,12 @@ def cmd_combine(args) -> int:
 def cmd_benchmark_table(args) -> int:
     from pathlib import Path
 
-    from .benchmarking import ERROR_METRICS, benchmark_dataset, plot_pareto
-    from .io import atomic_path, write_netcdf
+    from .benchmarking import benchmark_dataset, write_benchmark
 
     d = Path(args.dir)
     summaries = {v: d / "summary" / v / "sweep.nc" for v in args.variants}
     timings = {(v, round(h, 6)): d / "timings" / v / f"hct{h:.2f}.tsv" for v in args.variants for h in args.hct}
-    ds = benchmark_dataset(summaries, timings, args.reference)
-    write_netcdf(ds, d / "benchmark.nc")
-    df = ds.to_dataframe().reset_index()
-    with atomic_path(d / "benchmark.csv") as tmp:
-        df.to_csv(tmp, index=False, float_format="%.6g")
-    lines = ["| variant | Hct | wall time (s) | steps | " + " | ".join(f"{m} err" for m in ERROR_METRICS) + " |",
-             "|---|---:|---:|---:|" + "---:|" * len(ERROR_METRICS)]
-    for r in df.itertuples():
-        errs = " | ".join(f"{getattr(r, m + '_error') * 100:.2f} %" for m in ERROR_METRICS)
-        lines.append(f"| {r.variant} | {r.hct:.2f} | {r.wall_time:.1f} | {int(r.steps)} | {errs} |")
-    text = "\n".join(lines) + f"\n\nerrors relative to the reference variant {args.reference!r}\n"
-    with atomic_path(d / "benchmark.md") as tmp:
-        tmp.write_text(text, encoding="utf-8")
-    for m in ERROR_METRICS:
-        plot_pareto(ds, m, d / f"pareto_{m}.png")
-    print(text, end="")
+    print(write_benchmark(benchmark_dataset(summaries, timings, args.reference), d), end="")
     return 0
 
 
