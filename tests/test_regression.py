@@ -7,7 +7,10 @@ builds the HTML report, and compares every summary variable of ``sweep.csv`` wit
 
     |new - ref| <= max(RTOL * |ref|, 2 * sem_ref)
 
-(RTOL = 1 %; sem_ref the block-averaged standard error stored with it).  Measured spread
+(RTOL = 1 %; sem_ref the block-averaged standard error stored with it); the standard
+errors themselves within 10 %, the averaging windows within 1 %, the step counts within
+2 %, the area drift within 1e-4 absolute; only the wall time (machine-dependent) is not
+compared.  Measured spread
 of the quick summary under perturbations that should not matter: numba threads 1 vs 2 and
 ppe_rtol 1e-6 vs 1e-7 change eps_M_mean, F_* and dp_mean by < 0.05 %.
 
@@ -30,6 +33,9 @@ from test_workflow import snakemake
 REFERENCE = "quick_sweep_reference.csv"
 RTOL = 0.01
 COMPARED = ("eps_M_mean", "F_pressure", "F_viscous", "F_total", "dp_mean", "dp_ratio", "pries")
+#: the other summary variables: name -> (relative tolerance, absolute tolerance)
+OTHERS = {**{v + "_sem": (0.10, 0.0) for v in COMPARED if v != "pries"}, "window_start": (0.01, 0.0),
+          "window_end": (0.01, 0.0), "steps": (0.02, 0.0), "max_area_drift": (0.0, 1e-4), "n_rbc": (0.0, 0.0)}
 FIGURES = ("fig07_eps_vs_hct", "fig09_force_vs_hct", "fig12_dp_vs_hct", "fig06_eps_time", "fig11_dp_time",
            "fig10_profiles", "fig04_05_rbc_shapes", "fig08_force_vectors", "shape_relaxation", "plasma_verification")
 
@@ -84,6 +90,12 @@ def test_summary_matches_the_reference(quick, root):
         for h, d, t, a, b in zip(ref.hct, diff, tol * np.ones_like(diff), new[var].values, ref[var].values):
             if not d <= t:
                 bad.append(f"{var} at Hct {h}: {a:.6g} vs reference {b:.6g} (|diff| {d:.3g} > tolerance {t:.3g})")
+    for var, (rtol, atol) in OTHERS.items():
+        a, b = new[var].values.astype(float), ref[var].values.astype(float)
+        for h, x, y in zip(ref.hct, a, b):
+            if not abs(x - y) <= max(rtol * abs(y), atol):
+                bad.append(f"{var} at Hct {h}: {x:.6g} vs reference {y:.6g}")
+    assert set(new.columns) - set(COMPARED) - {v + "_sem" for v in COMPARED} - set(OTHERS) == {"hct", "wall_time"}
     assert not bad, "summary moved:\n" + "\n".join(bad)
 
 
