@@ -132,18 +132,15 @@ def cmd_run(args) -> int:
 
 
 def cmd_summarize(args) -> int:
-    from .io import write_netcdf
-    from .summary import write_table, sweep_dataset
+    from .io import write_csv, write_netcdf
+    from .summary import sweep_dataset, write_table
 
     cfg = _load(args)
     a = cfg.analysis
     ds = sweep_dataset(args.runs, args.plasma, a.t_start, a.t_end, a.window)
     write_netcdf(ds, args.out)
     if args.csv:
-        from .io import atomic_path
-
-        with atomic_path(args.csv) as tmp:
-            ds.to_dataframe().to_csv(tmp, float_format="%.6g")
+        write_csv(ds, args.csv)
     if args.table:
         text = write_table(ds, args.table + ".csv", args.table + ".md")
         print(text, end="")
@@ -152,7 +149,7 @@ def cmd_summarize(args) -> int:
 
 
 def cmd_combine(args) -> int:
-    from .io import atomic_path, write_netcdf
+    from .io import write_csv, write_netcdf
     from .summary import combine_sweeps
 
     try:
@@ -162,8 +159,7 @@ def cmd_combine(args) -> int:
     ds = combine_sweeps(args.sweeps, grid)
     write_netcdf(ds, args.out)
     if args.csv:
-        with atomic_path(args.csv) as tmp:
-            ds.to_dataframe().to_csv(tmp, float_format="%.6g")
+        write_csv(ds, args.csv)
     log.info("wrote %s (dimensions %s)", args.out, dict(ds.sizes))
     return 0
 
@@ -183,7 +179,7 @@ def cmd_benchmark_table(args) -> int:
 def cmd_stress(args) -> int:
     import yaml
 
-    from .io import atomic_path, write_netcdf
+    from .io import write_csv, write_netcdf
     from .stress import plot_stability_map, run_stress
 
     cfg = _load(args)
@@ -196,8 +192,7 @@ def cmd_stress(args) -> int:
     ds = run_stress(spec, cfg)
     write_netcdf(ds, args.out)
     if args.csv:
-        with atomic_path(args.csv) as tmp:
-            ds.to_dataframe().to_csv(tmp, float_format="%.6g")
+        write_csv(ds, args.csv)
     if args.figure:
         plot_stability_map(ds, args.figure)
     for i in range(ds.sizes["case"]):
@@ -316,8 +311,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_run)
 
     s = sub.add_parser("summarize", help="reduce RBC run datasets to the sweep dataset and the comparison table",
-                       description="Time means over t/T0 in [analysis.t_start, analysis.t_end] with block-averaged "
-                                   "standard errors, Δp/Δp0 with (Δp)0 from the plasma run, the Pries formula; "
+                       description="Time means over each run's averaging window (analysis.window: transit or "
+                                   "time) with block-averaged standard errors, Δp/Δp0 with (Δp)0 from the plasma run, the Pries formula; "
                                    "writes sweep.nc (coordinate hct), a CSV twin and the comparison table.")
     _add_config_args(s)
     s.add_argument("runs", nargs="+", metavar="RUN_NC", help="RBC run datasets (one per Hct)")

@@ -18,7 +18,7 @@ import xarray as xr
 
 from . import __version__
 
-__all__ = ["atomic_path", "write_netcdf", "provenance_attrs", "shape_dataset", "read_shape"]
+__all__ = ["atomic_path", "write_netcdf", "write_csv", "provenance_attrs", "shape_dataset", "read_shape"]
 
 
 class atomic_path:
@@ -59,6 +59,13 @@ def write_netcdf(ds: xr.Dataset, path) -> Path:
     enc = {n: {"zlib": True, "complevel": 4} for n, v in ds.data_vars.items() if v.dtype.kind in "fiu" and v.ndim}
     with atomic_path(path) as tmp:
         ds.to_netcdf(tmp, engine="netcdf4", encoding=enc)
+    return Path(path)
+
+
+def write_csv(ds: xr.Dataset, path) -> Path:
+    """The CSV twin of a dataset (one row per coordinate combination), written atomically."""
+    with atomic_path(path) as tmp:
+        ds.to_dataframe().to_csv(tmp, float_format="%.6g")
     return Path(path)
 
 
