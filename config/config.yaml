@@ -90,5 +90,5 @@ output:  # What a run writes, and how often.
   checkpoint_interval: 0.25  # interval of run checkpoints (with --checkpoint; --resume continues from the last), in units of T0 (0: none) [T0]
 
 workflow:  # Choices of the Snakemake workflow (which scenes its rules run).
-  plasma_scene: plasma-periodic  # scene of the plasma run: plasma-periodic (periodic, fixed flow rate; the validated default) or plasma (the paper's open channel: inflow/outflow still unstable, see README)
+  plasma_scene: plasma-periodic  # scene of the plasma run: plasma-periodic (periodic, fixed flow rate; the validated default) or plasma (the paper's open channel, stable with the Poiseuille inlet profile; it resolves numerics.gradient = auto to corrected, so hctsweep summarize refuses it as (Δp)0 for the periodic RBC runs)
   rbc_scene: periodic  # scene of the RBC runs: periodic (RBCs in a periodic channel of geometry.rbc_pitches pitches, fixed flow rate; the paper's open channel with RBC inflow is not built yet)

@@ -199,7 +199,7 @@ class Output:
 class Workflow:
     """Choices of the Snakemake workflow (which scenes its rules run)."""
 
-    plasma_scene: str = param("plasma-periodic", "", "scene of the plasma run: plasma-periodic (periodic, fixed flow rate; the validated default) or plasma (the paper's open channel: inflow/outflow still unstable, see README)",
+    plasma_scene: str = param("plasma-periodic", "", "scene of the plasma run: plasma-periodic (periodic, fixed flow rate; the validated default) or plasma (the paper's open channel, stable with the Poiseuille inlet profile; it resolves numerics.gradient = auto to corrected, so hctsweep summarize refuses it as (Δp)0 for the periodic RBC runs)",
                               choices=("plasma", "plasma-periodic"))
     rbc_scene: str = param("periodic", "", "scene of the RBC runs: periodic (RBCs in a periodic channel of geometry.rbc_pitches pitches, fixed flow rate; the paper's open channel with RBC inflow is not built yet)",
                            choices=("periodic",))

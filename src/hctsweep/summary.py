@@ -93,6 +93,7 @@ def sweep_dataset(run_paths, plasma_path, t_start: float, t_end: float, window: 
     with xr.open_dataset(plasma_path) as pl:
         dp0 = _plasma_dp0(pl)
         plasma_cfg = json.loads(pl.attrs["config"])
+        plasma_gradient = pl.attrs.get("gradient")
     rows = []
     run_config = None
     for p in run_paths:
@@ -107,6 +108,11 @@ def sweep_dataset(run_paths, plasma_path, t_start: float, t_end: float, window: 
                     diff = sorted(k for k in cfg[sec] if cfg[sec][k] != plasma_cfg[sec].get(k))
                     raise UserError(f"{p}: {sec} differs from the plasma run's ({', '.join(diff)}); (Δp)0 must "
                                     "come from the same numerics")
+            if plasma_gradient is not None and ds.attrs.get("gradient") not in (None, plasma_gradient):
+                # numerics.gradient = auto resolves per scene (corrected in the open channel)
+                raise UserError(f"{p}: pressure gradient {ds.attrs.get('gradient')!r} differs from the plasma "
+                                f"run's {plasma_gradient!r} (numerics.gradient = auto picks per scene); (Δp)0 "
+                                "must come from the same numerics")
             s = run_summary(ds, t_start, t_end, window)
             s.update(hct=float(ds.attrs["hct"]), wall_time=float(ds.attrs["wall_time"]),
                      steps=int(ds.attrs["steps"]), max_area_drift=float(ds.attrs["max_area_drift"]),

@@ -516,7 +516,9 @@ properties:
         - plasma-periodic
         default: plasma-periodic
         description: 'scene of the plasma run: plasma-periodic (periodic, fixed flow rate; the validated
-          default) or plasma (the paper''s open channel: inflow/outflow still unstable, see README)'
+          default) or plasma (the paper''s open channel, stable with the Poiseuille inlet profile; it
+          resolves numerics.gradient = auto to corrected, so hctsweep summarize refuses it as (Δp)0 for
+          the periodic RBC runs)'
       rbc_scene:
         type: string
         enum:
