@@ -396,6 +396,16 @@ def config_from_dict(data: Mapping | None) -> Config:
     return cfg
 
 
+def with_values(data: Mapping | None, values: Mapping | None) -> dict:
+    """A deep copy of the nested config ``data`` with ``{"section.key": value}`` set
+    (values already typed, e.g. a sweep-grid combination; validate with config_from_dict)."""
+    out = json.loads(json.dumps(dict(data or {})))
+    for key, value in (values or {}).items():
+        sec, name = str(key).split(".", 1)
+        out.setdefault(sec, {})[name] = value
+    return out
+
+
 def apply_overrides(data: dict, overrides: list[str]) -> dict:
     """Apply ``section.key=value`` overrides (values parsed as YAML) to a nested dict."""
     data = json.loads(json.dumps(data or {}))

@@ -66,16 +66,19 @@ def poiseuille_dp(mu: float, u0: float, length: float, gap: float) -> float:
     return 12.0 * mu * u0 * length / gap**2
 
 
-def rbc_measures(s: State, h0: float, period: float = 0.0) -> dict:
+def rbc_measures(s: State, h0: float, period: float = 0.0, unwrapped=None) -> dict:
     """Per-RBC measures (arrays over rings, SI): ``xc``, ``yc`` (area centroid, m; x wrapped
-    into the period when periodic), ``h`` (m), ``eps`` (1), ``area`` (m²), ``u``, ``v`` (m/s)."""
+    into the period when periodic), ``h`` (m), ``eps`` (1), ``area`` (m²), ``u``, ``v`` (m/s).
+
+    ``unwrapped``: the ring coordinates of :func:`hctsweep.coupling.unwrapped_rings`, when
+    the caller has them already."""
     from .coupling import unwrapped_rings
 
     rings = s.rings
     if rings is None or rings.n_rings == 0:
         z = np.zeros(0)
         return dict(xc=z, yc=z, h=z, eps=z, area=z, u=z, v=z)
-    xm, ym = unwrapped_rings(s.x, s.y, rings, period)
+    xm, ym = unwrapped_rings(s.x, s.y, rings, period) if unwrapped is None else unwrapped
     nr = rings.n_rings
     out = {k: np.empty(nr) for k in ("xc", "yc", "h", "eps", "area", "u", "v")}
     for r in range(nr):

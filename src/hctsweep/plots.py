@@ -5,6 +5,8 @@ Each function takes dataset path(s) and an output path, and writes the figure at
 
 from __future__ import annotations
 
+import json
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -206,7 +208,7 @@ def plot_profiles(run_ncs, sweep_nc, out, hcts=(0.10, 0.30, 0.49)) -> None:
         windows = (sw.hct.values.copy(), sw.window_start.values.copy(), sw.window_end.values.copy())
     fig, ax = plt.subplots(figsize=(5, 3.8))
     for k, ds in enumerate(runs):
-        cfg = __import__("json").loads(ds.attrs["config"])
+        cfg = json.loads(ds.attrs["config"])
         u0 = cfg["fluid"]["inlet_velocity"]
         k_h = int(np.argmin(np.abs(windows[0] - ds.attrs["hct"])))
         a0, a1 = float(windows[1][k_h]), float(windows[2][k_h])
@@ -233,7 +235,7 @@ def plot_rbc_snapshots(run_ncs, out, t_T0=1.0) -> None:
     runs = _open_runs(run_ncs)
     fig, axes = plt.subplots(len(runs), 1, figsize=(7, 1.55 * len(runs) + 0.6), squeeze=False)
     for ax, ds in zip(axes[:, 0], runs):
-        cfg = __import__("json").loads(ds.attrs["config"])
+        cfg = json.loads(ds.attrs["config"])
         D = cfg["geometry"]["gap"] * UM
         width = cfg["geometry"]["length"] * UM / 3  # the paper's middle part, L/3
         k = int(np.argmin(np.abs(ds.t_T0.values - t_T0)))
@@ -279,7 +281,7 @@ def plot_force_vectors(run_ncs, out, t_T0=None, hcts=(0.10, 0.30, 0.49)) -> None
     fig, axes = plt.subplots(1, len(runs), figsize=(3.2 * len(runs), 4.2), squeeze=False)
     for ax, ds in zip(axes[0], runs):
         if t_T0 is None:
-            cfg = __import__("json").loads(ds.attrs["config"])
+            cfg = json.loads(ds.attrs["config"])
             L = cfg["geometry"]["length"]
             u = ds.rbc_u.mean("rbc").values
             lo, hi = metrics.transit_window(ds.time.values, u, L)
@@ -298,7 +300,7 @@ def plot_force_vectors(run_ncs, out, t_T0=None, hcts=(0.10, 0.30, 0.49)) -> None
         q = ax.quiver(xc * UM, y * UM, fxn, fyn, angles="xy", color="k", width=0.006)
         ax.quiverkey(q, 0.62, 0.03, float(np.percentile(np.hypot(fxn, fyn), 90)),
                      f"{np.percentile(np.hypot(fxn, fyn), 90):.1e}", labelpos="E", fontproperties={"size": 7})
-        D = __import__("json").loads(ds.attrs["config"])["geometry"]["gap"] * UM
+        D = json.loads(ds.attrs["config"])["geometry"]["gap"] * UM
         ax.axhline(0, color="k", lw=1.5)
         ax.axhline(D, color="k", lw=1.5)
         ax.set_aspect("equal")

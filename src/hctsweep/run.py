@@ -42,7 +42,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from . import metrics
+from . import __version__, metrics
 from .config import Config
 from .errors import SimulationError, UserError
 from .io import provenance_attrs, write_netcdf
@@ -171,7 +171,7 @@ def _measure_rbc(sim: Simulation, res: RunResult) -> None:
     nr, nn = rings.n_rings, int(rings.ptr[1] - rings.ptr[0])
     xm, ym = unwrapped_rings(s.x, s.y, rings, period)
     xm, ym = xm.reshape(nr, nn), ym.reshape(nr, nn)
-    m = metrics.rbc_measures(s, res.info.h0, period)
+    m = metrics.rbc_measures(s, res.info.h0, period, unwrapped=(xm.ravel(), ym.ravel()))
     apx, apy, avx, avy = sim.fluid_accelerations()
     mass = cfg.fluid.density * geo.d0**2
     ii = rings.idx.reshape(nr, nn)
@@ -348,7 +348,7 @@ def write_checkpoint(path, sim: Simulation, res: RunResult, cfg: Config, scene: 
     from .io import atomic_path
 
     payload = dict(
-        format=CHECKPOINT_FORMAT, version=__import__("hctsweep").__version__, config=cfg.to_json(), scene=scene,
+        format=CHECKPOINT_FORMAT, version=__version__, config=cfg.to_json(), scene=scene,
         hct=hct, state=sim.state, g=sim.g, counters=dict(sim.counters), timers=dict(sim.timers),
         since_rebuild=sim._since_rebuild, bounds=sim.bounds,
         area0=None if sim.membrane is None else sim.membrane.area0,

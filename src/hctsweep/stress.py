@@ -16,7 +16,6 @@ state) is recorded as ``unguarded`` so that the map shows it.
 
 from __future__ import annotations
 
-import copy
 import logging
 import time
 from pathlib import Path
@@ -24,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from .config import config_from_dict
+from .config import config_from_dict, with_values
 from .errors import SimulationError, UserError
 
 log = logging.getLogger(__name__)
@@ -60,17 +59,9 @@ def max_hct(cfg) -> float:
     return limit(cfg) * (1 - 1e-6)
 
 
-def _apply(data: dict, overrides: dict) -> dict:
-    out = copy.deepcopy(data)
-    for key, value in (overrides or {}).items():
-        sec, name = key.split(".")
-        out.setdefault(sec, {})[name] = value
-    return out
-
-
 def stress_cases(spec: dict, base_cfg) -> list[dict]:
     """Expand the YAML spec into cases: dicts with axis, value, hct and the config dict."""
-    base = _apply(base_cfg.to_dict(), spec.get("base") or {})
+    base = with_values(base_cfg.to_dict(), spec.get("base") or {})
     base_resolved = config_from_dict(base)
     cases = []
     for axis, a in (spec.get("axes") or {}).items():
@@ -78,7 +69,7 @@ def stress_cases(spec: dict, base_cfg) -> list[dict]:
         extra = a.get("extra") or {}
         if axis == "hct":
             for v in a["values"]:
-                cfg = config_from_dict(_apply(base, extra))
+                cfg = config_from_dict(with_values(base, extra))
                 h = max_hct(cfg) if v == "max" else float(v)
                 cases.append(dict(axis=axis, value=h, label=("max" if v == "max" else f"{h:g}"), hct=h,
                                   config=cfg))
@@ -91,7 +82,7 @@ def stress_cases(spec: dict, base_cfg) -> list[dict]:
         else:
             items = [(v, v, f"{v:g}") for v in a["values"]]
         for shown, v, label in items:
-            cfg = config_from_dict(_apply(base, {**extra, key: v}))
+            cfg = config_from_dict(with_values(base, {**extra, key: v}))
             cases.append(dict(axis=axis, value=float(shown), label=label, hct=hct, config=cfg))
     if not cases:
         raise UserError("stress: no cases (the spec has no axes)")

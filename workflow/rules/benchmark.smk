@@ -32,17 +32,11 @@ def variant_json(name, sections):
 
 
 # one plasma run per distinct plasma config (most variants only change the RBC runs)
-def _hash(text):
-    import hashlib
-
-    return hashlib.sha1(text.encode()).hexdigest()[:12]
-
-
-BENCH_PLASMA = {_hash(variant_json(v, PLASMA_SECTIONS)): variant_json(v, PLASMA_SECTIONS) for v in BENCH_VARIANTS}
+BENCH_PLASMA = {short_hash(variant_json(v, PLASMA_SECTIONS)): variant_json(v, PLASMA_SECTIONS) for v in BENCH_VARIANTS}
 
 
 def bench_plasma_path(variant):
-    return f"{BDIR}/plasma/{_hash(variant_json(variant, PLASMA_SECTIONS))}.nc"
+    return f"{BDIR}/plasma/{short_hash(variant_json(variant, PLASMA_SECTIONS))}.nc"
 
 
 rule bench_rbc:

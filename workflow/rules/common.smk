@@ -4,7 +4,7 @@ import json
 from snakemake.utils import validate
 
 import hctsweep
-from hctsweep.config import ConfigError, config_from_dict
+from hctsweep.config import ConfigError, config_from_dict, with_values
 
 # The package's strict loader first (one-line errors; it also reads YAML-1.1 numbers such as
 # 1e-6, which PyYAML leaves as strings), then the JSON Schema on the resolved values.
@@ -26,7 +26,6 @@ PLASMA_SCENE = config["workflow"]["plasma_scene"]
 # sweep.grid: 'section.key' -> values. Every combination is a "combo"; a rule's files live
 # under the part of the combo that touches the sections the rule reads ("" when none), so
 # that, e.g., sweeping membrane.k_b reruns the shape and RBC runs but not the plasma run.
-import copy
 import itertools
 
 GRID = config["sweep"]["grid"] or {}
@@ -61,12 +60,8 @@ def combo_of(sub, sections):
 
 def combo_config(combo):
     """The resolved config dict with a combo's values applied (validated)."""
-    data = copy.deepcopy(dict(config))
-    for key, value in combo.items():
-        sec, name = key.split(".")
-        data[sec][name] = value
     try:
-        return config_from_dict(data).to_dict()
+        return config_from_dict(with_values(config, combo)).to_dict()
     except ConfigError as exc:
         raise WorkflowError(f"sweep.grid combination {combo}: {exc}") from None
 
@@ -88,8 +83,13 @@ def config_json(*sections, combo=None):
 SUB = "(|[^/]+/)"  # wildcard constraint of a combo prefix (may be empty)
 
 
-def config_hash(*sections, combo=None):
-    """Short hash of the named config sections (names files that depend on them)."""
+def short_hash(text):
+    """12 hex digits of the SHA-1 of ``text`` (names files that depend on a config)."""
     import hashlib
 
-    return hashlib.sha1(config_json(*sections, combo=combo).encode()).hexdigest()[:12]
+    return hashlib.sha1(text.encode()).hexdigest()[:12]
+
+
+def config_hash(*sections, combo=None):
+    """Short hash of the named config sections (names files that depend on them)."""
+    return short_hash(config_json(*sections, combo=combo))
