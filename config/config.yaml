@@ -64,7 +64,8 @@ mps:  # MPS operators (Koshizuka-Oka; Eqs. 5-6).
 numerics:  # Solver and time-step choices (named, so the benchmark can sweep them).
   ppe_solver: amg  # pressure Poisson solver: amg (pyamg Ruge-Stueben AMG as the preconditioner of CG), cg (Jacobi-CG), direct (sparse LU)
   ppe_source: mixed  # source term of the pressure Poisson equation: density (Koshizuka-Oka, (n* - n0)/n0) or mixed (velocity divergence plus alpha x density error)
-  gradient: auto  # pressure gradient of Eq. 5: auto (corrected in the open channel, min in periodic scenes; the default), corrected (renormalised by the inverse moment matrix, exact for linear fields; needed by the open channel, blows up with RBCs), difference (p_j - p_i) or min (p_j - min p, the usual stability variant)
+  gradient: auto  # pressure gradient of Eq. 5: auto (corrected in the open channel without RBCs, min in every RBC scene and periodic ones; the default), corrected (renormalised by the inverse moment matrix, exact for linear fields; blows up with RBCs), difference (p_j - p_i) or min (p_j - min p, the usual stability variant)
+  divergence: auto  # velocity divergence of the mixed PPE source: auto (corrected in the open channel or with the corrected gradient, plain otherwise), corrected (renormalised; removes the open channel's flow-rate swings with the min gradient) or plain
   shift: 0.1  # particle shifting of the interior plasma and inner fluid: dr = -shift * C * d0^2 grad n / n0 per step, C = max|u| dt / d0, at most 0.2 d0 (0: off; keeps particles from pairing in shear) [1]
   ppe_rtol: 1.0e-6  # relative residual tolerance of the pressure solve (of the increment: 1e-6 and 1e-8 give the same Δp to 4 digits) [1]
   amg_reuse: 10  # steps an AMG hierarchy is reused before it is rebuilt [1]
@@ -91,4 +92,4 @@ output:  # What a run writes, and how often.
 
 workflow:  # Choices of the Snakemake workflow (which scenes its rules run).
   plasma_scene: plasma-periodic  # scene of the plasma run: plasma-periodic (periodic, fixed flow rate; the validated default) or plasma (the paper's open channel, stable with the Poiseuille inlet profile; it resolves numerics.gradient = auto to corrected, so hctsweep summarize refuses it as (Δp)0 for the periodic RBC runs)
-  rbc_scene: periodic  # scene of the RBC runs: periodic (RBCs in a periodic channel of geometry.rbc_pitches pitches, fixed flow rate; the paper's open channel with RBC inflow is not built yet)
+  rbc_scene: periodic  # scene of the RBC runs: periodic (RBCs in a periodic channel of geometry.rbc_pitches pitches, fixed flow rate; the validated fast path) or channel (the paper's open channel with a new RBC every d_RBC/u0; config/channel.yaml)

@@ -171,5 +171,5 @@ def test_sweep_refuses_a_plasma_run_with_another_resolved_gradient(runs, tmp_pat
     op = tmp_path / "open.nc"
     run_cli("run", "plasma", *_sets(*COARSE, "analysis.t_start=0.05", "analysis.t_end=0.1"), "--t-end", "0.02",
             "--out", op, check=True)
-    with pytest.raises(UserError, match="pressure gradient 'min' differs"):
+    with pytest.raises(UserError, match="gradient 'min' differs"):
         sweep_dataset([paths[0.49]], op, 0.05, 0.1)

@@ -20,7 +20,7 @@ from .errors import UserError
 log = logging.getLogger("hctsweep")
 
 #: the scenes of `hctsweep run` (hctsweep.run.SCENES; listed here so that --help stays fast)
-SCENE_NAMES = ("plasma", "plasma-periodic", "periodic")
+SCENE_NAMES = ("plasma", "plasma-periodic", "periodic", "channel")
 #: `hctsweep plot` figures -> what they show and from which datasets
 PLOTS = {
     "shape": "Fig. 13, rest-shape relaxation (shape dataset)",
@@ -145,6 +145,17 @@ def cmd_summarize(args) -> int:
         text = write_table(ds, args.table + ".csv", args.table + ".md")
         print(text, end="")
     log.info("wrote %s", args.out)
+    return 0
+
+
+def cmd_compare_scenes(args) -> int:
+    import xarray as xr
+
+    from .summary import write_scene_comparison
+
+    with xr.open_dataset(args.fast) as fast, xr.open_dataset(args.reference) as ref:
+        print(write_scene_comparison(fast.load(), ref.load(), args.out), end="")
+    log.info("wrote %s.csv and %s.md", args.out, args.out)
     return 0
 
 
@@ -292,7 +303,8 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("run", help="run a flow scene and write its dataset",
                        description="Run a scene (plasma: the paper's channel without RBCs; plasma-periodic: "
                                    "periodic channel at fixed flow rate; periodic: RBCs in a periodic channel "
-                                   "at fixed flow rate, --hct) and write the run dataset (netCDF).")
+                                   "at fixed flow rate, --hct; channel: the paper's open channel with a new RBC every "
+                                   "d_RBC/u0, --hct) and write the run dataset (netCDF).")
     s.add_argument("scene", choices=SCENE_NAMES, help="scene name")
     _add_config_args(s)
     _add_threads(s)
@@ -321,6 +333,16 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--csv", metavar="CSV", help="CSV twin of the sweep dataset")
     s.add_argument("--table", metavar="STEM", help="comparison table: writes STEM.csv and STEM.md and prints it")
     s.set_defaults(func=cmd_summarize)
+
+    s = sub.add_parser("compare-scenes", help="relative differences of two sweep datasets (periodic vs channel)",
+                       description="Per Hct and summary metric (eps_M_mean, F parts, dp_ratio): FAST / REFERENCE - 1 "
+                                   "with the combined SEM, e.g. the periodic scene's sweep against the channel "
+                                   "scene's; writes STEM.csv and STEM.md and prints the table.")
+    s.add_argument("fast", metavar="FAST_NC", help="sweep dataset of the fast path (results/summary/sweep.nc)")
+    s.add_argument("reference", metavar="REF_NC", help="sweep dataset of the reference "
+                   "(results/channel/summary/sweep.nc)")
+    s.add_argument("--out", required=True, metavar="STEM", help="output stem (STEM.csv, STEM.md)")
+    s.set_defaults(func=cmd_compare_scenes)
 
     s = sub.add_parser("combine", help="combine per-combination sweep datasets of a sweep.grid",
                        description="Stack the sweep datasets of the sweep.grid combinations into one dataset "

@@ -161,8 +161,10 @@ class Numerics:
                             choices=("amg", "cg", "direct"))
     ppe_source: str = param("mixed", "", "source term of the pressure Poisson equation: density (Koshizuka-Oka, (n* - n0)/n0) or mixed (velocity divergence plus alpha x density error)",
                             choices=("density", "mixed"))
-    gradient: str = param("auto", "", "pressure gradient of Eq. 5: auto (corrected in the open channel, min in periodic scenes; the default), corrected (difference form renormalised by the inverse moment matrix, exact for linear fields, the PPE divergence renormalised alike, the min variant within re of RBC membranes; needed by the open channel; with RBCs in the periodic channel it blows up after ~0.1 T0 at Hct 0.10), difference (p_j - p_i) or min (p_j - min p, the usual stability variant; stable with RBCs to t/T0 = 3)",
+    gradient: str = param("auto", "", "pressure gradient of Eq. 5: auto (corrected in the open channel without RBCs, min in every RBC scene and in periodic ones; the default), corrected (difference form renormalised by the inverse moment matrix, exact for linear fields, the min variant within re of RBC membranes; with RBCs it blows up after ~0.1 T0 at Hct 0.10), difference (p_j - p_i) or min (p_j - min p, the usual stability variant; stable with RBCs to t/T0 = 3)",
                           choices=("auto", "corrected", "difference", "min"))
+    divergence: str = param("auto", "", "velocity divergence of the mixed PPE source: auto (corrected in the open channel or with the corrected gradient, plain otherwise; the default), corrected (renormalised like the corrected gradient; removes the flow-rate swings of the open channel: with the min gradient at d0 = 0.5 um the flow-rate std falls from 8 % to 1.2 %) or plain (Eq. 5 form)",
+                            choices=("auto", "corrected", "plain"))
     shift: float = param(0.1, "1", "particle shifting of the interior plasma and inner fluid: dr = -shift * C * d0^2 grad n / n0 per step, C = max|u| dt / d0, at most 0.2 d0 (0: off; keeps particles from pairing in shear)", ge=0.0, le=2.0)
     ppe_rtol: float = param(1.0e-6, "1", "relative residual tolerance of the pressure solve (of the increment: 1e-6 and 1e-8 give the same Δp to 4 digits)", gt=0.0, lt=1.0)
     amg_reuse: int = param(10, "1", "steps an AMG hierarchy is reused before it is rebuilt", ge=1)
@@ -201,8 +203,8 @@ class Workflow:
 
     plasma_scene: str = param("plasma-periodic", "", "scene of the plasma run: plasma-periodic (periodic, fixed flow rate; the validated default) or plasma (the paper's open channel, stable with the Poiseuille inlet profile; it resolves numerics.gradient = auto to corrected, so hctsweep summarize refuses it as (Δp)0 for the periodic RBC runs)",
                               choices=("plasma", "plasma-periodic"))
-    rbc_scene: str = param("periodic", "", "scene of the RBC runs: periodic (RBCs in a periodic channel of geometry.rbc_pitches pitches, fixed flow rate; the paper's open channel with RBC inflow is not built yet)",
-                           choices=("periodic",))
+    rbc_scene: str = param("periodic", "", "scene of the RBC runs: periodic (RBCs in a periodic channel of geometry.rbc_pitches pitches, fixed flow rate; the validated fast path) or channel (the paper's open channel: a new RBC enters every d_RBC/u0, RBCs leaving are turned into plasma; its (Delta p)0 comes from the open-channel plasma run with the channel's numerics)",
+                           choices=("periodic", "channel"))
 
 
 SECTIONS: dict[str, type] = {

@@ -48,13 +48,28 @@ class atomic_path:
 
 
 def write_netcdf(ds: xr.Dataset, path) -> Path:
-    """Write ``ds`` to ``path`` atomically (NETCDF4, zlib level 4 for float arrays)."""
+    """Write ``ds`` to ``path`` atomically (NETCDF4, zlib level 4 for float arrays).
+
+    Every variable needs units and long_name.  NaN is refused (a diverged run must not leave
+    a dataset), except in variables with a ``nan_meaning`` attribute (missing data by
+    design, e.g. an RBC not in the channel at a record); where the dataset has
+    ``rbc_present``, NaN in a (time, rbc, ...) variable must be where that flag is 0.
+    """
+    present = ds["rbc_present"].values > 0 if "rbc_present" in ds else None
     for name, var in ds.variables.items():
         if name in ds.coords and name in ds.dims and var.dtype.kind in "iu":
             continue
         if "units" not in var.attrs or "long_name" not in var.attrs:
             raise ValueError(f"variable {name!r} lacks units/long_name attributes")
-        if var.dtype.kind == "f" and not np.all(np.isfinite(var.values)):
+        if var.dtype.kind != "f":
+            continue
+        bad = ~np.isfinite(var.values)
+        if bad.any() and "nan_meaning" in var.attrs:
+            bad = np.isinf(var.values)
+            if present is not None and var.dims[:2] == ("time", "rbc"):
+                pr = present.reshape(present.shape + (1,) * (var.ndim - 2))
+                bad |= np.isnan(var.values) & pr
+        if bad.any():
             raise ValueError(f"variable {name!r} holds non-finite values; refusing to write {os.fspath(path)!r}")
     enc = {n: {"zlib": True, "complevel": 4} for n, v in ds.data_vars.items() if v.dtype.kind in "fiu" and v.ndim}
     with atomic_path(path) as tmp:

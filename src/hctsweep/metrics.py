@@ -126,7 +126,7 @@ def middle_mean(values: np.ndarray, in_middle: np.ndarray) -> np.ndarray:
     (NaN at a time without one)."""
     w = np.asarray(in_middle, float)
     n = w.sum(axis=1)
-    tot = (np.asarray(values, float) * w).sum(axis=1)
+    tot = np.where(w > 0, np.asarray(values, float), 0.0).sum(axis=1)
     return np.divide(tot, n, out=np.full(n.shape, np.nan), where=n > 0)
 
 

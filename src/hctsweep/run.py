@@ -74,6 +74,15 @@ def _build_rbc_periodic(cfg: Config, hct=None, shape_path=None):
     return Simulation(cfg, st, geo, drive="flow_rate"), info
 
 
+def _build_rbc_channel(cfg: Config, hct=None, shape_path=None):
+    from .scenes.rbc_channel import open_rbc_channel
+
+    if hct is None:
+        raise UserError("scene channel: give the hematocrit (--hct)")
+    st, geo, info, flow = open_rbc_channel(cfg, hct, shape_path=shape_path)
+    return Simulation(cfg, st, geo, drive="open", rbc_flow=flow), info
+
+
 @dataclass(frozen=True)
 class Scene:
     build: object  # (cfg, hct, shape_path) -> (Simulation, RBCScene | None)
@@ -89,6 +98,7 @@ SCENES = {
     "plasma": Scene(_build_plasma, 0.5, False),
     "plasma-periodic": Scene(_build_plasma_periodic, 0.0, False),
     "periodic": Scene(_build_rbc_periodic, None, True),
+    "channel": Scene(_build_rbc_channel, None, True),
 }
 
 
@@ -168,6 +178,10 @@ def _measure_rbc(sim: Simulation, res: RunResult) -> None:
     s, geo, cfg = sim.state, sim.geo, sim.cfg
     period = (geo.x_max - geo.x_min) if geo.periodic else 0.0
     rings = s.rings
+    if rings is None or rings.n_rings == 0:  # an open channel between two RBCs
+        for k, v in _empty_rbc_record(sim).items():
+            res.rbc.setdefault(k, []).append(v)
+        return
     nr, nn = rings.n_rings, int(rings.ptr[1] - rings.ptr[0])
     xm, ym = unwrapped_rings(s.x, s.y, rings, period)
     xm, ym = xm.reshape(nr, nn), ym.reshape(nr, nn)
@@ -175,7 +189,8 @@ def _measure_rbc(sim: Simulation, res: RunResult) -> None:
     apx, apy, avx, avy = sim.fluid_accelerations()
     mass = cfg.fluid.density * geo.d0**2
     ii = rings.idx.reshape(nr, nn)
-    rec = dict(rbc_x=xm, rbc_y=ym, fp_x=mass * apx[ii], fp_y=mass * apy[ii], fv_x=mass * avx[ii],
+    ids = np.arange(nr) if sim.rbc_flow is None else np.asarray(sim.rbc_flow.ids)
+    rec = dict(rbc_id=ids, rbc_x=xm, rbc_y=ym, fp_x=mass * apx[ii], fp_y=mass * apy[ii], fv_x=mass * avx[ii],
                fv_y=mass * avy[ii], rbc_xc=m["xc"], rbc_yc=m["yc"], rbc_h=m["h"], rbc_eps=m["eps"],
                rbc_area=m["area"], rbc_u=m["u"])
     scale = cfg.membrane.rest_length**2 / cfg.membrane.k_l
@@ -197,6 +212,15 @@ def _measure_rbc(sim: Simulation, res: RunResult) -> None:
         rec[name] = np.divide(tot, cnt, out=np.zeros(ny), where=cnt > 0)
     for k, v in rec.items():
         res.rbc.setdefault(k, []).append(np.asarray(v))
+
+
+def _empty_rbc_record(sim: Simulation) -> dict:
+    nn = sim.cfg.membrane.n_particles
+    rec = {"rbc_id": np.zeros(0, np.int64)}
+    for name, (dims, _, _) in RBC_VARS.items():
+        shape = tuple({"rbc": 0, "node": nn, "y": sim.geo.ny}[d] for d in dims)
+        rec[name] = np.zeros(shape)
+    return rec
 
 
 def _steady(res: RunResult, n_win: int, tol: float) -> bool:
@@ -235,7 +259,8 @@ def run_scene(cfg: Config, scene: str, *, t_end: float | None = None, hct: float
     snap_dt = cfg.output.snapshot_interval * T0
     ckpt_dt = cfg.output.checkpoint_interval * T0 if checkpoint is not None else 0.0
     n_win = max(2, int(round(cfg.analysis.steady_window / cfg.output.output_interval)))
-    transit = spec.rbc and cfg.analysis.window == "transit"
+    # the transit window stands in for the open channel's middle part; the channel has one
+    transit = spec.rbc and cfg.analysis.window == "transit" and scene != "channel"
     sim, scene_info = spec.build(cfg, hct, shape_path)
     wall_before = 0.0
     if resume and Path(checkpoint).exists():
@@ -305,9 +330,11 @@ def run_scene(cfg: Config, scene: str, *, t_end: float | None = None, hct: float
             n = max(sim.counters["steps"] - steps0, 1)
             rate = (sim.counters["fluid_particle_steps"] - fps0) / max(now - t_wall0, 1e-9)
             extra = ""
-            if res.rbc:
-                extra = (f", eps_M = {np.mean(res.rbc['rbc_eps'][-1]):.4f}, area drift "
-                         f"{np.max(np.abs(res.rbc['rbc_area'][-1] / info_area0(res) - 1)):.1e}")
+            if res.rbc and sim.membrane is not None:
+                mid = res.rbc["rbc_in_middle"][-1] > 0
+                eps = res.rbc["rbc_eps"][-1][mid]
+                extra = (f", eps_M = {eps.mean() if eps.size else float('nan'):.4f}, {s.n_rbc} RBCs, area drift "
+                         f"{np.max(np.abs(sim.membrane.measures(s)[3])):.1e}")
             log.info("%s: step %d, t = %.5g s, t/T0 = %.4f, dt = %.3g s (%s), ppe it %d, visc it %d, "
                      "Δp = %.4g Pa%s, %.3g fluid-particle-steps/s, %.1f ms/step", scene, s.step, s.t, s.t / T0,
                      info.dt, info.limit, info.ppe_iterations, info.visc_iterations, res.dp[-1], extra, rate,
@@ -350,7 +377,7 @@ def write_checkpoint(path, sim: Simulation, res: RunResult, cfg: Config, scene: 
     payload = dict(
         format=CHECKPOINT_FORMAT, version=__version__, config=cfg.to_json(), scene=scene,
         hct=hct, state=sim.state, g=sim.g, counters=dict(sim.counters), timers=dict(sim.timers),
-        since_rebuild=sim._since_rebuild, bounds=sim.bounds,
+        since_rebuild=sim._since_rebuild, bounds=sim.bounds, rbc_flow=sim.rbc_flow,
         area0=None if sim.membrane is None else sim.membrane.area0,
         result={k: v for k, v in res.__dict__.items() if k not in ("sim",)},
         loop=dict(next_out=next_out, next_snap=next_snap, next_ckpt=next_ckpt, wall=wall),
@@ -380,19 +407,14 @@ def read_checkpoint(path, sim: Simulation, cfg: Config, scene: str, hct):
     sim.counters.update(p["counters"])
     sim.timers.update(p["timers"])
     sim.bounds = p["bounds"]
-    sim._force_rebuild = True
+    sim.rbc_flow = p.get("rbc_flow")
+    sim.sync_membrane()
     if sim.membrane is not None:
-        sim.membrane.rings = sim.state.rings
         sim.membrane.area0 = p["area0"]
     res = RunResult(scene, sim=sim)
     res.__dict__.update(p["result"])
     lp = p["loop"]
     return res, lp["next_out"], lp["next_snap"], lp["next_ckpt"], lp["wall"]
-
-
-def info_area0(res: RunResult) -> np.ndarray:
-    """Initial area of each RBC (m²), from the membrane coupling."""
-    return res.sim.membrane.area0
 
 
 def _snapshot(sim: Simulation) -> dict:
@@ -487,6 +509,7 @@ def run_dataset(res: RunResult, cfg: Config) -> xr.Dataset:
         ppe_solver=cfg.numerics.ppe_solver,
         integrator=cfg.numerics.integrator,
         gradient=sim.gradient,
+        divergence=sim.divergence,
         **extra,
         attrs_units=json.dumps(dict(dp0_poiseuille="Pa", dp_final="Pa", steady_time="s (-1: not steady)",
                                     wall_time="s", diagnostics_time="s", snapshot_wall_time="s", ms_per_step="ms")),
@@ -495,24 +518,60 @@ def run_dataset(res: RunResult, cfg: Config) -> xr.Dataset:
     return ds
 
 
+def _rbc_table(res: RunResult, name: str, dims) -> np.ndarray:
+    """Records of an RBC variable as one (time, rbc id, ...) array.
+
+    In the channel scene RBCs enter and leave: the rbc dimension runs over every RBC id the
+    run had, and a record holds NaN (int flags: 0) for the RBCs not in the channel then."""
+    recs = res.rbc[name]
+    if "rbc" not in dims:
+        return np.stack(recs)
+    ids = res.rbc["rbc_id"]
+    n_id = 1 + max((int(i.max()) for i in ids if i.size), default=-1)
+    first = recs[0]
+    flag = name == "rbc_in_middle"
+    out = np.full((len(recs), n_id) + first.shape[1:], 0 if flag else np.nan, dtype=np.int8 if flag else float)
+    for k, (i, v) in enumerate(zip(ids, recs)):
+        out[k, i] = v
+    return out
+
+
 def _add_rbc_vars(ds: xr.Dataset, res: RunResult, cfg: Config) -> None:
+    gaps = res.sim.rbc_flow is not None
     for name, (dims, units, long_name) in RBC_VARS.items():
-        ds[name] = (("time",) + dims, np.stack(res.rbc[name]), dict(units=units, long_name=long_name))
+        attrs = dict(units=units, long_name=long_name)
+        if gaps and "rbc" in dims and name != "rbc_in_middle":
+            attrs["nan_meaning"] = "the RBC is not in the channel at this record (rbc_present = 0)"
+        ds[name] = (("time",) + dims, _rbc_table(res, name, dims), attrs)
+    ds["rbc_present"] = (("time", "rbc"), np.isfinite(ds.rbc_xc.values).astype(np.int8),
+                         dict(units="1", long_name="1 if the RBC is in the channel at the record (channel scene: "
+                                                   "RBCs enter and leave; NaN where it is not)"))
+    none = dict(nan_meaning="no RBC in the middle part at this record")
     ds["eps_M"] = ("time", metrics.middle_mean(ds.rbc_eps.values, ds.rbc_in_middle.values),
-                   dict(units="1", long_name="mean deformation index of the RBCs in the middle part"))
+                   dict(units="1", long_name="mean deformation index of the RBCs in the middle part", **none))
     for part in ("pressure", "viscous", "total"):
         ds[f"F_{part}"] = ("time", metrics.middle_mean(ds[f"F_{part}_rbc"].values, ds.rbc_in_middle.values),
                            dict(units="1", long_name=f"Eq. 8 {part} fluid force F l0**2/k_l, mean over the RBCs "
-                                                     "in the middle part"))
+                                                     "in the middle part", **none))
     ds["rbc"] = ("rbc", np.arange(ds.sizes["rbc"]), dict(units="1", long_name="RBC index"))
     ds["node"] = ("node", np.arange(ds.sizes["node"]), dict(units="1", long_name="membrane node (ring order, CCW)"))
 
 
 def _rbc_attrs(ds: xr.Dataset, res: RunResult, cfg: Config) -> dict:
     info = res.info
-    drift = ds.rbc_area.values / res.sim.membrane.area0[None, :] - 1.0
+    flow = res.sim.rbc_flow
+    if flow is None:
+        drift = ds.rbc_area.values / res.sim.membrane.area0[None, :] - 1.0
+        extra = {}
+    else:  # the area reference of each RBC is its area at insertion (first record it appears in)
+        area = ds.rbc_area.values
+        first = np.argmax(np.isfinite(area), axis=0)
+        drift = area / area[first, np.arange(area.shape[1])][None, :] - 1.0
+        extra = dict(rbc_inserted=int(flow.inserted), rbc_left=int(flow.removed), rbc_insertion_delays=int(flow.delayed),
+                     rbc_interval=float(flow.interval))
     return dict(hct=info.hct, d_rbc=info.d_rbc, n_rbc=int(ds.sizes["rbc"]), h0=info.h0, rbc_area0=info.area0,
-                max_area_drift=float(np.abs(drift).max()), k_l=cfg.membrane.k_l, l0=cfg.membrane.rest_length)
+                max_area_drift=float(np.nanmax(np.abs(drift))) if np.isfinite(drift).any() else 0.0,
+                k_l=cfg.membrane.k_l, l0=cfg.membrane.rest_length, **extra)
 
 
 def run_and_write(cfg: Config, scene: str, out, *, t_end: float | None = None, hct: float | None = None,

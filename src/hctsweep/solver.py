@@ -78,7 +78,7 @@ from .viscosity import (WALL_KINDS, ViscousSolver, assemble_viscous, explicit_vi
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Simulation", "StepInfo"]
+__all__ = ["Simulation", "StepInfo", "resolve_gradient", "resolve_divergence"]
 
 PHASES = ("neighbours", "membrane", "viscous", "ppe_assembly", "ppe_solve", "rest")
 
@@ -122,10 +122,27 @@ def _has_neighbour(nl, flags: np.ndarray, re: float) -> np.ndarray:
     return np.bincount(rows, weights=(flags[nl.idx] & (nl.r < re)), minlength=n) > 0
 
 
+def resolve_gradient(name: str, open_channel: bool, has_rbc: bool) -> str:
+    """``numerics.gradient`` as used: ``auto`` is ``corrected`` in the open channel without
+    RBCs and ``min`` otherwise (module docstring)."""
+    if name != "auto":
+        return name
+    return "corrected" if open_channel and not has_rbc else "min"
+
+
+def resolve_divergence(name: str, open_channel: bool, gradient: str) -> str:
+    """``numerics.divergence`` as used: ``auto`` is ``corrected`` in the open channel or with
+    the corrected gradient, ``plain`` otherwise."""
+    if name != "auto":
+        return name
+    return "corrected" if open_channel or gradient == "corrected" else "plain"
+
+
 class Simulation:
     """Advance a particle state with the MPS method (module docstring)."""
 
-    def __init__(self, cfg: Config, state: State, geo, *, drive: str = "open", body_force: float = 0.0):
+    def __init__(self, cfg: Config, state: State, geo, *, drive: str = "open", body_force: float = 0.0,
+                 rbc_flow=None):
         if drive not in ("open", "body_force", "flow_rate"):
             raise ValueError(f"unknown drive {drive!r}; allowed: open, body_force, flow_rate")
         if (drive == "open") == geo.periodic:
@@ -162,9 +179,16 @@ class Simulation:
         #: particle shifting coefficient (see _shift); numerics.shift
         self.shift_coefficient = float(num.shift)
         #: the gradient in use (numerics.gradient; auto: corrected in the open channel, min when periodic)
-        self.gradient = num.gradient if num.gradient != "auto" else ("corrected" if drive == "open" else "min")
+        has_rbc = state.rings is not None and state.rings.n_rings > 0
+        self.gradient = resolve_gradient(num.gradient, drive == "open", has_rbc)
+        #: the divergence of the mixed PPE source in use (numerics.divergence, resolved)
+        self.divergence = resolve_divergence(num.divergence, drive == "open", self.gradient)
         # RBC membranes: spring forces (Eq. 4) as the external force of Eq. 7; None without RBCs
         self.membrane = MembraneCoupling.for_state(cfg, state, geo)
+        #: RBC inflow/outflow of the open channel (scenes.rbc_channel.RBCFlow) or None
+        self.rbc_flow = rbc_flow
+        if rbc_flow is not None and self.membrane is not None:
+            self.membrane.area0 = rbc_flow.area_reference()
 
     # ------------------------------------------------------------------ helpers
     def _build(self, x, y) -> neighbors.NeighborList:
@@ -258,7 +282,7 @@ class Simulation:
 
     def _div(self, nl, u, v, mask) -> np.ndarray:
         """Divergence of the PPE source, renormalised together with the gradient."""
-        if self.gradient == "corrected":
+        if self.divergence == "corrected":
             return corrected_divergence(nl, u, v, self.re_n, self.n0_n, mask)
         return mps.divergence(nl, u, v, self.re_n, self.n0_n, mask=mask)
 
@@ -588,6 +612,10 @@ class Simulation:
             _, _, changed = self.bounds.update(s, dt, topology=self._since_rebuild >= cfg.numerics.amg_reuse)
             if changed:
                 self._force_rebuild = True
+        if self.rbc_flow is not None and self.rbc_flow.update(cfg, s, self.geo):
+            self._force_rebuild = True
+        if s.rings is not (None if self.membrane is None else self.membrane.rings):
+            self.sync_membrane()
         self.check_guards(dt)
         self.counters["steps"] += 1
         self.counters["ppe_iterations"] += info["iterations"]
@@ -596,6 +624,25 @@ class Simulation:
         self.counters["fluid_particle_steps"] += int(fluid.sum())
         T["rest"] += time.perf_counter() - t7
         return StepInfo(dt, limit, info["iterations"], visc_it, self.g)
+
+    def sync_membrane(self) -> None:
+        """Follow a change of the state's rings (particles renumbered by the open boundaries,
+        RBCs inserted or removed by ``rbc_flow``): rebuild the membrane coupling when the
+        number of rings changed, keeping every RBC's area reference."""
+        s = self.state
+        self._near_cache = None
+        self._role_cache = None
+        self._force_rebuild = True
+        if s.rings is None or s.n_rbc == 0:
+            self.membrane = None
+            return
+        if self.membrane is None or self.membrane.rings.n_rings != s.n_rbc:
+            area0 = None if self.rbc_flow is None else self.rbc_flow.area_reference()
+            self.membrane = MembraneCoupling(self.cfg, s, self.geo)
+            if area0 is not None:
+                self.membrane.area0 = area0
+        else:
+            self.membrane.rings = s.rings
 
     # ------------------------------------------------------------------- guards
     def check_finite(self) -> None:

@@ -35,7 +35,7 @@ from .errors import UserError
 from .pries import relative_viscosity
 
 __all__ = ["METRICS", "PAPER_DP_RATIO", "run_summary", "sweep_dataset", "combine_sweeps", "comparison_table",
-           "write_table"]
+           "write_table", "scene_comparison", "write_scene_comparison"]
 
 #: summary metric -> (time-series variable of the run dataset, units, long_name)
 METRICS = {
@@ -93,7 +93,7 @@ def sweep_dataset(run_paths, plasma_path, t_start: float, t_end: float, window: 
     with xr.open_dataset(plasma_path) as pl:
         dp0 = _plasma_dp0(pl)
         plasma_cfg = json.loads(pl.attrs["config"])
-        plasma_gradient = pl.attrs.get("gradient")
+        plasma_ops = {k: pl.attrs.get(k) for k in ("gradient", "divergence")}
     rows = []
     run_config = None
     for p in run_paths:
@@ -108,11 +108,12 @@ def sweep_dataset(run_paths, plasma_path, t_start: float, t_end: float, window: 
                     diff = sorted(k for k in cfg[sec] if cfg[sec][k] != plasma_cfg[sec].get(k))
                     raise UserError(f"{p}: {sec} differs from the plasma run's ({', '.join(diff)}); (Δp)0 must "
                                     "come from the same numerics")
-            if plasma_gradient is not None and ds.attrs.get("gradient") not in (None, plasma_gradient):
-                # numerics.gradient = auto resolves per scene (corrected in the open channel)
-                raise UserError(f"{p}: pressure gradient {ds.attrs.get('gradient')!r} differs from the plasma "
-                                f"run's {plasma_gradient!r} (numerics.gradient = auto picks per scene); (Δp)0 "
-                                "must come from the same numerics")
+            for op, want in plasma_ops.items():
+                if want is not None and ds.attrs.get(op) not in (None, want):
+                    # numerics.gradient/divergence = auto resolve per scene (module solver)
+                    raise UserError(f"{p}: {op} {ds.attrs.get(op)!r} differs from the plasma run's {want!r} "
+                                    f"(numerics.{op} = auto picks per scene: set it explicitly for both runs); "
+                                    "(Δp)0 must come from the same numerics")
             s = run_summary(ds, t_start, t_end, window)
             s.update(hct=float(ds.attrs["hct"]), wall_time=float(ds.attrs["wall_time"]),
                      steps=int(ds.attrs["steps"]), max_area_drift=float(ds.attrs["max_area_drift"]),
@@ -252,5 +253,54 @@ def write_table(sweep: xr.Dataset, csv_path, md_path) -> str:
                   f"(Δp)0 = {sweep.attrs['dp0']:.4g} Pa; scene {sweep.attrs['scene']}; " + _window_text(sweep)]
     text = "\n".join(lines) + "\n"
     with atomic_path(md_path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    return text
+
+
+#: metrics of the periodic-vs-channel comparison (sweep variables)
+SCENE_METRICS = ("eps_M_mean", "F_pressure", "F_viscous", "F_total", "dp_ratio")
+
+
+def scene_comparison(fast: xr.Dataset, reference: xr.Dataset) -> pd.DataFrame:
+    """Per Hct and metric: the fast path's value (e.g. the periodic scene), the reference's
+    (the channel scene), their SEMs and the relative difference fast/reference - 1.
+
+    Only the hematocrits both sweeps hold are compared."""
+    h_f, h_r = np.round(fast.hct.values, 6), np.round(reference.hct.values, 6)
+    common = np.intersect1d(h_f, h_r)
+    if not common.size:
+        raise UserError(f"the two sweeps share no Hct ({h_f.tolist()} vs {h_r.tolist()})")
+    rows = []
+    for h in common:
+        i, j = int(np.flatnonzero(h_f == h)[0]), int(np.flatnonzero(h_r == h)[0])
+        for m in SCENE_METRICS:
+            a, b = float(fast[m].values[i]), float(reference[m].values[j])
+            sa, sb = float(fast[m + "_sem"].values[i]), float(reference[m + "_sem"].values[j])
+            rows.append(dict(hct=float(h), metric=m, fast=a, fast_sem=sa, reference=b, reference_sem=sb,
+                             rel_diff=a / b - 1.0, rel_sem=float(np.hypot(sa / b, a * sb / b**2))))
+    return pd.DataFrame(rows)
+
+
+def write_scene_comparison(fast: xr.Dataset, reference: xr.Dataset, stem) -> str:
+    """Write :func:`scene_comparison` as STEM.csv and STEM.md; returns the Markdown."""
+    from .io import atomic_path
+
+    df = scene_comparison(fast, reference)
+    Path(str(stem)).parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(str(stem) + ".csv") as tmp:
+        df.to_csv(tmp, index=False, float_format="%.6g")
+    names = {"fast": fast.attrs.get("scene", "fast"), "reference": reference.attrs.get("scene", "reference")}
+    lines = [f"Relative difference {names['fast']} / {names['reference']} - 1 (± combined SEM), per Hct:", "",
+             "| Hct | " + " | ".join(SCENE_METRICS) + " |", "|---:|" + "---:|" * len(SCENE_METRICS)]
+    for h, g in df.groupby("hct"):
+        cells = [f"{r.rel_diff * 100:+.1f} % ± {r.rel_sem * 100:.1f}" for r in g.itertuples()]
+        lines.append(f"| {h:.2f} | " + " | ".join(cells) + " |")
+    lines += ["", "Values (" + names["fast"] + " / " + names["reference"] + "):", "",
+              "| Hct | " + " | ".join(SCENE_METRICS) + " |", "|---:|" + "---:|" * len(SCENE_METRICS)]
+    for h, g in df.groupby("hct"):
+        cells = [f"{r.fast:.4g} / {r.reference:.4g}" for r in g.itertuples()]
+        lines.append(f"| {h:.2f} | " + " | ".join(cells) + " |")
+    text = "\n".join(lines) + "\n"
+    with atomic_path(str(stem) + ".md") as tmp:
         tmp.write_text(text, encoding="utf-8")
     return text

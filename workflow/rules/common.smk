@@ -15,11 +15,20 @@ except ConfigError as exc:
 config.update(_resolved.to_dict())
 validate(config, schema="../schemas/config.schema.yaml")
 
-RESULTS = "results"
-LOGS = "logs"
 VERSION = hctsweep.__version__
-# the plasma run: workflow.plasma_scene (periodic channel by default; the open channel is not yet stable)
+# the plasma run: workflow.plasma_scene (periodic channel by default)
 PLASMA_SCENE = config["workflow"]["plasma_scene"]
+if config["workflow"]["rbc_scene"] == "channel":
+    # The paper's open channel (config/channel.yaml): every file under results/channel/ (and
+    # logs/channel/), so that it sits beside the periodic sweep; (Δp)0 from the open-channel
+    # plasma run with the RBC runs' numerics: numerics.gradient = auto resolves to min with
+    # RBCs but to corrected without, so it is pinned to min for both.
+    RESULTS, LOGS = "results/channel", "logs/channel"
+    PLASMA_SCENE = "plasma"
+    if config["numerics"]["gradient"] == "auto":
+        config["numerics"]["gradient"] = "min"
+else:
+    RESULTS, LOGS = "results", "logs"
 
 
 # ---------------------------------------------------------------- the sweep grid

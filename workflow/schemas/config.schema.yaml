@@ -359,12 +359,22 @@ properties:
         - difference
         - min
         default: auto
-        description: 'pressure gradient of Eq. 5: auto (corrected in the open channel, min in periodic
-          scenes; the default), corrected (difference form renormalised by the inverse moment matrix,
-          exact for linear fields, the PPE divergence renormalised alike, the min variant within re of
-          RBC membranes; needed by the open channel; with RBCs in the periodic channel it blows up after
-          ~0.1 T0 at Hct 0.10), difference (p_j - p_i) or min (p_j - min p, the usual stability variant;
-          stable with RBCs to t/T0 = 3)'
+        description: 'pressure gradient of Eq. 5: auto (corrected in the open channel without RBCs, min
+          in every RBC scene and in periodic ones; the default), corrected (difference form renormalised
+          by the inverse moment matrix, exact for linear fields, the min variant within re of RBC membranes;
+          with RBCs it blows up after ~0.1 T0 at Hct 0.10), difference (p_j - p_i) or min (p_j - min p,
+          the usual stability variant; stable with RBCs to t/T0 = 3)'
+      divergence:
+        type: string
+        enum:
+        - auto
+        - corrected
+        - plain
+        default: auto
+        description: 'velocity divergence of the mixed PPE source: auto (corrected in the open channel
+          or with the corrected gradient, plain otherwise; the default), corrected (renormalised like
+          the corrected gradient; removes the flow-rate swings of the open channel: with the min gradient
+          at d0 = 0.5 um the flow-rate std falls from 8 % to 1.2 %) or plain (Eq. 5 form)'
       shift:
         type: number
         minimum: 0.0
@@ -523,6 +533,9 @@ properties:
         type: string
         enum:
         - periodic
+        - channel
         default: periodic
         description: 'scene of the RBC runs: periodic (RBCs in a periodic channel of geometry.rbc_pitches
-          pitches, fixed flow rate; the paper''s open channel with RBC inflow is not built yet)'
+          pitches, fixed flow rate; the validated fast path) or channel (the paper''s open channel: a
+          new RBC enters every d_RBC/u0, RBCs leaving are turned into plasma; its (Delta p)0 comes from
+          the open-channel plasma run with the channel''s numerics)'

@@ -47,7 +47,7 @@ from ..config import Config
 from ..errors import UserError
 from ..io import read_shape
 from ..membrane import Rings
-from ..state import INNER, MEMBRANE, PLASMA, State
+from ..state import INNER, INTERIOR, MEMBRANE, PLASMA, State
 from .channel import ChannelGeometry, periodic_channel, poiseuille
 
 log = logging.getLogger(__name__)
@@ -138,15 +138,17 @@ class RBCScene:
     n_reverted: int  # packing moves undone because a particle would have crossed a membrane
 
 
-def _relax_packing(st: State, geo: ChannelGeometry, iterations: int, polygons) -> int:
+def _relax_packing(st: State, geo: ChannelGeometry, iterations: int, polygons, rings=None) -> int:
     """Smooth the carved lattice near the membranes (in place); returns the moves undone.
 
-    The lattice particles within 3 d0 of a membrane particle move ``iterations`` times by
-    ``0.02 d0 * sum_j -w(r_ij) e_ij`` (w the MPS kernel at re = 2.1 d0, e_ij the unit pair
-    vector; every other particle, membrane and walls included, is a fixed neighbour): a
-    repulsion that spreads particles out of crowded spots into the gaps the carving left.
-    On a perfect lattice it is zero by symmetry.  A particle that would end up on the other
-    side of its membrane (inner <-> plasma) is put back where it started.
+    The lattice particles within 3 d0 of a membrane particle (of the rings ``rings``, default
+    all) move ``iterations`` times by ``0.02 d0 * sum_j -w(r_ij) e_ij`` (w the MPS kernel at
+    re = 2.1 d0, e_ij the unit pair vector; every other particle, membrane and walls
+    included, is a fixed neighbour): a repulsion that spreads particles out of crowded spots
+    into the gaps the carving left.  On a perfect lattice it is zero by symmetry.  A particle
+    that would end up on the other side of its membrane (inner <-> plasma; ``polygons``: the
+    centre and shape of each RBC it may belong to) is put back where it started.  Only
+    interior fluid moves (open channel: not the buffers).
     """
     if iterations <= 0:
         return 0
@@ -154,11 +156,17 @@ def _relax_packing(st: State, geo: ChannelGeometry, iterations: int, polygons) -
 
     d0 = geo.d0
     re = 2.1 * d0
-    period = geo.x_max - geo.x_min
-    nl = neighbors.build(st.x, st.y, 3.0 * d0, periodic_x=True, x_min=geo.x_min, x_max=geo.x_max)
+    period = geo.x_max - geo.x_min if geo.periodic else 0.0
+    pkw = dict(periodic_x=True, x_min=geo.x_min, x_max=geo.x_max) if geo.periodic else {}
+    nl = neighbors.build(st.x, st.y, 3.0 * d0, **pkw)
     rows = np.repeat(np.arange(st.n), np.diff(nl.ptr))
-    near_mem = np.bincount(rows, weights=(st.kind[nl.idx] == MEMBRANE), minlength=st.n) > 0
-    mov = near_mem & ((st.kind == PLASMA) | (st.kind == INNER))
+    mem = st.kind == MEMBRANE
+    if rings is not None:
+        mem = np.zeros(st.n, bool)
+        for r in rings:
+            mem[st.rings.idx[st.rings.ptr[r]:st.rings.ptr[r + 1]]] = True
+    near_mem = np.bincount(rows, weights=mem[nl.idx], minlength=st.n) > 0
+    mov = near_mem & ((st.kind == PLASMA) | (st.kind == INNER)) & (st.zone == INTERIOR)
     # the working set: the movers and everything that can come within re of them
     reach = np.bincount(rows, weights=mov[nl.idx], minlength=st.n) > 0
     sub = np.flatnonzero(mov | reach)
@@ -166,27 +174,155 @@ def _relax_packing(st: State, geo: ChannelGeometry, iterations: int, polygons) -
     x, y = st.x[sub].copy(), st.y[sub].copy()
     x_start, y_start = x.copy(), y.copy()
     for _ in range(iterations):
-        nls = neighbors.build(x, y, re, periodic_x=True, x_min=geo.x_min, x_max=geo.x_max)
+        nls = neighbors.build(x, y, re, **pkw)
         r_rows = np.repeat(np.arange(sub.size), np.diff(nls.ptr))
         w = re / nls.r - 1.0
         fx = -np.bincount(r_rows, weights=w * nls.dx / nls.r, minlength=sub.size)
         fy = -np.bincount(r_rows, weights=w * nls.dy / nls.r, minlength=sub.size)
         x[msub] += 0.02 * d0 * fx[msub]
         y[msub] += 0.02 * d0 * fy[msub]
-        x[msub] = geo.x_min + np.mod(x[msub] - geo.x_min, period)
+        if period:
+            x[msub] = geo.x_min + np.mod(x[msub] - geo.x_min, period)
     # membership check against every RBC's polygon (relative to its own centre, minimum image)
     k = np.flatnonzero(msub)
     was_inner = st.kind[sub[k]] == INNER
     now_inner = np.zeros(k.size, bool)
     for xc, yc, px_, py_ in polygons:  # centre and shape (relative to it) of each RBC
         dx = x[k] - xc
-        dx -= period * np.floor(dx / period + 0.5)
+        if period:
+            dx -= period * np.floor(dx / period + 0.5)
         now_inner |= inside_polygon(dx, y[k] - yc, px_, py_)
     bad = k[was_inner != now_inner]
     x[bad], y[bad] = x_start[bad], y_start[bad]
     st.x[sub[msub]] = x[msub]
     st.y[sub[msub]] = y[msub]
     return int(bad.size)
+
+
+@dataclass(frozen=True)
+class Carving:
+    """What :func:`carve_rbcs` did: clearances (m), particles removed, inner particles of the
+    first RBC, packing moves undone."""
+
+    clearance_inner: float
+    clearance_outer: float
+    n_removed: int
+    n_inner: int
+    n_reverted: int
+
+
+def pressure_jump(cfg: Config, xs, ys) -> float:
+    """Pressure jump p_inside - p_outside (Pa) that balances the membrane forces of the rest
+    shape (xs, ys): the least-squares multiplier of the area gradient, F_i = -dp dA/dr_i."""
+    from ..membrane import MembraneParams, single_ring, total_energy_forces
+
+    _, fx, fy = total_energy_forces(xs, ys, single_ring(xs.size), MembraneParams.from_config(cfg))
+    # dA/dr_i of the CCW polygon: 0.5 * (y_{i+1} - y_{i-1}, x_{i-1} - x_{i+1})
+    gx = 0.5 * (np.roll(ys, -1) - np.roll(ys, 1))
+    gy = 0.5 * (np.roll(xs, 1) - np.roll(xs, -1))
+    return float(-(fx * gx + fy * gy).sum() / (gx * gx + gy * gy).sum())
+
+
+def carve_rbcs(cfg: Config, st: State, geo: ChannelGeometry, polygons, *, jump: float = 0.0,
+               packing: bool = True) -> Carving:
+    """Carve RBCs into the fluid of ``st`` (in place; module docstring).
+
+    ``polygons``: per new RBC (xc, yc, xk, yk), its centre (m) and membrane nodes relative
+    to it (CCW).  Candidates are interior plasma particles.  New membrane particles get the
+    kernel-weighted mean velocity and pressure of the fluid around them; with ``jump`` (Pa)
+    the new inner fluid gets ``+jump`` and the membrane ``+jump/2`` on top (the rest shape's
+    pressure jump, :func:`pressure_jump`).  Order afterwards: fluid (old, then the new
+    membranes), walls and dummies last.  The new rings are appended after the existing ones
+    and the new inner particles get their ring index in ``State.rbc``.
+    """
+    g = cfg.geometry
+    d0 = geo.d0
+    clear = g.rbc_clearance * d0
+    carving = g.rbc_carving
+    period = geo.x_max - geo.x_min if geo.periodic else 0.0
+    cand_mask = st.fluid & (st.kind == PLASMA) & (st.zone == INTERIOR)
+    n_old = st.n_rbc
+    dist_all = np.full(st.n, np.inf)  # distance of a lattice particle to the nearest new membrane (m)
+    drop = np.zeros(st.n, bool)
+    mx, my, clear_in = [], [], []
+    n_m = polygons[0][2].size if polygons else 0
+    n_inner_first = 0
+    for k, (xc, yc, xk, yk) in enumerate(polygons):
+        xm, ym = xk + xc, yk + yc
+        a0 = 0.5 * float(np.sum(xk * np.roll(yk, -1) - np.roll(xk, -1) * yk))
+        target_inner = int(round(a0 / (geo.dx * d0) - 0.5 * xk.size))
+        # lattice particles near this RBC, in coordinates relative to its centre (minimum image)
+        dx = st.x - xc
+        if period:
+            dx -= period * np.floor(dx / period + 0.5)
+        near = cand_mask & ~drop & (dx > xk.min() - 2 * d0) & (dx < xk.max() + 2 * d0) & \
+            (st.y - yc > yk.min() - 2 * d0) & (st.y - yc < yk.max() + 2 * d0)
+        cand = np.flatnonzero(near)
+        px, py = dx[cand] + xc, st.y[cand]
+        dist = segment_distance(px, py, xm, ym)
+        ins = inside_polygon(px, py, xm, ym)
+        dist_all[cand] = np.minimum(dist_all[cand], dist)
+        inner, d_in = cand[ins], dist[ins]
+        if carving == "area":
+            # keep the target_inner particles farthest from the membrane
+            order = np.argsort(-d_in, kind="stable")
+            if target_inner > inner.size:
+                raise UserError(f"RBC scene: {inner.size} lattice particles inside the membrane, fewer than the "
+                                f"{target_inner} its area needs")
+            drop[inner[order[target_inner:]]] = True
+            clear_in.append(float(d_in[order[target_inner - 1]]) if target_inner else 0.0)
+            inner = inner[order[:target_inner]]
+        else:
+            drop[inner[d_in < clear]] = True
+            inner = inner[d_in >= clear]
+        st.kind[inner] = INNER
+        st.rbc[inner] = n_old + k
+        st.p[inner] += jump
+        if k == 0:
+            n_inner_first = int(inner.size)
+        mx.append(geo.x_min + np.mod(xm - geo.x_min, period) if period else xm)
+        my.append(ym)
+    outside = np.flatnonzero(cand_mask & (st.kind == PLASMA) & ~drop)
+    if carving == "area":
+        # the plasma keeps the lattice's particle count minus what the RBCs took: remove the
+        # outside particles nearest to a membrane until the total is the lattice count again
+        n_remove = int(len(polygons) * n_m - np.count_nonzero(drop))
+        order = np.argsort(dist_all[outside], kind="stable")
+        drop[outside[order[:n_remove]]] = True
+        clear_out = float(dist_all[outside[order[n_remove - 1]]]) if n_remove > 0 else 0.0
+    else:
+        drop[outside[dist_all[outside] < clear]] = True
+        clear_out = clear
+    mx, my = np.concatenate(mx), np.concatenate(my)
+    # velocity and pressure of the new membrane particles: kernel mean of the fluid around them
+    src = np.flatnonzero(st.fluid & ~drop & (st.kind <= INNER))
+    re = 2.1 * d0
+    um, vm, pm = np.zeros(mx.size), np.zeros(mx.size), np.zeros(mx.size)
+    for i in range(mx.size):
+        ddx = st.x[src] - mx[i]
+        if period:
+            ddx -= period * np.floor(ddx / period + 0.5)
+        r = np.hypot(ddx, st.y[src] - my[i])
+        w = np.where(r < re, re / np.maximum(r, 1e-3 * d0) - 1.0, 0.0)
+        if w.sum() > 0:
+            j = src[w > 0]
+            w = w[w > 0]
+            um[i], vm[i] = (w * st.u[j]).sum() / w.sum(), (w * st.v[j]).sum() / w.sum()
+            pm[i] = (w * np.where(st.kind[j] == INNER, st.p[j] - jump, st.p[j])).sum() / w.sum()
+    n_new = len(polygons)
+    rings = Rings(np.arange(mx.size, dtype=np.int64), (np.arange(n_new + 1) * n_m).astype(np.int64))
+    mem = State.from_arrays(mx, my, np.full(mx.size, MEMBRANE, np.int8), u=um, v=vm,
+                            rbc=np.repeat(np.arange(n_old, n_old + n_new), n_m), rings=rings)
+    mem.p[:] = pm + 0.5 * jump
+    st.keep(~drop)
+    st.append(mem)
+    fl = st.fluid
+    st.permute(np.concatenate([np.flatnonzero(fl), np.flatnonzero(~fl)]))
+    n_reverted = _relax_packing(st, geo, g.rbc_packing_iterations, polygons,
+                                rings=range(n_old, n_old + n_new)) if packing else 0
+    return Carving(clearance_inner=min(clear_in) if (carving == "area" and clear_in) else clear,
+                   clearance_outer=clear_out, n_removed=int(drop.sum()), n_inner=n_inner_first,
+                   n_reverted=n_reverted)
 
 
 def _arrangement(rng, n_pitch, xs, ys, d_rbc, D, d0, tries: int = 500):
@@ -261,91 +397,25 @@ def periodic_rbc_channel(cfg: Config, hct: float, *, n_pitch: int = 1, shape=Non
         st.x[fl] += jitter * d0 * rng.uniform(-1, 1, fl.size)
         st.y[fl] += jitter * d0 * rng.uniform(-1, 1, fl.size)
         st.x[fl] = geo.x_min + np.mod(st.x[fl] - geo.x_min, geo.x_max - geo.x_min)
-    clear = g.rbc_clearance * d0
-    carving = g.rbc_carving
-    period = geo.x_max - geo.x_min
-    fluid = st.fluid.copy()
-    kind = st.kind.copy()
-    rbc = st.rbc.copy()
-    dist_all = np.full(st.n, np.inf)  # distance of a lattice particle to the nearest membrane (m)
     a0 = 0.5 * float(np.sum(xs * np.roll(ys, -1) - np.roll(xs, -1) * ys))
-    n_m = xs.size
-    target_inner = int(round(a0 / (geo.dx * d0) - 0.5 * n_m))
-    drop = np.zeros(st.n, bool)
-    mx, my, mr = [], [], []
-    clear_in = []
     polygons = []
     for k in range(n_pitch):
         ang, offx, offy = placement[k]
         c, s_ = np.cos(ang), np.sin(ang)
         xk, yk = c * xs - s_ * ys + offx, s_ * xs + c * ys + offy  # relative to the pitch centre
-        xc, yc = (k + 0.5) * d_rbc, 0.5 * D
-        xm, ym = xk + xc, yk + yc
-        polygons.append((xc, yc, xk, yk))
-        # lattice particles near this RBC, in coordinates relative to its centre (minimum image)
-        dx = st.x - xc
-        dx -= period * np.floor(dx / period + 0.5)
-        near = fluid & (dx > xk.min() - 2 * d0) & (dx < xk.max() + 2 * d0) & (st.y - yc > yk.min() - 2 * d0) & \
-            (st.y - yc < yk.max() + 2 * d0)
-        cand = np.flatnonzero(near)
-        px, py = dx[cand] + xc, st.y[cand]
-        dist = segment_distance(px, py, xm, ym)
-        ins = inside_polygon(px, py, xm, ym)
-        dist_all[cand] = np.minimum(dist_all[cand], dist)
-        inner, d_in = cand[ins], dist[ins]
-        if carving == "area":
-            # keep the target_inner particles farthest from the membrane
-            order = np.argsort(-d_in, kind="stable")
-            if target_inner > inner.size:
-                raise UserError(f"RBC scene: {inner.size} lattice particles inside the membrane, fewer than the "
-                                f"{target_inner} its area needs")
-            drop[inner[order[target_inner:]]] = True
-            clear_in.append(float(d_in[order[target_inner - 1]]) if target_inner else 0.0)
-            inner = inner[order[:target_inner]]
-        else:
-            drop[inner[d_in < clear]] = True
-            inner = inner[d_in >= clear]
-        kind[inner] = INNER
-        rbc[inner] = k
-        mx.append(np.mod(xm - geo.x_min, period) + geo.x_min)
-        my.append(ym)
-        mr.append(np.full(xm.size, k, np.int32))
-    n_inner_first = int(np.count_nonzero(rbc == 0)) if n_pitch else 0
-    outside = np.flatnonzero(fluid & (kind == PLASMA) & ~drop)
-    if carving == "area":
-        # the plasma keeps the lattice's particle count minus what the RBCs took: remove the
-        # outside particles nearest to a membrane until the total is the channel's lattice count
-        n_remove = int(n_pitch * n_m - np.count_nonzero(drop))
-        order = np.argsort(dist_all[outside], kind="stable")
-        drop[outside[order[:n_remove]]] = True
-        clear_out = float(dist_all[outside[order[n_remove - 1]]])
-    else:
-        drop[outside[dist_all[outside] < clear]] = True
-        clear_out = clear
-    keep = ~drop
-    mx, my, mr = np.concatenate(mx), np.concatenate(my), np.concatenate(mr)
-    # order: lattice fluid, membranes, walls (walls last, as in the plasma channel)
-    lat = np.flatnonzero(keep & fluid)
-    wal = np.flatnonzero(~fluid)
-    x = np.concatenate([st.x[lat], mx, st.x[wal]])
-    y = np.concatenate([st.y[lat], my, st.y[wal]])
-    kd = np.concatenate([kind[lat], np.full(mx.size, MEMBRANE, np.int8), kind[wal]])
-    rb = np.concatenate([rbc[lat], mr, rbc[wal]])
-    idx = (lat.size + np.arange(mx.size)).astype(np.int64)
-    rings = Rings(idx, (np.arange(n_pitch + 1) * n_m).astype(np.int64))
-    u = np.zeros(x.size)
+        polygons.append(((k + 0.5) * d_rbc, 0.5 * D, xk, yk))
+    cut = carve_rbcs(cfg, st, geo, polygons)
     if initial == "poiseuille":
-        fl = kd <= MEMBRANE
-        u[fl] = poiseuille(y[fl], D, cfg.fluid.inlet_velocity)
+        fl = st.kind <= MEMBRANE
+        st.u[fl] = poiseuille(st.y[fl], D, cfg.fluid.inlet_velocity)
     elif initial != "rest":
         raise ValueError(f"unknown initial state {initial!r}; allowed: rest, poiseuille")
-    out = State.from_arrays(x, y, kd, u=u, rbc=rb, rings=rings)
-    n_reverted = _relax_packing(out, geo, g.rbc_packing_iterations, polygons)
     info = RBCScene(hct=float(hct), d_rbc=d_rbc, n_pitch=int(n_pitch), h0=h0, area0=a0,
-                    clearance_inner=min(clear_in) if carving == "area" else clear, clearance_outer=clear_out,
-                    n_removed=int(drop.sum()), n_inner=n_inner_first, n_reverted=n_reverted)
+                    clearance_inner=cut.clearance_inner, clearance_outer=cut.clearance_outer,
+                    n_removed=cut.n_removed, n_inner=cut.n_inner, n_reverted=cut.n_reverted)
     log.info("periodic RBC channel: Hct %.3g, d_RBC %.4g um x %d, %d plasma + %d inner + %d membrane particles, "
              "%d lattice particles removed (carving %s: clearance %.2f d0 inside, %.2f d0 outside)", hct, d_rbc * 1e6,
-             n_pitch, int((kd == PLASMA).sum()), int((kd == INNER).sum()), mx.size, info.n_removed, carving,
-             info.clearance_inner / d0, info.clearance_outer / d0)
-    return out, geo, info
+             n_pitch, int((st.kind == PLASMA).sum()), int((st.kind == INNER).sum()),
+             int((st.kind == MEMBRANE).sum()), info.n_removed, g.rbc_carving, info.clearance_inner / d0,
+             info.clearance_outer / d0)
+    return st, geo, info
