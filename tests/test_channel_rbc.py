@@ -121,3 +121,8 @@ def test_channel_run_short_window(tmp_path):
         assert np.isfinite(ds.eps_M.values).all() and (ds.eps_M.values[1:] > 0).all()
         assert ds.attrs["max_area_drift"] < 1e-3
         assert np.isfinite(ds.dp.values).all()
+    # the figures that read RBC records take the channel's absent RBCs
+    for what in ("snapshots", "force-vectors"):
+        fig = tmp_path / f"{what}.png"
+        run_cli("plot", what, out, "--out", fig, check=True)
+        assert fig.stat().st_size > 1000

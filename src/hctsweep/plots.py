@@ -241,23 +241,31 @@ def plot_rbc_snapshots(run_ncs, out, t_T0=1.0) -> None:
         k = int(np.argmin(np.abs(ds.t_T0.values - t_T0)))
         x, y = ds.rbc_x.values[k] * UM, ds.rbc_y.values[k] * UM
         xc = ds.rbc_xc.values[k] * UM
-        period = ds.attrs["d_rbc"] * ds.attrs["n_rbc"] * UM
-        reps = range(-1, int(np.ceil(width / period)) + 1)
+        channel = ds.attrs.get("scene") == "channel"
+        if channel:  # the open channel: the RBCs in the channel, shown over the middle part
+            x0, reps, period = width, (0,), 0.0
+        else:
+            x0, period = 0.0, ds.attrs["d_rbc"] * ds.attrs["n_rbc"] * UM
+            reps = range(-1, int(np.ceil(width / period)) + 1)
         for r in range(x.shape[0]):
-            dx = xc[r] - x[r].mean()  # draw each RBC at its wrapped centroid
-            for rep in reps:  # and its periodic images, tiling the width L/3
+            if not np.isfinite(xc[r]):
+                continue  # (channel) not in the channel at this record
+            dx = xc[r] - x[r].mean()  # draw each RBC at its (wrapped) centroid
+            for rep in reps:  # and, periodic, its images tiling the width L/3
                 xx = np.append(x[r], x[r][0]) + dx + rep * period
                 ax.fill(xx, np.append(y[r], y[r][0]), color="#c33", alpha=0.5, lw=0.8, ec="#800")
         ax.axhline(0, color="k", lw=1.5)
         ax.axhline(D, color="k", lw=1.5)
-        ax.set_xlim(0, width)
+        ax.set_xlim(x0, x0 + width)
         ax.set_ylim(-0.5, D + 0.5)
         ax.set_aspect("equal")
         ax.set_ylabel("y [µm]", fontsize=8)
         ax.set_title(f"Hct {ds.attrs['hct']:.2f}, t/T0 = {ds.t_T0.values[k]:.2f}, "
                      f"ε_M = {float(ds.eps_M.values[k]):.3f} (flow to the right)", fontsize=8)
         ax.tick_params(labelsize=7)
-    axes[-1, 0].set_xlabel("x [µm] (periodic channel of period d_RBC: the RBC and its images over L/3)", fontsize=8)
+    label = ("x [µm] (the middle part [L/3, 2L/3] of the open channel)" if runs[-1].attrs.get("scene") == "channel"
+             else "x [µm] (periodic channel of period d_RBC: the RBC and its images over L/3)")
+    axes[-1, 0].set_xlabel(label, fontsize=8)
     fig.tight_layout(rect=(0, 0, 1, 0.96))
     fig.suptitle("Figs. 4-5: RBC shapes in the flow", fontsize=9)
     _save(fig, out)
@@ -270,7 +278,8 @@ __all__ += ["plot_eps_vs_hct", "plot_force_vs_hct", "plot_dp_vs_hct", "plot_time
 def plot_force_vectors(run_ncs, out, t_T0=None, hcts=(0.10, 0.30, 0.49)) -> None:
     """Fig. 8: fluid force per unit length on the membrane, f l0²/k_l, as arrows.
 
-    At the middle of each run's transit window (or at ``t_T0``), for the Hct values in
+    At the middle of each run's transit window (channel scene: t/T0 = 1, an RBC in the middle
+    part; or at ``t_T0``), for the Hct values in
     ``hcts`` present among the runs (all runs if none is).  Arrows: the total fluid force
     (pressure + viscous) on each membrane particle divided by its local membrane length.
     """
@@ -280,7 +289,10 @@ def plot_force_vectors(run_ncs, out, t_T0=None, hcts=(0.10, 0.30, 0.49)) -> None
         _open_runs(run_ncs)
     fig, axes = plt.subplots(1, len(runs), figsize=(3.2 * len(runs), 4.2), squeeze=False)
     for ax, ds in zip(axes[0], runs):
-        if t_T0 is None:
+        channel = ds.attrs.get("scene") == "channel"
+        if t_T0 is None and channel:
+            t_show = 1.0
+        elif t_T0 is None:
             cfg = json.loads(ds.attrs["config"])
             L = cfg["geometry"]["length"]
             u = ds.rbc_u.mean("rbc").values
@@ -289,9 +301,12 @@ def plot_force_vectors(run_ncs, out, t_T0=None, hcts=(0.10, 0.30, 0.49)) -> None
         else:
             t_show = t_T0
         k = int(np.argmin(np.abs(ds.t_T0.values - t_show)))
-        x, y = ds.rbc_x.values[k, 0], ds.rbc_y.values[k, 0]
-        fx = ds.fp_x.values[k, 0] + ds.fv_x.values[k, 0]
-        fy = ds.fp_y.values[k, 0] + ds.fv_y.values[k, 0]
+        # periodic: RBC 0; channel: the first RBC in the middle part at that record
+        mid = np.flatnonzero(ds.rbc_in_middle.values[k] > 0)
+        i = int(mid[0]) if (channel and mid.size) else 0
+        x, y = ds.rbc_x.values[k, i], ds.rbc_y.values[k, i]
+        fx = ds.fp_x.values[k, i] + ds.fv_x.values[k, i]
+        fy = ds.fp_y.values[k, i] + ds.fv_y.values[k, i]
         ln = metrics.membrane_lengths(x, y)
         scale = ds.attrs["l0"] ** 2 / ds.attrs["k_l"]
         fxn, fyn = scale * fx / ln, scale * fy / ln
