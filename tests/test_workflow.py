@@ -92,3 +92,15 @@ def test_benchmark_and_stress_targets_dry_run(root):
     assert "results/benchmark/benchmark.nc" in out
     proc = snakemake("-n", "--forceall", "--cores", "2", "stress", cwd=root)
     assert proc.returncode == 0 and "results/stress/stability_map.png" in proc.stdout + proc.stderr
+
+
+def test_channel_config_runs_under_results_channel_with_the_open_plasma_run(root):
+    proc = snakemake("-n", "-p", "--forceall", "--cores", "2", "--configfile", "config/quick.yaml",
+                     "config/channel.yaml", cwd=root)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    out = proc.stdout
+    assert "results/channel/runs/channel/hct0.49.nc" in out and "results/channel/summary/sweep.nc" in out
+    assert " results/summary/sweep.nc" not in out  # the periodic sweep is left alone
+    # (Δp)0 from the open channel, with the RBC runs' pressure gradient pinned to min for both
+    assert "hctsweep run plasma --config-json" in out
+    assert out.count('"gradient": "min"') >= 2 and '"gradient": "auto"' not in out
