@@ -52,7 +52,7 @@ from .channel import ChannelGeometry, periodic_channel, poiseuille
 
 log = logging.getLogger(__name__)
 
-__all__ = ["RBCScene", "rbc_pitch", "max_hct", "rest_shape", "periodic_rbc_channel", "segment_distance", "inside_polygon"]
+__all__ = ["RBCScene", "rbc_pitch", "max_hct", "scene_shape", "carve_rbcs", "pressure_jump", "rest_shape", "periodic_rbc_channel", "segment_distance", "inside_polygon"]
 
 
 def max_hct(cfg: Config, shape=None) -> float:
@@ -80,6 +80,27 @@ def _relaxed(cfg_json: str):
 
     res = relax_shape(config_from_dict(json.loads(cfg_json)), method="minimize")
     return res.x, res.y
+
+
+def scene_shape(cfg: Config, hct: float, shape=None, shape_path=None):
+    """(d_RBC, xs, ys, h0) of an RBC scene: the pitch, the rest shape (``shape`` or
+    :func:`rest_shape`) and its long-axis length; refuses (:class:`UserError`) an RBC that
+    leaves less than one spacing to the plates, or a Hct whose pitch cannot hold the RBC's
+    width plus one spacing (naming the largest Hct that fits)."""
+    D = cfg.geometry.gap
+    d_rbc = rbc_pitch(cfg, hct)
+    xs, ys = rest_shape(cfg, shape_path) if shape is None else (np.asarray(shape[0], float), np.asarray(shape[1], float))
+    d0 = D / round(D / cfg.geometry.spacing)  # the lattice spacing of the channel builders
+    h0 = float(ys.max() - ys.min())
+    width = float(xs.max() - xs.min())
+    if h0 + 2.0 * d0 > D:
+        raise UserError(f"RBC scene: the RBC's long axis h0 = {h0 * 1e6:.3g} um leaves less than one spacing "
+                        f"d0 = {d0 * 1e6:.3g} um to each plate of the gap D = {D * 1e6:.3g} um")
+    if width + d0 > d_rbc:
+        raise UserError(f"RBC scene: Hct = {hct:g} needs a pitch d_RBC = {d_rbc * 1e6:.3g} um, shorter than the "
+                        f"RBC's width {width * 1e6:.3g} um plus one spacing d0 = {d0 * 1e6:.3g} um; "
+                        f"the largest Hct this geometry holds is {max_hct(cfg, (xs, ys)):.3f}")
+    return d_rbc, xs, ys, h0
 
 
 def rest_shape(cfg: Config, path=None) -> tuple[np.ndarray, np.ndarray]:
@@ -368,19 +389,8 @@ def periodic_rbc_channel(cfg: Config, hct: float, *, n_pitch: int = 1, shape=Non
         raise UserError(f"n_pitch: {n_pitch!r} is out of range; allowed: >= 1")
     g = cfg.geometry
     D = g.gap
-    d_rbc = rbc_pitch(cfg, hct)
-    xs, ys = rest_shape(cfg, shape_path) if shape is None else (np.asarray(shape[0], float), np.asarray(shape[1], float))
+    d_rbc, xs, ys, h0 = scene_shape(cfg, hct, shape, shape_path)
     d0 = D / round(D / g.spacing)  # the lattice spacing periodic_channel will use
-    h0 = float(ys.max() - ys.min())
-    width = float(xs.max() - xs.min())
-    if h0 + 2.0 * d0 > D:
-        raise UserError(f"RBC scene: the RBC's long axis h0 = {h0 * 1e6:.3g} um leaves less than one spacing "
-                        f"d0 = {d0 * 1e6:.3g} um to each plate of the gap D = {D * 1e6:.3g} um")
-    if width + d0 > d_rbc:
-        hmax = max_hct(cfg, (xs, ys))
-        raise UserError(f"RBC scene: Hct = {hct:g} needs a pitch d_RBC = {d_rbc * 1e6:.3g} um, shorter than the "
-                        f"RBC's width {width * 1e6:.3g} um plus one spacing d0 = {d0 * 1e6:.3g} um; "
-                        f"the largest Hct this geometry holds is {hmax:.3f}")
     arrangement = g.rbc_arrangement if arrangement is None else arrangement
     jitter = g.jitter if jitter is None else float(jitter)
     rng = np.random.default_rng(g.seed if seed is None else seed)

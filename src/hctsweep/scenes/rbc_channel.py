@@ -4,7 +4,7 @@ turned into plasma (paper Sec. 2.2, Fig. 3).
 Builder (:func:`open_rbc_channel`): the plasma channel of :func:`hctsweep.scenes.channel.open_channel`
 (developed Poiseuille flow and its pressure), with RBCs carved in (:func:`hctsweep.scenes.rbc.carve_rbcs`)
 on the centre line, long axis across the flow, at the pitch d_RBC = s0/(D Hct) from the
-insertion point ``x_in = w/2 + 2 d0`` (w the RBC's width) on, as far as they fit before the
+insertion point ``x_in`` (the RBC's upstream edge 2 d0 inside x = 0) on, as far as they fit before the
 removal line.  Every inner particle gets the rest shape's pressure jump on top of the
 channel pressure (:func:`hctsweep.scenes.rbc.pressure_jump`, ~4 Pa at the paper's constants),
 so that the relaxed RBCs start in equilibrium.
@@ -40,7 +40,7 @@ from ..errors import UserError
 from ..membrane import Rings
 from ..state import INNER, MEMBRANE, PLASMA, State
 from .channel import ChannelGeometry, open_channel
-from .rbc import RBCScene, carve_rbcs, pressure_jump, rbc_pitch, rest_shape
+from .rbc import RBCScene, carve_rbcs, pressure_jump, scene_shape
 
 log = logging.getLogger(__name__)
 
@@ -169,22 +169,9 @@ def open_rbc_channel(cfg: Config, hct: float, *, shape_path=None, shape=None):
     """
     g = cfg.geometry
     D, L = g.gap, g.length
-    d_rbc = rbc_pitch(cfg, hct)
-    xs, ys = rest_shape(cfg, shape_path) if shape is None else (np.asarray(shape[0], float),
-                                                                np.asarray(shape[1], float))
+    d_rbc, xs, ys, h0 = scene_shape(cfg, hct, shape, shape_path)
     st, geo = open_channel(cfg, initial="poiseuille")
     d0 = geo.d0
-    h0 = float(ys.max() - ys.min())
-    width = float(xs.max() - xs.min())
-    if h0 + 2.0 * d0 > D:
-        raise UserError(f"channel scene: the RBC's long axis h0 = {h0 * 1e6:.3g} um leaves less than one spacing "
-                        f"d0 = {d0 * 1e6:.3g} um to each plate of the gap D = {D * 1e6:.3g} um")
-    if width + d0 > d_rbc:
-        from .rbc import max_hct
-
-        raise UserError(f"channel scene: Hct = {hct:g} needs a pitch d_RBC = {d_rbc * 1e6:.3g} um, shorter than the "
-                        f"RBC's width {width * 1e6:.3g} um plus one spacing d0 = {d0 * 1e6:.3g} um; the largest Hct "
-                        f"this geometry holds is {max_hct(cfg, (xs, ys)):.3f}")
     x_in = 2.0 * d0 - float(xs.min())  # the RBC's upstream edge 2 d0 inside x = 0
     x_out = REMOVAL_LINE * L
     centres = []
