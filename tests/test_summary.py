@@ -173,3 +173,23 @@ def test_sweep_refuses_a_plasma_run_with_another_resolved_gradient(runs, tmp_pat
             "--out", op, check=True)
     with pytest.raises(UserError, match="gradient 'min' differs"):
         sweep_dataset([paths[0.49]], op, 0.05, 0.1)
+
+
+def test_scene_comparison_relative_differences_on_shared_hct():
+    from hctsweep.summary import SCENE_METRICS, scene_comparison
+
+    def sweep(hct, scale, scene):
+        data = {}
+        for m in SCENE_METRICS:
+            data[m] = ("hct", scale * np.ones(len(hct)))
+            data[m + "_sem"] = ("hct", 0.01 * np.ones(len(hct)))
+        return xr.Dataset(data, coords={"hct": hct}, attrs={"scene": scene})
+
+    fast = sweep([0.1, 0.3, 0.49], 1.1, "periodic")
+    ref = sweep([0.1, 0.49], 1.0, "channel")
+    df = scene_comparison(fast, ref)
+    assert sorted(set(df.hct)) == [0.1, 0.49] and len(df) == 2 * len(SCENE_METRICS)
+    assert np.allclose(df.rel_diff, 0.1)
+    assert np.allclose(df.rel_sem, np.hypot(0.01, 1.1 * 0.01))
+    with pytest.raises(UserError, match="share no Hct"):
+        scene_comparison(sweep([0.2], 1.0, "a"), ref)
