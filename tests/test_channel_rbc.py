@@ -103,6 +103,28 @@ def test_rbc_flow_inserts_on_time_waits_when_blocked_and_removes_at_the_outlet()
     assert flow.next_time == pytest.approx(2 * flow.interval)
 
 
+def test_membrane_coupling_follows_an_rbc_leaving_and_one_entering_at_the_same_step():
+    from hctsweep.solver import Simulation
+
+    cfg = coarse()
+    st, geo, info, flow = open_rbc_channel(cfg, 0.3)
+    sim = Simulation(cfg, st, geo, drive="open", rbc_flow=flow)
+    n0 = st.n_rbc
+    flow._remove(st, [0], geo.d0)  # clear the inlet, then: one out, one in, in one update
+    sim.sync_membrane()
+    last = st.n_rbc - 1
+    front = st.x[st.rings.idx[st.rings.ptr[last]:]].max()
+    _shift_ring(st, last, flow.x_out - front + 0.1 * geo.d0)
+    flow.area0[flow.ids[last]] *= 1.01  # mark the leaving RBC's reference
+    st.t = flow.next_time
+    assert flow.update(cfg, st, geo) and st.n_rbc == n0 - 1
+    sim.sync_membrane()
+    assert sim.membrane.rings is st.rings
+    _, _, area, drift = sim.membrane.measures(st)
+    assert np.allclose(sim.membrane.area0, flow.area_reference())
+    assert np.abs(drift).max() < 1e-12  # every ring against its own reference
+
+
 def test_channel_run_short_window(tmp_path):
     """0.15 T0 at Hct 0.30 (coarse): RBCs enter and leave, no guard trips, and the dataset
     marks absent RBCs (NaN only there) and carries the middle-part means."""

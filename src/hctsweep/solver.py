@@ -637,12 +637,13 @@ class Simulation:
             self.membrane = None
             return
         if self.membrane is None or self.membrane.rings.n_rings != s.n_rbc:
-            area0 = None if self.rbc_flow is None else self.rbc_flow.area_reference()
             self.membrane = MembraneCoupling(self.cfg, s, self.geo)
-            if area0 is not None:
-                self.membrane.area0 = area0
         else:
             self.membrane.rings = s.rings
+        if self.rbc_flow is not None:
+            # per ring, in ring order (an RBC leaving and one entering at the same step keep
+            # the count but shift the rings)
+            self.membrane.area0 = self.rbc_flow.area_reference()
 
     # ------------------------------------------------------------------- guards
     def check_finite(self) -> None:
