@@ -88,6 +88,7 @@ output:  # What a run writes, and how often.
   output_interval: 0.01  # interval of the time series written to the run dataset, in units of T0 [T0]
   snapshot_interval: 0.5  # interval of full particle snapshots, in units of T0 (0: none) [T0]
   log_interval: 10.0  # wall-clock seconds between progress lines in the log [s]
+  align_steps: auto  # shorten the last steps before an output time so that records fall on it: on, off (record at the first step past it) or auto (off in the channel scene, where the shortened steps bias the recorded state: flow rate 0.80 instead of 1.02 u0 D, dp 74 instead of 96 Pa at Hct 0.49, d0 0.5 um; on elsewhere)
   checkpoint_interval: 0.25  # interval of run checkpoints (with --checkpoint; --resume continues from the last), in units of T0 (0: none) [T0]
 
 workflow:  # Choices of the Snakemake workflow (which scenes its rules run).

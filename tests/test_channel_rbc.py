@@ -143,6 +143,11 @@ def test_channel_run_short_window(tmp_path):
         assert np.isfinite(ds.eps_M.values).all() and (ds.eps_M.values[1:] > 0).all()
         assert ds.attrs["max_area_drift"] < 1e-3
         assert np.isfinite(ds.dp.values).all()
+        # records at the first step past each output time (output.align_steps = auto: off
+        # in the channel): not on the 0.01-T0 grid, but within one step after it
+        t = ds.t_T0.values[1:]
+        off = t - np.floor(t / 0.01 + 1e-6) * 0.01
+        assert (off > 1e-6).any() and off.max() < 0.01 and np.all(np.diff(np.floor(t / 0.01 + 1e-6)) == 1)
     # the figures that read RBC records take the channel's absent RBCs
     for what in ("snapshots", "force-vectors"):
         fig = tmp_path / f"{what}.png"

@@ -194,6 +194,8 @@ class Output:
     output_interval: float = param(0.01, "T0", "interval of the time series written to the run dataset, in units of T0", gt=0.0)
     snapshot_interval: float = param(0.5, "T0", "interval of full particle snapshots, in units of T0 (0: none)", ge=0.0)
     log_interval: float = param(10.0, "s", "wall-clock seconds between progress lines in the log", gt=0.0)
+    align_steps: str = param("auto", "", "shorten the last steps before an output time so that records fall on it: on, off (record at the first step past it), or auto (off in the channel scene, on elsewhere: with RBCs in the open channel the shortened steps bias the recorded state, measured at d0 = 0.5 um, Hct 0.49: flow rate 0.80 instead of 1.02 u0 D and dp 74 instead of 96 Pa; no bias in the plasma channel or the periodic scene)",
+                             choices=("auto", "on", "off"))
     checkpoint_interval: float = param(0.25, "T0", "interval of run checkpoints (with --checkpoint; --resume continues from the last), in units of T0 (0: none)", ge=0.0)
 
 

@@ -281,10 +281,13 @@ def run_scene(cfg: Config, scene: str, *, t_end: float | None = None, hct: float
     steps0, fps0 = sim.counters["steps"], sim.counters["fluid_particle_steps"]
     log.info("%s: t_end = %.3g T0 (%.4g s), output every %.3g T0, %d fluid particles", scene, t_stop / T0, t_stop,
              cfg.output.output_interval, int(s.fluid.sum()))
+    align = cfg.output.align_steps == "on" or (cfg.output.align_steps == "auto" and scene != "channel")
     while s.t < t_stop * (1 - 1e-12):
         dt, limit = sim.choose_dt()
         gap = min(next_out, t_stop) - s.t
-        if dt >= gap * (1 - 1e-9):
+        if not align:  # record at the first step past the output time (its time is stored)
+            pass
+        elif dt >= gap * (1 - 1e-9):
             dt, limit = gap, f"{limit}+output"
         elif dt > 0.5 * gap:  # two even steps instead of a long and a sliver
             dt, limit = 0.5 * gap, f"{limit}+output"

@@ -507,6 +507,18 @@ properties:
         exclusiveMinimum: 0.0
         default: 10.0
         description: wall-clock seconds between progress lines in the log [s]
+      align_steps:
+        type: string
+        enum:
+        - auto
+        - 'on'
+        - 'off'
+        default: auto
+        description: 'shorten the last steps before an output time so that records fall on it: on, off
+          (record at the first step past it), or auto (off in the channel scene, on elsewhere: with RBCs
+          in the open channel the shortened steps bias the recorded state, measured at d0 = 0.5 um, Hct
+          0.49: flow rate 0.80 instead of 1.02 u0 D and dp 74 instead of 96 Pa; no bias in the plasma
+          channel or the periodic scene)'
       checkpoint_interval:
         type: number
         minimum: 0.0
