@@ -129,8 +129,9 @@ class RBCFlow:
     def _relax_pressure(st: State, part: np.ndarray, pad: float) -> None:
         """Give the particles of a leaving RBC the surrounding plasma's pressure (a linear fit
         in x over the plasma within 3 spacings of its bounding box): without its membrane the
-        inner fluid's pressure jump would push it apart (measured: a fluid particle at the
-        outlet at 5 u0 within 40 µs of a removal, coarse, Hct 0.49)."""
+        inner fluid's pressure jump (the rest shape's and the deformation's) would be released
+        at once as a pressure step inside the plasma.  (The outlet blow-up seen with the
+        removal line at L - d0 persisted with this at L - D/2; the line at 5L/6 cured it.)"""
         xs, ys = st.x[part], st.y[part]
         near = st.fluid & (st.kind == PLASMA) & (st.rbc < 0) & (st.x > xs.min() - pad) & (st.x < xs.max() + pad) & \
             (st.y > ys.min() - pad) & (st.y < ys.max() + pad)
