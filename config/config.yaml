@@ -93,4 +93,4 @@ output:  # What a run writes, and how often.
 
 workflow:  # Choices of the Snakemake workflow (which scenes its rules run).
   plasma_scene: plasma-periodic  # scene of the plasma run: plasma-periodic (periodic, fixed flow rate; the validated default) or plasma (the paper's open channel, stable with the Poiseuille inlet profile; it resolves numerics.gradient = auto to corrected, so hctsweep summarize refuses it as (Δp)0 for the periodic RBC runs)
-  rbc_scene: periodic  # scene of the RBC runs: periodic (RBCs in a periodic channel of geometry.rbc_pitches pitches, fixed flow rate; the validated fast path) or channel (the paper's open channel with a new RBC every d_RBC/u0; config/channel.yaml)
+  rbc_scene: periodic  # scene of the RBC runs: periodic (RBCs in a periodic channel of geometry.rbc_pitches pitches, fixed flow rate; the fast path, agreeing with the channel at Hct 0.10 only: README) or channel (the paper's open channel with a new RBC every d_RBC/u0; config/channel.yaml)

@@ -205,7 +205,7 @@ class Workflow:
 
     plasma_scene: str = param("plasma-periodic", "", "scene of the plasma run: plasma-periodic (periodic, fixed flow rate; the validated default) or plasma (the paper's open channel, stable with the Poiseuille inlet profile; it resolves numerics.gradient = auto to corrected, so hctsweep summarize refuses it as (Δp)0 for the periodic RBC runs)",
                               choices=("plasma", "plasma-periodic"))
-    rbc_scene: str = param("periodic", "", "scene of the RBC runs: periodic (RBCs in a periodic channel of geometry.rbc_pitches pitches, fixed flow rate; the validated fast path) or channel (the paper's open channel: a new RBC enters every d_RBC/u0, RBCs leaving are turned into plasma; its (Delta p)0 comes from the open-channel plasma run with the channel's numerics)",
+    rbc_scene: str = param("periodic", "", "scene of the RBC runs: periodic (RBCs in a periodic channel of geometry.rbc_pitches pitches, fixed flow rate; the fast path, agreeing with the channel at Hct 0.10 only: README) or channel (the paper's open channel: a new RBC enters every d_RBC/u0, RBCs leaving are turned into plasma; its (Delta p)0 comes from the open-channel plasma run with the channel's numerics)",
                            choices=("periodic", "channel"))
 
 

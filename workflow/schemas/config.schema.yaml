@@ -548,6 +548,6 @@ properties:
         - channel
         default: periodic
         description: 'scene of the RBC runs: periodic (RBCs in a periodic channel of geometry.rbc_pitches
-          pitches, fixed flow rate; the validated fast path) or channel (the paper''s open channel: a
-          new RBC enters every d_RBC/u0, RBCs leaving are turned into plasma; its (Delta p)0 comes from
-          the open-channel plasma run with the channel''s numerics)'
+          pitches, fixed flow rate; the fast path, agreeing with the channel at Hct 0.10 only: README)
+          or channel (the paper''s open channel: a new RBC enters every d_RBC/u0, RBCs leaving are turned
+          into plasma; its (Delta p)0 comes from the open-channel plasma run with the channel''s numerics)'
