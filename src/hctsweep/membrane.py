@@ -26,6 +26,7 @@ __all__ = [
     "area_penalty_energy_forces",
     "total_energy_forces",
     "ring_areas",
+    "polygon_area",
     "perimeters",
     "circle",
     "shape_measures",
@@ -155,6 +156,13 @@ def _crossings_at(axis_vals, other_vals, level=0.0):
     return o1[hit] + t * (o2[hit] - o1[hit])
 
 
+def polygon_area(x, y) -> float:
+    """Signed area of the closed polygon (x, y) by the shoelace formula (positive when CCW)."""
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
 def shape_measures(x, y) -> dict:
     """Measures of one ring with its long axis along y and centroid at the origin.
 
@@ -166,7 +174,7 @@ def shape_measures(x, y) -> dict:
     y = np.asarray(y, float)
     xs = _crossings_at(y, x, 0.0)
     w = float(xs.max() - xs.min()) if xs.size >= 2 else float("nan")
-    area = 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+    area = polygon_area(x, y)
     per = float(np.sum(np.hypot(np.roll(x, -1) - x, np.roll(y, -1) - y)))
     # max thickness along x (at the rims) for the biconcavity test
     return dict(h=float(y.max() - y.min()), w=w, width=float(x.max() - x.min()),

@@ -28,7 +28,7 @@ from ..state import DUMMY, INFLOW, INTERIOR, OUTFLOW, PLASMA, WALL, State
 
 log = logging.getLogger(__name__)
 
-__all__ = ["ChannelGeometry", "geometry", "open_channel", "periodic_channel", "poiseuille", "wall_particles"]
+__all__ = ["ChannelGeometry", "geometry", "lattice_spacing", "open_channel", "periodic_channel", "poiseuille", "wall_particles"]
 
 
 @dataclass(frozen=True)
@@ -48,10 +48,16 @@ class ChannelGeometry:
         return (np.arange(self.ny) + 0.5) * self.d0
 
 
+def lattice_spacing(cfg: Config) -> float:
+    """The lattice spacing the channel builders use: D / round(D / geometry.spacing) (m)."""
+    g = cfg.geometry
+    return g.gap / int(round(g.gap / g.spacing))
+
+
 def _spacing(cfg: Config) -> tuple[float, int]:
     g = cfg.geometry
-    ny = int(round(g.gap / g.spacing))
-    d0 = g.gap / ny
+    d0 = lattice_spacing(cfg)
+    ny = int(round(g.gap / d0))
     if abs(d0 / g.spacing - 1) > 1e-9:
         log.info("geometry: D/d0 = %.4f is not an integer; lattice spacing %.6g m instead of %.6g m",
                  g.gap / g.spacing, d0, g.spacing)

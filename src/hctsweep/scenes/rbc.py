@@ -46,9 +46,9 @@ import numpy as np
 from ..config import Config
 from ..errors import UserError
 from ..io import read_shape
-from ..membrane import Rings
+from ..membrane import Rings, polygon_area
 from ..state import INNER, INTERIOR, MEMBRANE, PLASMA, State
-from .channel import ChannelGeometry, periodic_channel, poiseuille
+from .channel import ChannelGeometry, lattice_spacing, periodic_channel, poiseuille
 
 log = logging.getLogger(__name__)
 
@@ -61,9 +61,7 @@ def max_hct(cfg: Config, shape=None) -> float:
     ``shape``: (x, y) of the rest shape; default :func:`rest_shape` relaxed from ``cfg``.
     """
     xs = (rest_shape(cfg) if shape is None else shape)[0]
-    D = cfg.geometry.gap
-    d0 = D / round(D / cfg.geometry.spacing)  # the lattice spacing periodic_channel will use
-    return cfg.s0 / (D * (float(np.max(xs) - np.min(xs)) + d0))
+    return cfg.s0 / (cfg.geometry.gap * (float(np.max(xs) - np.min(xs)) + lattice_spacing(cfg)))
 
 
 def rbc_pitch(cfg: Config, hct: float) -> float:
@@ -90,7 +88,7 @@ def scene_shape(cfg: Config, hct: float, shape=None, shape_path=None):
     D = cfg.geometry.gap
     d_rbc = rbc_pitch(cfg, hct)
     xs, ys = rest_shape(cfg, shape_path) if shape is None else (np.asarray(shape[0], float), np.asarray(shape[1], float))
-    d0 = D / round(D / cfg.geometry.spacing)  # the lattice spacing of the channel builders
+    d0 = lattice_spacing(cfg)
     h0 = float(ys.max() - ys.min())
     width = float(xs.max() - xs.min())
     if h0 + 2.0 * d0 > D:
@@ -270,7 +268,7 @@ def carve_rbcs(cfg: Config, st: State, geo: ChannelGeometry, polygons, *, jump: 
     n_inner_first = 0
     for k, (xc, yc, xk, yk) in enumerate(polygons):
         xm, ym = xk + xc, yk + yc
-        a0 = 0.5 * float(np.sum(xk * np.roll(yk, -1) - np.roll(xk, -1) * yk))
+        a0 = polygon_area(xk, yk)
         target_inner = int(round(a0 / (geo.dx * d0) - 0.5 * xk.size))
         # lattice particles near this RBC, in coordinates relative to its centre (minimum image)
         dx = st.x - xc
@@ -390,7 +388,7 @@ def periodic_rbc_channel(cfg: Config, hct: float, *, n_pitch: int = 1, shape=Non
     g = cfg.geometry
     D = g.gap
     d_rbc, xs, ys, h0 = scene_shape(cfg, hct, shape, shape_path)
-    d0 = D / round(D / g.spacing)  # the lattice spacing periodic_channel will use
+    d0 = lattice_spacing(cfg)
     arrangement = g.rbc_arrangement if arrangement is None else arrangement
     jitter = g.jitter if jitter is None else float(jitter)
     rng = np.random.default_rng(g.seed if seed is None else seed)
@@ -407,7 +405,7 @@ def periodic_rbc_channel(cfg: Config, hct: float, *, n_pitch: int = 1, shape=Non
         st.x[fl] += jitter * d0 * rng.uniform(-1, 1, fl.size)
         st.y[fl] += jitter * d0 * rng.uniform(-1, 1, fl.size)
         st.x[fl] = geo.x_min + np.mod(st.x[fl] - geo.x_min, geo.x_max - geo.x_min)
-    a0 = 0.5 * float(np.sum(xs * np.roll(ys, -1) - np.roll(xs, -1) * ys))
+    a0 = polygon_area(xs, ys)
     polygons = []
     for k in range(n_pitch):
         ang, offx, offy = placement[k]

@@ -37,7 +37,7 @@ import numpy as np
 
 from ..config import Config
 from ..errors import UserError
-from ..membrane import Rings
+from ..membrane import Rings, polygon_area
 from ..state import INNER, MEMBRANE, PLASMA, State
 from .channel import ChannelGeometry, open_channel
 from .rbc import RBCScene, carve_rbcs, pressure_jump, scene_shape
@@ -148,8 +148,7 @@ class RBCFlow:
         """Register the last ``n_new`` rings of ``st`` as new RBCs (ids and area references)."""
         for r in range(st.n_rbc - n_new, st.n_rbc):
             a, b = st.rings.ptr[r], st.rings.ptr[r + 1]
-            x, y = st.x[st.rings.idx[a:b]], st.y[st.rings.idx[a:b]]
-            self.area0[self.next_id] = 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+            self.area0[self.next_id] = polygon_area(st.x[st.rings.idx[a:b]], st.y[st.rings.idx[a:b]])
             self.ids.append(self.next_id)
             self.next_id += 1
         self.inserted += n_new
@@ -189,7 +188,7 @@ def open_rbc_channel(cfg: Config, hct: float, *, shape_path=None, shape=None):
     cut = carve_rbcs(cfg, st, geo, [flow._polygon(c) for c in centres], jump=jump)
     flow.add_rings(st, len(centres))
     flow.inserted = 0
-    a0 = 0.5 * float(np.sum(xs * np.roll(ys, -1) - np.roll(xs, -1) * ys))
+    a0 = polygon_area(xs, ys)
     info = RBCScene(hct=float(hct), d_rbc=d_rbc, n_pitch=len(centres), h0=h0, area0=a0,
                     clearance_inner=cut.clearance_inner, clearance_outer=cut.clearance_outer,
                     n_removed=cut.n_removed, n_inner=cut.n_inner, n_reverted=cut.n_reverted)
