@@ -33,7 +33,7 @@ more than the targets; ``--reference-dt`` reruns it at another dt to show that s
     OPENBLAS_NUM_THREADS=1 NUMBA_NUM_THREADS=1 python benchmarks/compare_integrators.py
         [--resolution coarse|paper] [--window 0.05] [--dt 2.5e-6] [--hct 0.245 0.49]
         [--relaxation-time 12.5e-6] [--reference-dt DT] [--drive flow_rate|body_force]
-        [--stability] [--solver-stats]
+        [--stability] [--solver-stats] [--set KEY=VALUE ...]
 
 Measured 2026-12-16 with the `min` gradient that periodic scenes now use (coarse, Hct
 0.49): the explicit reference is not usable -- flow-rate drive: dp_mean 677 Pa (g from the
@@ -73,10 +73,14 @@ RESOLUTIONS = {
 }
 
 
+#: --set overrides, applied to every run of both integrators
+EXTRA: list[str] = []
+
+
 def config(resolution, integrator, extra=(), dt=None, tau=None):
     visc = "implicit" if integrator == "implicit" else "explicit"
     ov = RESOLUTIONS[resolution] + [f"numerics.integrator={integrator}", f"numerics.viscosity={visc}",
-                                    "numerics.ppe_solver=cg"] + list(extra)
+                                    "numerics.ppe_solver=cg"] + list(extra) + EXTRA
     if dt is not None and tau is not None:
         ov.append(f"mps.relaxation={min(dt / tau, 1.0):.6g}")
     return load_config(overrides=ov)
@@ -244,7 +248,10 @@ def main(argv=None):
     ap.add_argument("--probe", type=float, default=2e-5, help="--stability: probe time (s)")
     ap.add_argument("--bisect", type=int, default=4)
     ap.add_argument("--solver-stats", action="store_true")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="config override for both integrators, e.g. numerics.pressure=full (repeatable)")
     args = ap.parse_args(argv)
+    EXTRA[:] = args.set
     DRIVE["name"] = args.drive
     if args.stability:
         stability(args)

@@ -1,14 +1,17 @@
 """Time-step convergence of the production (implicit) integrator on the transit window.
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/dt_convergence.py [--hct 0.49] [--resolution coarse|paper]
-        [--dt 2.5e-6 1.25e-6 6.25e-7 3.125e-7] [--relaxation-time 2.5e-4]
+        [--dt 2.5e-6 1.25e-6 6.25e-7 3.125e-7] [--relaxation-time 2.5e-4] [--set KEY=VALUE ...]
 
 Each run caps the time step with ``numerics.dt_max`` (below the CFL step) and holds the
 density-relaxation time tau = dt/alpha of the mixed PPE source fixed (``mps.relaxation =
 dt / tau``), so that the runs discretise the same continuous model; printed per dt: steps,
 wall time, eps_M, dp (Pa) and the Eq. 8 forces averaged over the transit window, and the
 changes between successive dt.  (Measured 2026-12-16, coarse, Hct 0.49: dp fell from 82 to
-24 Pa between 2.5 and 0.3125 µs while F_pressure doubled per halving: not converged.)
+24 Pa between 2.5 and 0.3125 µs while F_pressure doubled per halving: not converged;
+with ``--set numerics.divergence=corrected`` 80.7 -> 64.5 Pa; adding ``--set
+numerics.pressure=full`` 104.5 / 97.2 / 97.6 / 101.0 Pa and eps_M 0.123 / 0.124 / 0.122 /
+0.118, but F_pressure 1.3e-6 instead of 1.9e-5: see README, Numerics.)
 """
 
 from __future__ import annotations
@@ -33,6 +36,8 @@ def main():
     ap.add_argument("--hct", type=float, default=0.49)
     ap.add_argument("--dt", type=float, nargs="+", default=[2.5e-6, 1.25e-6, 6.25e-7, 3.125e-7])
     ap.add_argument("--relaxation-time", type=float, default=2.5e-4, help="tau = dt / alpha (s)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="config override for every run, e.g. numerics.pressure=full (repeatable)")
     args = ap.parse_args()
     set_threads(1)
     base = COARSE if args.resolution == "coarse" else []
@@ -41,7 +46,7 @@ def main():
     prev = None
     for dt in args.dt:
         alpha = min(dt / args.relaxation_time, 1.0)
-        cfg = load_config(overrides=base + [f"numerics.dt_max={dt}", f"mps.relaxation={alpha:.6g}"])
+        cfg = load_config(overrides=base + args.set + [f"numerics.dt_max={dt}", f"mps.relaxation={alpha:.6g}"])
         ds = run_dataset(run_scene(cfg, "periodic", hct=args.hct), cfg)
         m = run_summary(ds, cfg.analysis.t_start, cfg.analysis.t_end, cfg.analysis.window)
         a = ds.attrs

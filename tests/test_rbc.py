@@ -256,3 +256,30 @@ def test_area_is_conserved_over_a_short_run():
     assert abs(m["area"][0] / info.area0 - 1.0) < 0.01
     assert m["eps"][0] > 0.01  # the RBC did deform
     assert m["u"][0] == pytest.approx(cfg.fluid.inlet_velocity, rel=0.3)
+
+
+@pytest.mark.parametrize("form", ["incremental", "full"])
+def test_full_pressure_form_solves_for_the_pressure_itself(form):
+    # numerics.pressure = full: the step does not depend on the pressure it starts from
+    # (only as the solver's warm start), the incremental form carries it in the predictor
+    cfg = coarse(f"numerics.pressure={form}")
+    sims = []
+    for _ in range(2):
+        st, geo, _ = periodic_rbc_channel(cfg, 0.245)
+        sim = Simulation(cfg, st, geo, drive="flow_rate")
+        for _ in range(5):
+            sim.step(2.5e-6)
+        sims.append(sim)
+    a, b = (s.state for s in sims)
+    np.testing.assert_array_equal(a.u, b.u)
+    u5 = a.u.copy()
+    b.p = b.p + np.random.default_rng(0).normal(0.0, 10.0, b.n)  # 10 Pa of noise
+    for s in sims:
+        s.step(2.5e-6)
+    change = np.abs(a.u - u5)[a.fluid].max()
+    diff = np.abs(a.u - b.u)[a.fluid].max()
+    if form == "full":
+        assert diff < 1e-3 * change
+        assert a.p[a.fluid].std() == pytest.approx(b.p[b.fluid].std(), rel=1e-3)
+    else:
+        assert diff > 0.1 * change

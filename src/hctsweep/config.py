@@ -165,6 +165,8 @@ class Numerics:
                           choices=("auto", "corrected", "difference", "min"))
     divergence: str = param("auto", "", "velocity divergence of the mixed PPE source: auto (corrected in the open channel or with the corrected gradient, plain otherwise; the default), corrected (renormalised like the corrected gradient; removes the flow-rate swings of the open channel: with the min gradient at d0 = 0.5 um the flow-rate std falls from 8 % to 1.2 %) or plain (Eq. 5 form)",
                             choices=("auto", "corrected", "plain"))
+    pressure: str = param("incremental", "", "pressure of the projection: incremental (the predictor carries grad p^n, the PPE solves for dp = p^{n+1} - p^n; the default) or full (Koshizuka-Oka: predictor without pressure, the PPE solves for p^{n+1}, the correction applies grad p^{n+1}; dt-converged in eps and dp where incremental is not, and the only form in which the explicit reference runs, but with implicit springs the RBC area is then held by the area term instead of an inner pressure jump: see README, Numerics)",
+                          choices=("incremental", "full"))
     shift: float = param(0.1, "1", "particle shifting of the interior plasma and inner fluid: dr = -shift * C * d0^2 grad n / n0 per step, C = max|u| dt / d0, at most 0.2 d0 (0: off; keeps particles from pairing in shear)", ge=0.0, le=2.0)
     ppe_rtol: float = param(1.0e-6, "1", "relative residual tolerance of the pressure solve (of the increment: 1e-6 and 1e-8 give the same Δp to 4 digits)", gt=0.0, lt=1.0)
     amg_reuse: int = param(10, "1", "steps an AMG hierarchy is reused before it is rebuilt", ge=1)

@@ -22,6 +22,16 @@ here), readable as a recipe in :meth:`Simulation.step`:
    (``numerics.shift``, ``Simulation._shift``);
 7. open boundaries: zone changes, spawning and deletion (batched with hierarchy rebuilds).
 
+``numerics.pressure = full`` (Koshizuka & Oka's own, non-incremental form) leaves the
+pressure out of the predictor (step 3), solves the same PPE for p^{n+1} itself (step 5, the
+previous pressure as the warm start) and corrects with grad p^{n+1} (step 6).  Why it is
+there (coarse, Hct 0.49, periodic, corrected divergence; README, Numerics): the incremental
+form's pressure increments do not shrink with dt (rms dp 0.048 Pa per step at 2.5 and at
+0.625 µs), so its pressure noise grows as dt falls (plasma std 3.5 -> 9 Pa) and dp drifts
+(81 -> 65 Pa over dt 2.5 -> 0.31 µs; 82 -> 24 Pa with the plain divergence), while the full
+form stays within 7 % (104.5, 97.2, 97.6, 101.0 Pa); and the explicit reference runs only
+in the full form (incremental: CFL guard at step 5 854).
+
 Gradients (steps 3, 6) and the divergence of the mixed source (step 5) follow
 ``numerics.gradient``: ``corrected`` renormalises Eq. 5 and the divergence by the inverse
 moment matrix (exact for linear fields on any particle arrangement,
@@ -178,6 +188,8 @@ class Simulation:
         self._near_cache = None  # (neighbour list, mask) of _near_membrane
         #: particle shifting coefficient (see _shift); numerics.shift
         self.shift_coefficient = float(num.shift)
+        #: numerics.pressure = full: the PPE solves for p^{n+1} instead of the increment
+        self.full_pressure = num.pressure == "full"
         #: the gradient in use (numerics.gradient; auto: corrected in the open channel, min when periodic)
         has_rbc = state.rings is not None and state.rings.n_rings > 0
         self.gradient = resolve_gradient(num.gradient, drive == "open", has_rbc)
@@ -463,9 +475,13 @@ class Simulation:
         #    (incremental pressure correction: the PPE then solves for dp = p^{n+1} - p^n,
         #    so that a steady state satisfies nu L u = grad p / rho - g exactly)
         solve_mask = s.kind != DUMMY
-        gpx, gpy = self._grad(nl, s.p, self._roles(nl, rebuild)[2])
-        gpx /= self.rho
-        gpy /= self.rho
+        if self.full_pressure:  # non-incremental: no pressure in the predictor
+            self._roles(nl, rebuild)
+            gpx, gpy = np.zeros(s.n), np.zeros(s.n)
+        else:
+            gpx, gpy = self._grad(nl, s.p, self._roles(nl, rebuild)[2])
+            gpx /= self.rho
+            gpy /= self.rho
         nu = self.nu()
         us, vs = s.u.copy(), s.v.copy()
         visc_it = 0
@@ -570,7 +586,8 @@ class Simulation:
             self.ppe.reset()
             self._since_rebuild = 0
             self._force_rebuild = False
-        dp, info = self.ppe.solve(A, b)
+        # (full pressure: the previous pressure is the warm start of the solve)
+        dp, info = self.ppe.solve(A, b, x0=s.p[unk] if self.full_pressure else None)
         self._since_rebuild += 1
         t7 = time.perf_counter()
         T["ppe_solve"] += t7 - t6
@@ -579,14 +596,17 @@ class Simulation:
         dpa[unk] = dp
         if periodic:
             dpa[solve_mask] -= dpa[fluid].mean()
-        s.p += dpa
+        if self.full_pressure:
+            s.p = dpa
+        else:
+            s.p += dpa
         inactive = kind_ppe == DUMMY
         s.p[dirichlet | inactive] = 0.0
         dpa = s.p - p_old
         solve_mask = self._roles(nl2, False)[2]
 
-        # 6. correction with the increment
-        gx, gy = self._grad(nl2, dpa, solve_mask)
+        # 6. correction with the increment (full pressure: with the new pressure)
+        gx, gy = self._grad(nl2, s.p if self.full_pressure else dpa, solve_mask)
         cu, cv = -dt / self.rho * gx, -dt / self.rho * gy
         if mem is not None and mem.implicit and cfg.numerics.membrane_correction == "filtered":
             mem.filter_correction(cu, cv)  # --- membrane: the springs resist the correction too

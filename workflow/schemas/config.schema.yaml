@@ -375,6 +375,18 @@ properties:
           or with the corrected gradient, plain otherwise; the default), corrected (renormalised like
           the corrected gradient; removes the flow-rate swings of the open channel: with the min gradient
           at d0 = 0.5 um the flow-rate std falls from 8 % to 1.2 %) or plain (Eq. 5 form)'
+      pressure:
+        type: string
+        enum:
+        - incremental
+        - full
+        default: incremental
+        description: 'pressure of the projection: incremental (the predictor carries grad p^n, the PPE
+          solves for dp = p^{n+1} - p^n; the default) or full (Koshizuka-Oka: predictor without pressure,
+          the PPE solves for p^{n+1}, the correction applies grad p^{n+1}; dt-converged in eps and dp
+          where incremental is not, and the only form in which the explicit reference runs, but with implicit
+          springs the RBC area is then held by the area term instead of an inner pressure jump: see README,
+          Numerics)'
       shift:
         type: number
         minimum: 0.0
