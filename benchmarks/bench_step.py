@@ -39,8 +39,7 @@ def compile_times() -> tuple[float, float]:
 
 def bench(scene: str, overrides: list[str], steps: int, warm: int) -> dict:
     cfg = load_config(overrides=overrides)
-    build, _ = SCENES[scene]
-    sim = build(cfg)
+    sim, _ = SCENES[scene].build(cfg, None, None)
     for _ in range(warm):
         sim.step()
     sim.timers.clear()
@@ -69,8 +68,9 @@ def main() -> None:
         cold, cached = compile_times()
         print(f"numba kernels (hctsweep warmup, incl. interpreter start): cold {cold:.1f} s, from cache {cached:.1f} s")
     variants = [
-        ("amg (RS) + CG, rtol 1e-8", ["numerics.ppe_solver=amg"]),
+        ("amg (RS) + CG, rtol 1e-8", ["numerics.ppe_solver=amg", "numerics.ppe_rtol=1e-8"]),
         ("amg (RS) + CG, rtol 1e-6", ["numerics.ppe_solver=amg", "numerics.ppe_rtol=1e-6"]),
+        ("amg rs-symmetric, rtol 1e-6", ["numerics.ppe_solver=amg", "numerics.amg_kind=rs-symmetric"]),
         ("amg, no hierarchy reuse", ["numerics.ppe_solver=amg", "numerics.amg_reuse=1"]),
         ("cg (Jacobi)", ["numerics.ppe_solver=cg"]),
         ("direct (SuperLU)", ["numerics.ppe_solver=direct"]),

@@ -69,6 +69,7 @@ numerics:  # Solver and time-step choices (named, so the benchmark can sweep the
   pressure: incremental  # pressure of the projection: incremental (predictor with grad p^n, the PPE solves for the increment; the default) or full (Koshizuka-Oka: the PPE solves for p^{n+1}; dt-converged in eps and dp and the only form the explicit reference runs in, but with implicit springs the area term, not an inner pressure jump, holds the RBC: README, Numerics)
   shift: 0.1  # particle shifting of the interior plasma and inner fluid: dr = -shift * C * d0^2 grad n / n0 per step, C = max|u| dt / d0, at most 0.2 d0 (0: off; keeps particles from pairing in shear) [1]
   ppe_rtol: 1.0e-6  # relative residual tolerance of the pressure solve (of the increment: 1e-6 and 1e-8 give the same Δp to 4 digits) [1]
+  amg_kind: rs  # ppe_solver = amg: hierarchy of pyamg: rs (Ruge-Stueben, forward/backward Gauss-Seidel, coarsest level <= 100 unknowns; the default), rs-symmetric (pyamg's defaults: symmetric Gauss-Seidel, coarsest <= 10) or sa (smoothed aggregation)
   amg_reuse: 10  # steps an AMG hierarchy is reused before it is rebuilt [1]
   viscosity: implicit  # viscous term: explicit (paper) or implicit (SPD solve)
   visc_rtol: 1.0e-8  # relative residual tolerance of the implicit viscous solve [1]

@@ -8,11 +8,14 @@ builds the HTML report, and compares every summary variable of ``sweep.csv`` wit
     |new - ref| <= max(RTOL * |ref|, 2 * sem_ref)
 
 (RTOL = 1 %; sem_ref the block-averaged standard error stored with it); the standard
-errors themselves within 10 %, the averaging windows within 1 %, the step counts within
-2 %, the area drift within 1e-4 absolute; only the wall time (machine-dependent) is not
-compared.  Measured spread
-of the quick summary under perturbations that should not matter: numba threads 1 vs 2 and
-ppe_rtol 1e-6 vs 1e-7 change eps_M_mean, F_* and dp_mean by < 0.05 %.
+errors themselves within a factor SEM_FACTOR = 3 of the reference's, the averaging windows
+within 1 %, the step counts within 2 %, the area drift within 1e-4 absolute; only the wall
+time (machine-dependent) is not compared.  Measured spread of the quick summary under
+perturbations that should not matter (2026-12-16, Hct 0.30, `hctsweep run periodic
+--config config/quick.yaml --hct 0.3`): numba threads 1 vs 2 identical; ppe_rtol 1e-6 vs
+1e-7 moves dp_mean by 0.7-1.4 % and eps_M_mean by 0.2-0.5 %, and their standard errors by
+up to x2.2 (a standard error from a few blocks of a short window is itself uncertain by
+tens of per cent), hence the factor 3 for the errors and 2 sem_ref for the values.
 
 Regenerate the reference after an intended change (and say why in the commit):
 
@@ -33,9 +36,11 @@ from test_workflow import snakemake
 REFERENCE = "quick_sweep_reference.csv"
 RTOL = 0.01
 COMPARED = ("eps_M_mean", "F_pressure", "F_viscous", "F_total", "dp_mean", "dp_ratio", "pries")
+SEM_FACTOR = 3.0
+SEMS = tuple(v + "_sem" for v in COMPARED if v != "pries")
 #: the other summary variables: name -> (relative tolerance, absolute tolerance)
-OTHERS = {**{v + "_sem": (0.10, 0.0) for v in COMPARED if v != "pries"}, "window_start": (0.01, 0.0),
-          "window_end": (0.01, 0.0), "steps": (0.02, 0.0), "max_area_drift": (0.0, 1e-4), "n_rbc": (0.0, 0.0)}
+OTHERS = {"window_start": (0.01, 0.0), "window_end": (0.01, 0.0), "steps": (0.02, 0.0), "max_area_drift": (0.0, 1e-4),
+          "n_rbc": (0.0, 0.0)}
 FIGURES = ("fig07_eps_vs_hct", "fig09_force_vs_hct", "fig12_dp_vs_hct", "fig06_eps_time", "fig11_dp_time",
            "fig10_profiles", "fig04_05_rbc_shapes", "fig08_force_vectors", "shape_relaxation", "plasma_verification")
 
@@ -95,7 +100,11 @@ def test_summary_matches_the_reference(quick, root):
         for h, x, y in zip(ref.hct, a, b):
             if not abs(x - y) <= max(rtol * abs(y), atol):
                 bad.append(f"{var} at Hct {h}: {x:.6g} vs reference {y:.6g}")
-    assert set(new.columns) - set(COMPARED) - {v + "_sem" for v in COMPARED} - set(OTHERS) == {"hct", "wall_time"}
+    for var in SEMS:
+        for h, x, y in zip(ref.hct, new[var].values.astype(float), ref[var].values.astype(float)):
+            if not y / SEM_FACTOR <= x <= y * SEM_FACTOR:
+                bad.append(f"{var} at Hct {h}: {x:.6g} vs reference {y:.6g} (beyond a factor {SEM_FACTOR:g})")
+    assert set(new.columns) - set(COMPARED) - set(SEMS) - set(OTHERS) == {"hct", "wall_time"}
     assert not bad, "summary moved:\n" + "\n".join(bad)
 
 

@@ -169,6 +169,8 @@ class Numerics:
                           choices=("incremental", "full"))
     shift: float = param(0.1, "1", "particle shifting of the interior plasma and inner fluid: dr = -shift * C * d0^2 grad n / n0 per step, C = max|u| dt / d0, at most 0.2 d0 (0: off; keeps particles from pairing in shear)", ge=0.0, le=2.0)
     ppe_rtol: float = param(1.0e-6, "1", "relative residual tolerance of the pressure solve (of the increment: 1e-6 and 1e-8 give the same Δp to 4 digits)", gt=0.0, lt=1.0)
+    amg_kind: str = param("rs", "", "ppe_solver = amg: hierarchy of pyamg: rs (Ruge-Stueben, forward/backward Gauss-Seidel, coarsest level <= 100 unknowns; the default, 8.5 ms per solve at d0 = 0.25 um), rs-symmetric (pyamg's defaults: symmetric Gauss-Seidel, coarsest <= 10; 12.8 ms) or sa (smoothed aggregation)",
+                          choices=("rs", "rs-symmetric", "sa"))
     amg_reuse: int = param(10, "1", "steps an AMG hierarchy is reused before it is rebuilt", ge=1)
     viscosity: str = param("implicit", "", "viscous term: explicit (paper) or implicit (SPD solve)", choices=("explicit", "implicit"))
     visc_rtol: float = param(1.0e-8, "1", "relative residual tolerance of the implicit viscous solve", gt=0.0, lt=1.0)

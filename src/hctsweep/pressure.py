@@ -40,7 +40,9 @@ connected group, as in a channel.)
 Solvers (``PressureSolver``, method by name through :data:`PPE_SOLVERS`):
 
 - ``amg``: pyamg algebraic multigrid as the preconditioner of scipy's CG: Ruge-Stueben
-  (``amg_kind="rs"``, the default: measured faster) or smoothed aggregation (``"sa"``).
+  (``amg_kind="rs"``, the default: forward/backward Gauss-Seidel and a 100-unknown coarsest
+  level, see ``_amg_builder``; ``"rs-symmetric"``: pyamg's defaults) or smoothed
+  aggregation (``"sa"``).
   The hierarchy is rebuilt every ``amg_reuse`` calls, and whenever the matrix size
   changes; in between, the hierarchy of an earlier matrix preconditions CG on the current
   one (still SPD, so CG converges; the benchmark measures what the reuse costs).
@@ -96,7 +98,7 @@ PPE_SOURCES = ("density", "mixed")
 #: Jacobi-CG (~51 ms) and a fresh LU per step (~68 ms).
 DEFAULT_METHOD = "amg"
 DEFAULT_AMG_KIND = "rs"
-AMG_KINDS = ("rs", "sa")
+AMG_KINDS = ("rs", "rs-symmetric", "sa")
 
 
 class SingularPPEError(SimulationError, ValueError):
@@ -113,12 +115,16 @@ def laplacian_coefficient(n0: float, lam: float, dim: int = 2) -> float:
     return 2.0 * dim / (n0 * lam)
 
 
-def csr_from_roles(nl, role: np.ndarray, s: np.ndarray, re: float, scale: float, shift: float):
-    """``A = shift*I - scale*L_s`` on the role-1 particles, as a CSR matrix (two-pass numba build).
+def csr_from_roles(nl, role: np.ndarray, s: np.ndarray, re: float, scale: float, shift: float,
+                   diag_add=None, sort: bool = True):
+    """``A = shift*I - scale*L_s + diag(diag_add)`` on the role-1 particles, as a CSR matrix
+    (two-pass numba build).
 
     ``L_s`` is the MPS Laplacian sum with harmonic-mean pair coefficients of ``s`` (see
-    :mod:`hctsweep.kernels.assembly`).  Returns ``(A, rows, n_empty)`` with ``rows`` the
-    particle index of each row and ``n_empty`` the rows with a zero off-shift diagonal.
+    :mod:`hctsweep.kernels.assembly`); ``diag_add`` (optional) is per particle.  Returns
+    ``(A, rows, n_empty)`` with ``rows`` the particle index of each row and ``n_empty`` the
+    rows with a zero off-shift diagonal.  ``sort=False`` leaves the columns of a row
+    unsorted (the diagonal first; for solvers that do not need sorted rows).
     """
     role = np.ascontiguousarray(role, dtype=np.int8)
     rows = np.flatnonzero(role == 1).astype(np.int64)
@@ -132,12 +138,13 @@ def csr_from_roles(nl, role: np.ndarray, s: np.ndarray, re: float, scale: float,
     nnz = int(indptr[-1])
     indices = np.empty(nnz, dtype=np.int32)
     data = np.empty(nnz, dtype=np.float64)
+    add = np.empty(0) if diag_add is None else np.ascontiguousarray(diag_add, dtype=np.float64)
     n_empty = _k.laplacian_fill(nl.ptr, nl.idx, nl.r, role, rows, row_of,
-                                np.ascontiguousarray(s, dtype=np.float64), re, scale, shift,
+                                np.ascontiguousarray(s, dtype=np.float64), re, scale, shift, add, bool(sort),
                                 indptr, indices, data)
     A = sp.csr_matrix((data, indices, indptr), shape=(m, m))
-    A.has_sorted_indices = True
-    A.has_canonical_format = True
+    A.has_sorted_indices = bool(sort)
+    A.has_canonical_format = bool(sort)
     return A, rows, int(n_empty)
 
 
@@ -278,10 +285,20 @@ def _amg_builder(kind: str):
         # a larger coarsest level (solved by pinv) saved ~3 iterations over pyamg's default
         return lambda A: pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=500)
     if kind == "rs":
-        # pyamg's defaults (classical strength 0.25, RS splitting, coarsest 10 unknowns) were
-        # the fastest of the variants tried (max_coarse 500, theta 0.5, CLJP)
+        # one forward Gauss-Seidel sweep before and one backward sweep after the coarse
+        # correction (a symmetric V-cycle, half of pyamg's smoothing work) and a coarsest
+        # level of up to 100 unknowns (pinv; 4 levels instead of 7): measured on 10 pressure
+        # systems of the plasma channel at d0 = 0.25 um (13 679 unknowns, hierarchy reused,
+        # rtol 1e-6): 6.0 iterations, 8.5 ms per solve against 5.9 and 12.8 ms with
+        # pyamg's defaults (rs-symmetric); max_coarse 300: 8.8 ms, 1000: 37 ms
+        return lambda A: pyamg.ruge_stuben_solver(
+            A, presmoother=("gauss_seidel", {"sweep": "forward"}),
+            postsmoother=("gauss_seidel", {"sweep": "backward"}), max_coarse=100)
+    if kind == "rs-symmetric":
+        # pyamg's defaults (classical strength 0.25, RS splitting, symmetric Gauss-Seidel,
+        # coarsest 10 unknowns); faster than theta 0.5, CLJP or max_coarse 500 with them
         return lambda A: pyamg.ruge_stuben_solver(A)
-    raise ValueError(f"amg_kind {kind!r} is not one of sa, rs")
+    raise ValueError(f"amg_kind {kind!r} is not one of {', '.join(AMG_KINDS)}")
 
 
 class _AMGCG(_Backend):

@@ -72,7 +72,6 @@ from collections import defaultdict
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
 from . import mps, neighbors
 from .boundaries import OpenBoundaries
@@ -176,7 +175,7 @@ class Simulation:
         self.nu_inner = nu_p * cfg.fluid.inner_viscosity_ratio
         num = cfg.numerics
         # the solver rebuilds its hierarchy when we say so (at topology steps)
-        self.ppe = PressureSolver(num.ppe_solver, num.ppe_rtol, amg_reuse=10**9)
+        self.ppe = PressureSolver(num.ppe_solver, num.ppe_rtol, amg_reuse=10**9, amg_kind=num.amg_kind)
         self.visc = ViscousSolver(num.visc_rtol)
         self.bounds = (OpenBoundaries.for_geometry(geo, cfg.fluid.inlet_velocity, state, cfg.fluid.inlet_profile)
                        if drive == "open" else None)
@@ -496,12 +495,11 @@ class Simulation:
         if cfg.numerics.viscosity == "implicit":
             # backward Euler with the body force on the right-hand side:
             # (I - dt nu L) u* = u + dt g, whose steady state is -nu L u = g exactly
+            # the wall-distance term goes straight onto the diagonal (no second sparse matrix)
             A, unk = assemble_viscous(nl, s.kind, self.re_l, self.n0_l, self.lam_l, nu, dt, wall_kinds=WALL_KINDS,
-                                      prescribed=prescribed)
+                                      prescribed=prescribed, diag_add=dt * self.coef_l * nu * self._wall_extra(nl))
             bu, bv = viscous_boundary_rhs(nl, s.kind, s.u, s.v, self.re_l, self.n0_l, self.lam_l, nu, dt,
                                           wall_kinds=WALL_KINDS, prescribed=prescribed)
-            extra = self._wall_extra(nl)
-            A = A + sp.diags(dt * self.coef_l * nu[unk] * extra[unk], format="csr")
             ru = s.u[unk] + bu + dt * (g - gpx[unk])
             rv = s.v[unk] + bv - dt * gpy[unk]
             if mem is not None:  # --- membrane: F(r^n)/m on the right-hand side ...

@@ -89,8 +89,10 @@ def _nu_array(nu, n):
     return np.ascontiguousarray(nu)
 
 
-def assemble_viscous(nl, kind, re, n0, lam, nu, dt, wall_kinds=WALL_KINDS, prescribed=None):
-    """Backward-Euler viscous matrix ``A = I - dt nu lap`` on the fluid particles.
+def assemble_viscous(nl, kind, re, n0, lam, nu, dt, wall_kinds=WALL_KINDS, prescribed=None, diag_add=None):
+    """Backward-Euler viscous matrix ``A = I - dt nu lap (+ diag(diag_add))`` on the fluid
+    particles (``diag_add`` per particle, optional; e.g. the wall-distance term of the
+    solver).  Row columns are not sorted (the diagonal comes first).
 
     Returns ``(A, unknowns)``: ``A`` CSR (dimensionless, SPD), ``unknowns`` the particle
     index of each row (int64, increasing).  ``nu`` (m^2 s^-1) is per particle (a scalar is
@@ -101,7 +103,7 @@ def assemble_viscous(nl, kind, re, n0, lam, nu, dt, wall_kinds=WALL_KINDS, presc
     role = _roles(kind, wall_kinds, prescribed)
     nu = _nu_array(nu, role.shape[0])
     coef = laplacian_coefficient(n0, lam)
-    A, unknowns, _ = csr_from_roles(nl, role, nu, re, dt * coef, 1.0)
+    A, unknowns, _ = csr_from_roles(nl, role, nu, re, dt * coef, 1.0, diag_add=diag_add, sort=False)
     return A, unknowns
 
 

@@ -402,6 +402,16 @@ properties:
         default: 1.0e-06
         description: 'relative residual tolerance of the pressure solve (of the increment: 1e-6 and 1e-8
           give the same Δp to 4 digits) [1]'
+      amg_kind:
+        type: string
+        enum:
+        - rs
+        - rs-symmetric
+        - sa
+        default: rs
+        description: 'ppe_solver = amg: hierarchy of pyamg: rs (Ruge-Stueben, forward/backward Gauss-Seidel,
+          coarsest level <= 100 unknowns; the default, 8.5 ms per solve at d0 = 0.25 um), rs-symmetric
+          (pyamg''s defaults: symmetric Gauss-Seidel, coarsest <= 10; 12.8 ms) or sa (smoothed aggregation)'
       amg_reuse:
         type: integer
         minimum: 1

@@ -40,16 +40,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._jit import njit
+from numba import prange
+
+from ._jit import njit, njit_parallel
 
 
-@njit
+@njit_parallel
 def laplacian_row_counts(ptr, idx, r, role, rows, re, counts):
     """Pass 1: ``counts[k]`` = entries of row k (1 diagonal + unknown neighbours in range).
 
     ``rows[k]`` is the particle index of unknown k (role 1).
     """
-    for k in range(rows.shape[0]):
+    for k in prange(rows.shape[0]):
         i = rows[k]
         c = 1
         for a in range(ptr[i], ptr[i + 1]):
@@ -58,17 +60,20 @@ def laplacian_row_counts(ptr, idx, r, role, rows, re, counts):
         counts[k] = c
 
 
-@njit
-def laplacian_fill(ptr, idx, r, role, rows, row_of, s, re, scale, shift, indptr, indices, data):
-    """Pass 2: fill the CSR arrays of ``A = shift*I - scale*L`` (see the module docstring).
+@njit_parallel
+def laplacian_fill(ptr, idx, r, role, rows, row_of, s, re, scale, shift, diag_add, sort, indptr, indices, data):
+    """Pass 2: fill the CSR arrays of ``A = shift*I - scale*L + diag(diag_add)`` (see the
+    module docstring).
 
     ``row_of[j]`` is the row of particle j (-1 unless role 1); ``indptr`` comes from the
-    counts of :func:`laplacian_row_counts`.  Rows come out with sorted column indices.
+    counts of :func:`laplacian_row_counts`; ``diag_add`` is per particle (length 0: none).
+    With ``sort`` the rows come out with sorted column indices, otherwise the diagonal is
+    the first entry of each row and the rest in neighbour-list order.
     Returns the number of rows whose diagonal is zero (no neighbour in range, or only
     excluded ones): such a matrix is singular.
     """
     n_empty = 0
-    for k in range(rows.shape[0]):
+    for k in prange(rows.shape[0]):  # rows are independent (each writes its own CSR slice)
         i = rows[k]
         si = s[i]
         start = indptr[k]
@@ -96,17 +101,20 @@ def laplacian_fill(ptr, idx, r, role, rows, row_of, s, re, scale, shift, indptr,
             n_empty += 1
         indices[start] = k
         data[start] = shift + diag
-        # insertion sort of the row by column (rows are short: ~12-45 entries)
-        for p in range(start + 1, pos):
-            col = indices[p]
-            val = data[p]
-            q = p - 1
-            while q >= start and indices[q] > col:
-                indices[q + 1] = indices[q]
-                data[q + 1] = data[q]
-                q -= 1
-            indices[q + 1] = col
-            data[q + 1] = val
+        if diag_add.shape[0] > 0:
+            data[start] += diag_add[i]
+        if sort:
+            # insertion sort of the row by column (rows are short: ~12-45 entries)
+            for p in range(start + 1, pos):
+                col = indices[p]
+                val = data[p]
+                q = p - 1
+                while q >= start and indices[q] > col:
+                    indices[q + 1] = indices[q]
+                    data[q + 1] = data[q]
+                    q -= 1
+                indices[q + 1] = col
+                data[q + 1] = val
     return n_empty
 
 
@@ -286,12 +294,15 @@ def pcg_jacobi(indptr, indices, data, b, x, rtol, maxiter, out):
     return 0 if (conv and res <= rtol * (1.0 + 1e-9)) else 1
 
 
-@njit
+@njit_parallel
 def pcg_jacobi2(indptr, indices, data, bu, bv, xu, xv, rtol, maxiter, out):
     """:func:`pcg_jacobi` for two right-hand sides (velocity components) in one pass.
 
     Each matrix row is read once per iteration for both components; a component that has
-    converged is frozen while the other goes on.  ``out`` = (iterations u, iterations v,
+    converged is frozen while the other goes on.  The row loops run on numba's threads
+    (``prange``; measured on a viscous system of the plasma channel at d0 = 0.25 um, 12 960
+    rows, 16 iterations: 6.4 ms serial, 4.3 ms on 2 threads, 6.6 ms on 1; the reductions'
+    summation order depends on the thread count).  ``out`` = (iterations u, iterations v,
     true residual u, true residual v).  Returns the number of components that missed the
     tolerance.
     """
@@ -332,7 +343,7 @@ def pcg_jacobi2(indptr, indices, data, bu, bv, xu, xv, rtol, maxiter, out):
         it += 1
         pqu = 0.0
         pqv = 0.0
-        for i in range(n):
+        for i in prange(n):
             au = 0.0
             av = 0.0
             for a in range(indptr[i], indptr[i + 1]):
@@ -352,7 +363,7 @@ def pcg_jacobi2(indptr, indices, data, bu, bv, xu, xv, rtol, maxiter, out):
                 alpha = rzu / pqu
                 rru = 0.0
                 rz_new = 0.0
-                for i in range(n):
+                for i in prange(n):
                     xu[i] += alpha * pu[i]
                     r1 = ru[i] - alpha * qu[i]
                     ru[i] = r1
@@ -379,7 +390,7 @@ def pcg_jacobi2(indptr, indices, data, bu, bv, xu, xv, rtol, maxiter, out):
                 alpha = rzv / pqv
                 rrv = 0.0
                 rz_new = 0.0
-                for i in range(n):
+                for i in prange(n):
                     xv[i] += alpha * pv[i]
                     r2 = rv[i] - alpha * qv[i]
                     rv[i] = r2
