@@ -33,13 +33,21 @@ more than the targets; ``--reference-dt`` reruns it at another dt to show that s
     OPENBLAS_NUM_THREADS=1 NUMBA_NUM_THREADS=1 python benchmarks/compare_integrators.py
         [--resolution coarse|paper] [--window 0.05] [--dt 2.5e-6] [--hct 0.245 0.49]
         [--relaxation-time 12.5e-6] [--reference-dt DT] [--drive flow_rate|body_force]
-        [--stability] [--solver-stats] [--set KEY=VALUE ...]
+        [--stability] [--solver-stats] [--set KEY=VALUE ...] [--reference-set KEY=VALUE ...]
 
 Measured 2026-12-16 with the `min` gradient that periodic scenes now use (coarse, Hct
-0.49): the explicit reference is not usable -- flow-rate drive: dp_mean 677 Pa (g from the
-velocity deficit / dt is noise at 1.25e-8 s); ``--drive body_force`` (g fixed at the
-plasma's value, the flux compared instead of dp): its RBC velocity averages -0.034 m/s over
-the last tenth against +0.0059 m/s implicit.  See README "The numerical method (RBCs)".
+0.49): in the default (incremental) pressure form the explicit reference is not usable --
+flow-rate drive: dp_mean 677 Pa (g from the velocity deficit / dt is noise at 1.25e-8 s),
+or the CFL guard at step 5 854 with the renormalised divergence.  In Koshizuka-Oka's
+non-incremental form it runs: ``--reference-set numerics.pressure=full`` compares the
+production integrator (defaults) with the paper's scheme; ``--reference-dt 6.25e-9``
+(the reference's eps moves 27 % from 1.25e-8 to 6.25e-9 s and 1.2 % from there to
+3.125e-9 s; u_RBC 0.5 % and 0.4 %; dp -1.8 % and +6 %, dp being g from the velocity
+deficit).  Production vs reference, means over the last tenth, coarse, 0.05 T0 from rest:
+Hct 0.245: eps -6.1 %, u_RBC -0.43 %, dp +23 %; Hct 0.49: eps +7.4 %, u_RBC +0.92 %, dp
++9.8 %; with ``--set numerics.divergence=corrected`` (both): -2.7 %, -0.52 %, +25 % and
+-17 %, +0.07 %, +5.5 %.  So u_RBC meets its 1 % target, eps is near its 5 %, dp is not.
+See README "The numerical method (RBCs)".
 
 ``--stability`` measures the explicit limits instead (bisection on dt: stable = no guard
 tripped in the first ``--probe`` seconds of the same flow): springs explicit with
@@ -73,14 +81,17 @@ RESOLUTIONS = {
 }
 
 
-#: --set overrides, applied to every run of both integrators
+#: --set overrides, applied to every run of both integrators; --reference-set: the explicit only
 EXTRA: list[str] = []
+EXTRA_REFERENCE: list[str] = []
 
 
 def config(resolution, integrator, extra=(), dt=None, tau=None):
     visc = "implicit" if integrator == "implicit" else "explicit"
     ov = RESOLUTIONS[resolution] + [f"numerics.integrator={integrator}", f"numerics.viscosity={visc}",
                                     "numerics.ppe_solver=cg"] + list(extra) + EXTRA
+    if integrator == "explicit":
+        ov += EXTRA_REFERENCE
     if dt is not None and tau is not None:
         ov.append(f"mps.relaxation={min(dt / tau, 1.0):.6g}")
     return load_config(overrides=ov)
@@ -250,8 +261,12 @@ def main(argv=None):
     ap.add_argument("--solver-stats", action="store_true")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="config override for both integrators, e.g. numerics.pressure=full (repeatable)")
+    ap.add_argument("--reference-set", action="append", default=[], metavar="KEY=VALUE",
+                    help="config override for the explicit reference only, e.g. numerics.pressure=full "
+                         "(Koshizuka-Oka's non-incremental form, the paper's scheme; repeatable)")
     args = ap.parse_args(argv)
     EXTRA[:] = args.set
+    EXTRA_REFERENCE[:] = args.reference_set
     DRIVE["name"] = args.drive
     if args.stability:
         stability(args)
