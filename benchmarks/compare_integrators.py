@@ -46,7 +46,8 @@ production integrator (defaults) with the paper's scheme; ``--reference-dt 6.25e
 deficit).  Production vs reference, means over the last tenth, coarse, 0.05 T0 from rest:
 Hct 0.245: eps -6.1 %, u_RBC -0.43 %, dp +23 %; Hct 0.49: eps +7.4 %, u_RBC +0.92 %, dp
 +9.8 %; with ``--set numerics.divergence=corrected`` (both): -2.7 %, -0.52 %, +25 % and
--17 %, +0.07 %, +5.5 %.  So u_RBC meets its 1 % target, eps is near its 5 %, dp is not.
+-17 %, +0.07 %, +5.5 %.  Over ``--window 0.3`` (392 727 reference steps, 16-21 min):
+Hct 0.245: eps -20 %, u_RBC -1.75 %, dp -20 %; Hct 0.49: +5.5 %, +0.64 %, -1.6 %.
 See README "The numerical method (RBCs)".
 
 ``--stability`` measures the explicit limits instead (bisection on dt: stable = no guard
