@@ -33,7 +33,8 @@ more than the targets; ``--reference-dt`` reruns it at another dt to show that s
     OPENBLAS_NUM_THREADS=1 NUMBA_NUM_THREADS=1 python benchmarks/compare_integrators.py
         [--resolution coarse|paper] [--window 0.05] [--dt 2.5e-6] [--hct 0.245 0.49]
         [--relaxation-time 12.5e-6] [--reference-dt DT] [--drive flow_rate|body_force]
-        [--stability] [--solver-stats] [--set KEY=VALUE ...] [--reference-set KEY=VALUE ...]
+        [--stability] [--solver-stats] [--dt-series DT ...] [--set KEY=VALUE ...]
+        [--reference-set KEY=VALUE ...]
 
 Measured 2026-12-16 with the `min` gradient that periodic scenes now use (coarse, Hct
 0.49): in the default (incremental) pressure form the explicit reference is not usable --
@@ -181,6 +182,20 @@ def compare(args):
                   "less wall time")
 
 
+def dt_series(args):
+    """The production (implicit) integrator alone at each dt of ``--dt-series`` (same tau)."""
+    T0 = load_config().T0
+    print(f"production integrator, {args.resolution}, window {args.window} T0 from rest, tau "
+          f"{args.relaxation_time:.3g} s; means over the last tenth")
+    print(f"{'Hct':>5s} {'dt (s)':>9s} {'steps':>6s} {'wall (s)':>8s} {'eps_mean':>9s} {'u_RBC_mean':>10s} {'dp_mean':>8s}")
+    for hct in args.hct:
+        for dt in args.dt_series:
+            r = run(config(args.resolution, "implicit", dt=dt, tau=args.relaxation_time), args.resolution, hct, dt,
+                    args.window * T0)
+            print(f"{hct:5.3g} {dt:9.3g} {r['steps']:6d} {r['wall']:8.1f} {r['eps_mean']:9.5f} {r['u_rbc_mean']:10.6f} "
+                  f"{r['dp_mean']:8.2f}", flush=True)
+
+
 def is_stable(resolution, integrator_mode, dt, probe_time, hct):
     if integrator_mode == "springs":  # explicit springs, implicit viscosity
         cfg = config(resolution, "explicit", ["numerics.viscosity=implicit"])
@@ -262,6 +277,8 @@ def main(argv=None):
     ap.add_argument("--solver-stats", action="store_true")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="config override for both integrators, e.g. numerics.pressure=full (repeatable)")
+    ap.add_argument("--dt-series", type=float, nargs="+", default=None, metavar="DT",
+                    help="run only the production integrator at each of these dt (its dt-convergence)")
     ap.add_argument("--reference-set", action="append", default=[], metavar="KEY=VALUE",
                     help="config override for the explicit reference only, e.g. numerics.pressure=full "
                          "(Koshizuka-Oka's non-incremental form, the paper's scheme; repeatable)")
@@ -273,6 +290,8 @@ def main(argv=None):
         stability(args)
     elif args.solver_stats:
         solver_stats(args)
+    elif args.dt_series:
+        dt_series(args)
     else:
         compare(args)
 
