@@ -48,8 +48,10 @@ deficit).  Production vs reference, means over the last tenth, coarse, 0.05 T0 f
 Hct 0.245: eps -6.1 %, u_RBC -0.43 %, dp +23 %; Hct 0.49: eps +7.4 %, u_RBC +0.92 %, dp
 +9.8 %; with ``--set numerics.divergence=corrected`` (both): -2.7 %, -0.52 %, +25 % and
 -17 %, +0.07 %, +5.5 %.  Over ``--window 0.3`` (392 727 reference steps, 16-21 min):
-Hct 0.245: eps -20 %, u_RBC -1.75 %, dp -20 %; Hct 0.49: +5.5 %, +0.64 %, -1.6 %.
-See README "The numerical method (RBCs)".
+Hct 0.245: eps -20 %, u_RBC -1.75 %, dp -20 %; Hct 0.49: +5.5 %, +0.64 %, -1.6 %; but
+over that window the reference is not dt-converged (Hct 0.245, dt 1.25e-8 / 6.25e-9 /
+3.125e-9 s: eps 0.178 / 0.190 / 0.216, dp 59.6 / 66.3 / 59.4 Pa), nor is the incremental
+production integrator (``--dt-series``).  See README "The numerical method (RBCs)".
 
 ``--stability`` measures the explicit limits instead (bisection on dt: stable = no guard
 tripped in the first ``--probe`` seconds of the same flow): springs explicit with
