@@ -360,8 +360,8 @@ class PressureSolver:
     ``method`` is a key of :data:`PPE_SOLVERS`; ``rtol`` the relative residual
     ``||b - A p|| / ||b||`` to reach; ``amg_reuse`` how many calls an AMG hierarchy serves
     before it is rebuilt (1: rebuild every call).  ``maxiter`` defaults to 1000 for amg and
-    max(1000, 10 n) for cg; ``amg_kind`` is ``"rs"`` (Ruge-Stueben, default) or ``"sa"``
-    (smoothed aggregation).
+    max(1000, 10 n) for cg; ``amg_kind`` is one of :data:`AMG_KINDS`
+    (``"rs"``, the default; see ``_amg_builder``).
 
     ``solve(A, b, x0=None)`` returns ``(x, info)``, info = {"iterations", "residual"
     (true relative residual), "setup_s", "solve_s", "rebuilt", "method"}, and raises

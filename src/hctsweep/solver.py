@@ -474,11 +474,11 @@ class Simulation:
         #    (incremental pressure correction: the PPE then solves for dp = p^{n+1} - p^n,
         #    so that a steady state satisfies nu L u = grad p / rho - g exactly)
         solve_mask = s.kind != DUMMY
+        grad_mask = self._roles(nl, rebuild)[2]  # (also refreshes the role cache at rebuilds)
         if self.full_pressure:  # non-incremental: no pressure in the predictor
-            self._roles(nl, rebuild)
             gpx, gpy = np.zeros(s.n), np.zeros(s.n)
         else:
-            gpx, gpy = self._grad(nl, s.p, self._roles(nl, rebuild)[2])
+            gpx, gpy = self._grad(nl, s.p, grad_mask)
             gpx /= self.rho
             gpy /= self.rho
         nu = self.nu()
