@@ -125,6 +125,13 @@ def test_source_terms():
         assemble_ppe(*args, source="nope")
     with pytest.raises(ValueError, match="div_u"):
         assemble_ppe(*args, source="mixed")
+    # split: the density part on its own, the rest is the divergence part (alpha = 0)
+    _, b_all, unk, b_dens = assemble_ppe(*args, div_u=div_u, alpha=0.3, source="mixed", split=True)
+    _, b_div, _ = assemble_ppe(*args, div_u=div_u, alpha=0.0, source="mixed")
+    np.testing.assert_allclose(b_dens, 0.3 * dens[unk], rtol=1e-14)
+    np.testing.assert_allclose(b_all - b_dens, b_div, rtol=0, atol=1e-12 * np.abs(b_all).max())
+    with pytest.raises(ValueError, match="split"):
+        assemble_ppe(*args, split=True)
 
 
 def test_compression_gives_positive_pressure():
@@ -282,6 +289,14 @@ def test_pin_mean_periodic_channel():
         assert np.linalg.norm(A_sing @ full - b_proj) <= 1e-9 * np.linalg.norm(b_proj)
     with pytest.raises(ValueError, match="pin_mean"):
         assemble_ppe(nl, kind, kind == 0, re, n0, lam, RHO, DT, n_star, pin_mean=True)
+    # split with pin_mean: both parts projected, their sum the projected mixed right-hand side
+    div_u = np.random.default_rng(5).standard_normal(x.shape[0]) * 1e3
+    _, b_mix, _ = assemble_ppe(*args, div_u=div_u, alpha=0.4, source="mixed", pin_mean=True)
+    _, b_all, _, b_dens = assemble_ppe(*args, div_u=div_u, alpha=0.4, source="mixed", pin_mean=True, split=True)
+    _, b_div, _ = assemble_ppe(*args, div_u=div_u, alpha=0.0, source="mixed", pin_mean=True)
+    np.testing.assert_allclose(b_all, b_mix, rtol=0, atol=1e-14 * np.abs(b_mix).max())
+    np.testing.assert_allclose(b_dens + b_div, b_mix, rtol=0, atol=1e-12 * np.abs(b_mix).max())
+    assert np.abs(b_dens).max() > 1e-3 * np.abs(b_mix).max()
 
 
 def test_laplacian_coefficient():

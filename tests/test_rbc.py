@@ -258,6 +258,32 @@ def test_area_is_conserved_over_a_short_run():
     assert m["u"][0] == pytest.approx(cfg.fluid.inlet_velocity, rel=0.3)
 
 
+
+@pytest.mark.parametrize("form", ["incremental", "full"])
+@pytest.mark.parametrize("mode", ["velocity", "position"])
+def test_density_correction_by_position_stays_out_of_pressure_and_velocity(mode, form):
+    # one step from the same state with the density term of the mixed source on and off:
+    # density_correction = position must give the same velocities and pressure (the term
+    # only moves particles, and it must move them); velocity mode changes the velocities
+    states = []
+    for alpha in (0.2, 0.0):
+        cfg = coarse(f"numerics.density_correction={mode}", f"numerics.pressure={form}",
+                     f"mps.relaxation={alpha}")
+        st, geo, _ = periodic_rbc_channel(cfg, 0.245)
+        sim = Simulation(cfg, st, geo, drive="flow_rate")
+        sim.step(2.5e-6)
+        states.append(sim.state)
+    a, b = states
+    fl = a.fluid
+    du = np.abs(a.u - b.u)[fl].max()
+    dx = np.abs(a.x - b.x)[fl].max()
+    if mode == "position":
+        assert du < 1e-9 * np.abs(a.u[fl]).max()
+        np.testing.assert_allclose(a.p[fl], b.p[fl], rtol=0, atol=1e-9 * np.abs(b.p[fl]).max())
+        assert dx > 1e-3 * geo.d0  # the term moved the particles (measured 0.016 d0)
+    else:
+        assert du > 1e-2 * np.abs(a.u[fl]).max()  # (measured: 23 % of max |u| at alpha 0.2)
+
 @pytest.mark.parametrize("form", ["incremental", "full"])
 def test_full_pressure_form_solves_for_the_pressure_itself(form):
     # numerics.pressure = full: the step does not depend on the pressure it starts from

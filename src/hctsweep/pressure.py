@@ -149,8 +149,13 @@ def csr_from_roles(nl, role: np.ndarray, s: np.ndarray, re: float, scale: float,
 
 
 def assemble_ppe(nl, kind, dirichlet, re, n0, lam, rho, dt, n_star, div_u=None, alpha=0.0,
-                 source="density", pin_mean=False, p_dirichlet=None):
+                 source="density", pin_mean=False, p_dirichlet=None, split=False):
     """Assemble the PPE ``A p = b`` (module docstring).  Returns ``(A, b, unknowns)``.
+
+    ``split=True`` (``source="mixed"`` only) returns ``(A, b, unknowns, b_density)`` with
+    ``b_density`` the part of ``b`` that comes from the density-error term (after the same
+    projection), so that ``b - b_density`` is the divergence part: the caller can solve the
+    two parts separately with one matrix (``numerics.density_correction = position``).
 
     Parameters
     ----------
@@ -169,6 +174,8 @@ def assemble_ppe(nl, kind, dirichlet, re, n0, lam, rho, dt, n_star, div_u=None, 
     """
     if source not in PPE_SOURCES:
         raise ValueError(f"source {source!r} is not one of {', '.join(PPE_SOURCES)}")
+    if split and source != "mixed":
+        raise ValueError("split=True separates the density term of the mixed source; source is " + repr(source))
     kind = np.asarray(kind)
     n = kind.shape[0]
     dirichlet = np.asarray(dirichlet, dtype=bool)
@@ -197,6 +204,9 @@ def assemble_ppe(nl, kind, dirichlet, re, n0, lam, rho, dt, n_star, div_u=None, 
             raise ValueError("no pressure unknowns")
         b_all = -rhs[cand]
         b_all -= b_all.mean()  # projection onto the range of the singular operator
+        if split:
+            bd_all = alpha * dens[cand]
+            bd_all -= bd_all.mean()
         pinned = int(cand[0])
         role[pinned] = 2
     coef = laplacian_coefficient(n0, lam)
@@ -208,13 +218,17 @@ def assemble_ppe(nl, kind, dirichlet, re, n0, lam, rho, dt, n_star, div_u=None, 
                                "the PPE is singular")
     if pin_mean:
         b = b_all[1:].copy()
+        b_density = bd_all[1:].copy() if split else None
     else:
         b = -rhs[unknowns]
+        b_density = alpha * dens[unknowns] if split else None
     if p_dirichlet is not None and not pin_mean and np.any(role == 2):
         vals = np.where(role == 2, np.asarray(p_dirichlet, dtype=np.float64), 0.0)
         bd = np.empty(unknowns.shape[0])
         _k.fixed_neighbour_sum(nl.ptr, nl.idx, nl.r, role, unknowns, ones, re, coef, vals, bd)
-        b += bd
+        b += bd  # (a boundary term: it stays with the divergence part when split)
+    if split:
+        return A, b, unknowns, b_density
     return A, b, unknowns
 
 

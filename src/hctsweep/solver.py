@@ -15,7 +15,10 @@ here), readable as a recipe in :meth:`Simulation.step`:
    or mixed; the inflow buffer is an unknown, without density source), Dirichlet p = 0
    in the outflow buffer; solved by the named PPE solver with warm start and hierarchy
    reuse;
-6. correction u^{n+1} = u* - dt/rho grad dp, r^{n+1} = r* + dt (u^{n+1} - u*); the pressure
+6. correction u^{n+1} = u* - dt/rho grad dp, r^{n+1} = r* + dt (u^{n+1} - u*) (with
+   ``numerics.density_correction = position`` the density-error term of the mixed source
+   is solved for separately, q, and only moves the particles, r^{n+1} += -dt²/rho grad q:
+   p and u do not take it; see ``Simulation.step``); the pressure
    carried to r^{n+1} (channel-scale gradient, open channel only; the inflow buffer takes
    the linear continuation of the interior pressure; see ``Simulation._transport_pressure``);
    particle shifting of the interior plasma and inner fluid away from membranes
@@ -189,6 +192,9 @@ class Simulation:
         self.shift_coefficient = float(num.shift)
         #: numerics.pressure = full: the PPE solves for p^{n+1} instead of the increment
         self.full_pressure = num.pressure == "full"
+        #: numerics.density_correction = position: the density term of the mixed source is
+        #: solved on its own and moves particles only (not part of p or of the velocity)
+        self.density_by_position = num.density_correction == "position"
         #: the gradient in use (numerics.gradient; auto: corrected in the open channel, min when periodic)
         has_rbc = state.rings is not None and state.rings.n_rings > 0
         self.gradient = resolve_gradient(num.gradient, drive == "open", has_rbc)
@@ -572,10 +578,11 @@ class Simulation:
             # (n* < n0 there by construction), and its particles are not moved by the correction
             n_star = n_star.copy()
             n_star[fluid & (s.zone == INFLOW)] = self.n0_n
+        split = self.density_by_position and div is not None and cfg.mps.relaxation > 0.0
         try:
-            A, b, unk = assemble_ppe(nl2, kind_ppe, dirichlet, self.re_p, self.n0_p, self.lam_p, self.rho, dt,
-                                     n_star, div_u=div, alpha=cfg.mps.relaxation, source=cfg.numerics.ppe_source,
-                                     pin_mean=periodic)
+            sys_ = assemble_ppe(nl2, kind_ppe, dirichlet, self.re_p, self.n0_p, self.lam_p, self.rho, dt,
+                                n_star, div_u=div, alpha=cfg.mps.relaxation, source=cfg.numerics.ppe_source,
+                                pin_mean=periodic, split=split)
         except SingularPPEError as exc:
             raise SimulationError(f"step {s.step}, t = {s.t:.6g} s: {exc}") from None
         t6 = time.perf_counter()
@@ -584,8 +591,20 @@ class Simulation:
             self.ppe.reset()
             self._since_rebuild = 0
             self._force_rebuild = False
+        A, b, unk = sys_[:3]
+        if split:  # numerics.density_correction = position: the density part on its own
+            b_dens = sys_[3]
+            b = b - b_dens
         # (full pressure: the previous pressure is the warm start of the solve)
         dp, info = self.ppe.solve(A, b, x0=s.p[unk] if self.full_pressure else None)
+        dens_a = None
+        if split:
+            q, info_q = self.ppe.solve(A, b_dens, x0=None)
+            info = dict(info, iterations=info["iterations"] + info_q["iterations"])
+            dens_a = np.zeros(s.n)
+            dens_a[unk] = q
+            if periodic:
+                dens_a[solve_mask] -= dens_a[fluid].mean()
         self._since_rebuild += 1
         t7 = time.perf_counter()
         T["ppe_solve"] += t7 - t6
@@ -613,6 +632,16 @@ class Simulation:
         vn[mobile] += cv[mobile]
         xs[mobile] += dt * (un[mobile] - us[mobile])
         ys[mobile] += dt * (vn[mobile] - vs[mobile])
+        if dens_a is not None:
+            # the density-error part moves the particles (r += -dt²/rho grad q) and stays out
+            # of the velocity and the pressure
+            dens_a[dirichlet | inactive] = 0.0
+            qx, qy = self._grad(nl2, dens_a, solve_mask)
+            cu, cv = -dt / self.rho * qx, -dt / self.rho * qy
+            if mem is not None and mem.implicit and cfg.numerics.membrane_correction == "filtered":
+                mem.filter_correction(cu, cv)
+            xs[mobile] += dt * cu[mobile]
+            ys[mobile] += dt * cv[mobile]
         self._transport_pressure(xs)
         if self.shift_coefficient > 0:
             shifted = mobile & (s.kind <= INNER)

@@ -387,6 +387,17 @@ properties:
           where incremental is not, and the only form in which the explicit reference runs, but with implicit
           springs the RBC area is then held by the area term instead of an inner pressure jump: see README,
           Numerics)'
+      density_correction:
+        type: string
+        enum:
+        - velocity
+        - position
+        default: velocity
+        description: 'where the density-error term of the mixed PPE source acts: velocity (one solve;
+          that part is in the pressure p and corrects the velocities, the usual form; the default) or
+          position (a second solve with the same matrix and AMG hierarchy: that part moves the particles,
+          r += -dt^2/rho grad q, and is kept out of p and of the velocities, so that p does not carry
+          a part that grows as 1/dt; ~1/3 more per step)'
       shift:
         type: number
         minimum: 0.0
