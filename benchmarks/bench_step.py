@@ -62,6 +62,8 @@ def main() -> None:
     ap.add_argument("--warm", type=int, default=15)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--no-compile", action="store_true", help="skip the numba compile-time measurement")
+    ap.add_argument("--only", nargs="+", default=None, metavar="TEXT",
+                    help="run only the variants whose name contains one of these strings")
     args = ap.parse_args()
     set_threads(args.threads)
     if not args.no_compile:
@@ -75,15 +77,23 @@ def main() -> None:
         ("cg (Jacobi)", ["numerics.ppe_solver=cg"]),
         ("direct (SuperLU)", ["numerics.ppe_solver=direct"]),
         ("amg, visc_rtol 1e-6", ["numerics.ppe_solver=amg", "numerics.visc_rtol=1e-6"]),
+        # numerics.density_correction: auto is velocity in the plasma scenes, position with RBCs
+        ("amg, density by position", ["numerics.ppe_solver=amg", "numerics.density_correction=position"]),
+        ("amg, density by position, rtol 1e-3", ["numerics.ppe_solver=amg", "numerics.density_correction=position",
+                                                 "numerics.density_rtol=1e-3"]),
     ]
-    head = f"{'variant':28s} " + " ".join(f"{p:>11s}" for p in PHASES) + \
+    if args.only:
+        variants = [v for v in variants if any(t in v[0] for t in args.only)]
+        if not variants:
+            ap.error("--only matches no variant")
+    head = f"{'variant':36s} " + " ".join(f"{p:>11s}" for p in PHASES) + \
         f" {'total':>8s} {'ppe it':>7s} {'visc it':>7s} {'fluid-particle-steps/s':>23s}"
     print(f"scene {args.scene}, d0 = 0.25 um, {args.steps} steps after {args.warm} warm-up steps, "
           f"{args.threads} numba thread(s); ms per step:")
     print(head)
     for name, ov in variants:
         r = bench(args.scene, ov, args.steps, args.warm)
-        print(f"{name:28s} " + " ".join(f"{r[p]:11.2f}" for p in PHASES) +
+        print(f"{name:36s} " + " ".join(f"{r[p]:11.2f}" for p in PHASES) +
               f" {r['total']:8.1f} {r['ppe_it']:7.1f} {r['visc_it']:7.1f} {r['fps']:23.3g}", flush=True)
     print(f"({r['n_fluid']} fluid particles)")
 

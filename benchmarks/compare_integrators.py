@@ -51,7 +51,13 @@ Hct 0.245: eps -6.1 %, u_RBC -0.43 %, dp +23 %; Hct 0.49: eps +7.4 %, u_RBC +0.9
 Hct 0.245: eps -20 %, u_RBC -1.75 %, dp -20 %; Hct 0.49: +5.5 %, +0.64 %, -1.6 %; but
 over that window the reference is not dt-converged (Hct 0.245, dt 1.25e-8 / 6.25e-9 /
 3.125e-9 s: eps 0.178 / 0.190 / 0.216, dp 59.6 / 66.3 / 59.4 Pa), nor is the incremental
-production integrator (``--dt-series``).  See README "The numerical method (RBCs)".
+production integrator (``--dt-series``).  (These numbers are with
+``numerics.density_correction = velocity``, the default until 2026-12-16.)  With
+``position``, the default since, over ``--window 0.3`` against the 6.25e-9-s reference:
+Hct 0.245 eps +1.75 %, u_RBC +0.34 %, dp +1.01 %; Hct 0.49 +5.7 %, +0.74 %, +0.89 %; the
+reference moves by 2.3-3.7 % in eps, <= 0.5 % in u_RBC and 0.1-2.3 % in dp from 1.25e-8 s,
+and the production integrator's ``--dt-series`` converges in eps and u_RBC.  See README
+"The numerical method (RBCs)".
 
 ``--stability`` measures the explicit limits instead (bisection on dt: stable = no guard
 tripped in the first ``--probe`` seconds of the same flow): springs explicit with

@@ -43,5 +43,7 @@ variants:
     numerics.amg_reuse: 1
   amg_reuse_40:
     numerics.amg_reuse: 40
+  density_velocity:  # the density term in the pressure and velocities (the behaviour before 2026-12-16)
+    numerics.density_correction: velocity
   softened_kl_0.1:  # a labelled approximation: k_l / 10
     membrane.k_l: 5.0e-9

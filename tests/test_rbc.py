@@ -259,6 +259,17 @@ def test_area_is_conserved_over_a_short_run():
 
 
 
+def test_density_correction_auto_is_position_with_rbcs_only():
+    from hctsweep.solver import resolve_density_correction
+    assert resolve_density_correction("auto", True) == "position"
+    assert resolve_density_correction("auto", False) == "velocity"
+    assert resolve_density_correction("velocity", True) == "velocity"
+    cfg = coarse()
+    assert cfg.numerics.density_correction == "auto"
+    st, geo, _ = periodic_rbc_channel(cfg, 0.245)
+    assert Simulation(cfg, st, geo, drive="flow_rate").density_by_position
+
+
 @pytest.mark.parametrize("form", ["incremental", "full"])
 @pytest.mark.parametrize("mode", ["velocity", "position"])
 def test_density_correction_by_position_stays_out_of_pressure_and_velocity(mode, form):

@@ -284,11 +284,12 @@ class _Backend:
 
 
 class _JacobiCG(_Backend):
-    def solve(self, A, b, x0):
+    def solve(self, A, b, x0, rtol=None):
+        rtol = self.rtol if rtol is None else rtol
         n = b.shape[0]
         x = np.zeros(n) if x0 is None else np.array(x0, dtype=np.float64)
         maxiter = self.maxiter if self.maxiter is not None else max(1000, 10 * n)
-        iters, res, ok = jacobi_cg(A, b, x, self.rtol, maxiter)
+        iters, res, ok = jacobi_cg(A, b, x, rtol, maxiter)
         return x, iters, res, 0.0, False, ok
 
 
@@ -327,7 +328,8 @@ class _AMGCG(_Backend):
         self.uses = 0
         self.shape = None
 
-    def solve(self, A, b, x0):
+    def solve(self, A, b, x0, rtol=None):
+        rtol = self.rtol if rtol is None else rtol
         rebuilt = False
         setup_s = 0.0
         if self.ml is None or self.uses >= self.amg_reuse or A.shape != self.shape:
@@ -345,22 +347,23 @@ class _AMGCG(_Backend):
             count[0] += 1
 
         maxiter = self.maxiter if self.maxiter is not None else 1000
-        x, info = spla.cg(A, b, x0=x0, rtol=self.rtol, atol=0.0, maxiter=maxiter, M=self.M,
+        x, info = spla.cg(A, b, x0=x0, rtol=rtol, atol=0.0, maxiter=maxiter, M=self.M,
                           callback=cb)
         res = _rel_residual(A, b, x)
-        ok = info == 0 and np.isfinite(res) and res <= 10.0 * self.rtol
+        ok = info == 0 and np.isfinite(res) and res <= 10.0 * rtol
         return x, count[0], res, setup_s, rebuilt, ok
 
 
 class _Direct(_Backend):
-    def solve(self, A, b, x0):
+    def solve(self, A, b, x0, rtol=None):
+        rtol = self.rtol if rtol is None else rtol
         t = time.perf_counter()
         lu = spla.splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                        options=dict(SymmetricMode=True))
         setup_s = time.perf_counter() - t
         x = lu.solve(b)
         res = _rel_residual(A, b, x)
-        ok = bool(np.isfinite(res) and res <= max(10.0 * self.rtol, 1e-10))
+        ok = bool(np.isfinite(res) and res <= max(10.0 * rtol, 1e-10))
         return x, 0, res, setup_s, True, ok
 
 
@@ -405,7 +408,11 @@ class PressureSolver:
         """Forget any stored hierarchy (the next call rebuilds)."""
         self._backend.reset()
 
-    def solve(self, A, b, x0=None):
+    def solve(self, A, b, x0=None, rtol=None):
+        """Solve ``A x = b`` from ``x0``; ``rtol`` overrides the solver's tolerance for this call."""
+        rtol = self.rtol if rtol is None else float(rtol)
+        if not 0.0 < rtol < 1.0:
+            raise ValueError(f"rtol must be in (0, 1), got {rtol!r}")
         b = np.ascontiguousarray(b, dtype=np.float64)
         if A.shape[0] != A.shape[1] or A.shape[0] != b.shape[0]:
             raise ValueError(f"matrix {A.shape} and right-hand side {b.shape} do not match")
@@ -414,11 +421,11 @@ class PressureSolver:
             if x0.shape != b.shape:
                 raise ValueError(f"x0 has shape {x0.shape}, expected {b.shape}")
         t = time.perf_counter()
-        x, iters, res, setup_s, rebuilt, ok = self._backend.solve(A, b, x0)
+        x, iters, res, setup_s, rebuilt, ok = self._backend.solve(A, b, x0, rtol)
         total = time.perf_counter() - t
         info = {"iterations": int(iters), "residual": float(res), "setup_s": float(setup_s),
                 "solve_s": float(total - setup_s), "rebuilt": bool(rebuilt), "method": self.method}
         if not ok:
             raise SolverError(f"pressure solve ({self.method}) did not converge: relative residual "
-                              f"{res:.3e} after {iters} iterations, tolerance {self.rtol:.1e}")
+                              f"{res:.3e} after {iters} iterations, tolerance {rtol:.1e}")
         return x, info

@@ -90,7 +90,7 @@ from .viscosity import (WALL_KINDS, ViscousSolver, assemble_viscous, explicit_vi
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Simulation", "StepInfo", "resolve_gradient", "resolve_divergence"]
+__all__ = ["Simulation", "StepInfo", "resolve_gradient", "resolve_divergence", "resolve_density_correction"]
 
 PHASES = ("neighbours", "membrane", "viscous", "ppe_assembly", "ppe_solve", "rest")
 
@@ -150,6 +150,14 @@ def resolve_divergence(name: str, open_channel: bool, gradient: str) -> str:
     return "corrected" if open_channel or gradient == "corrected" else "plain"
 
 
+def resolve_density_correction(name: str, has_rbc: bool) -> str:
+    """``numerics.density_correction`` as used: ``auto`` is ``position`` with RBCs and
+    ``velocity`` without (README, "The numerical method (RBCs)")."""
+    if name != "auto":
+        return name
+    return "position" if has_rbc else "velocity"
+
+
 class Simulation:
     """Advance a particle state with the MPS method (module docstring)."""
 
@@ -192,11 +200,12 @@ class Simulation:
         self.shift_coefficient = float(num.shift)
         #: numerics.pressure = full: the PPE solves for p^{n+1} instead of the increment
         self.full_pressure = num.pressure == "full"
-        #: numerics.density_correction = position: the density term of the mixed source is
-        #: solved on its own and moves particles only (not part of p or of the velocity)
-        self.density_by_position = num.density_correction == "position"
-        #: the gradient in use (numerics.gradient; auto: corrected in the open channel, min when periodic)
         has_rbc = state.rings is not None and state.rings.n_rings > 0
+        #: numerics.density_correction resolved; position: the density term of the mixed
+        #: source is solved on its own and moves particles only (not part of p or of u)
+        self.density_correction = resolve_density_correction(num.density_correction, has_rbc)
+        self.density_by_position = self.density_correction == "position"
+        #: the gradient in use (numerics.gradient; auto: corrected in the open channel, min when periodic)
         self.gradient = resolve_gradient(num.gradient, drive == "open", has_rbc)
         #: the divergence of the mixed PPE source in use (numerics.divergence, resolved)
         self.divergence = resolve_divergence(num.divergence, drive == "open", self.gradient)
@@ -599,7 +608,9 @@ class Simulation:
         dp, info = self.ppe.solve(A, b, x0=s.p[unk] if self.full_pressure else None)
         dens_a = None
         if split:
-            q, info_q = self.ppe.solve(A, b_dens, x0=None)
+            # (from zero: a warm start from the previous step's q saved 1.6 iterations of
+            # 17 but is not in the checkpoint, so a resumed run would differ at 1e-10)
+            q, info_q = self.ppe.solve(A, b_dens, x0=None, rtol=cfg.numerics.density_rtol)
             info = dict(info, iterations=info["iterations"] + info_q["iterations"])
             dens_a = np.zeros(s.n)
             dens_a[unk] = q

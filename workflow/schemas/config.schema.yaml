@@ -390,14 +390,24 @@ properties:
       density_correction:
         type: string
         enum:
-        - velocity
+        - auto
         - position
-        default: velocity
-        description: 'where the density-error term of the mixed PPE source acts: velocity (one solve;
-          that part is in the pressure p and corrects the velocities, the usual form; the default) or
-          position (a second solve with the same matrix and AMG hierarchy: that part moves the particles,
-          r += -dt^2/rho grad q, and is kept out of p and of the velocities, so that p does not carry
-          a part that grows as 1/dt; ~1/3 more per step)'
+        - velocity
+        default: auto
+        description: 'where the density-error term of the mixed PPE source acts: auto (position with RBCs,
+          velocity without; the default), position (a second solve with the same matrix and AMG hierarchy:
+          that part moves the particles, r += -dt^2/rho grad q, and is kept out of p and of the velocities:
+          dt-converged in eps and u_RBC where velocity is not, see README, Numerics; +9 to +37 % per step
+          measured in the periodic RBC scene, +22 % in the plasma channel) or velocity (one solve; that
+          part is in the pressure p, which then carries a non-physical part that grows as 1/dt, and corrects
+          the velocities: the usual MPS form and, in effect, the default until 2026-12-16)'
+      density_rtol:
+        type: number
+        exclusiveMinimum: 0.0
+        exclusiveMaximum: 1.0
+        default: 1.0e-06
+        description: 'density_correction = position: relative residual tolerance of the density part''s
+          solve [1]'
       shift:
         type: number
         minimum: 0.0
