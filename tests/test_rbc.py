@@ -258,7 +258,6 @@ def test_area_is_conserved_over_a_short_run():
     assert m["u"][0] == pytest.approx(cfg.fluid.inlet_velocity, rel=0.3)
 
 
-
 def test_density_correction_auto_is_position_with_rbcs_only():
     from hctsweep.solver import resolve_density_correction
     assert resolve_density_correction("auto", True) == "position"
@@ -294,6 +293,7 @@ def test_density_correction_by_position_stays_out_of_pressure_and_velocity(mode,
         assert dx > 1e-3 * geo.d0  # the term moved the particles (measured 0.016 d0)
     else:
         assert du > 1e-2 * np.abs(a.u[fl]).max()  # (measured: 23 % of max |u| at alpha 0.2)
+
 
 @pytest.mark.parametrize("form", ["incremental", "full"])
 def test_full_pressure_form_solves_for_the_pressure_itself(form):
