@@ -297,6 +297,24 @@ class Simulation:
             return gx, gy
         return mps.gradient(nl, phi, self.re_n, self.n0_n, min_variant=kind == "min", mask=mask)
 
+    def _scatter_ppe(self, x, unk, mask) -> np.ndarray:
+        """A PPE solution on the unknowns as a per-particle array (periodic: zero fluid mean on ``mask``)."""
+        out = np.zeros(self.state.n)
+        out[unk] = x
+        if self.geo.periodic:
+            out[mask] -= out[self.state.fluid].mean()
+        return out
+
+    def _correction(self, nl, phi, mask, dt) -> tuple[np.ndarray, np.ndarray]:
+        """Projection velocity -dt/rho grad phi; implicit springs with the filtered membrane
+        correction: the membrane particles' share goes through the spring stiffness."""
+        gx, gy = self._grad(nl, phi, mask)
+        cu, cv = -dt / self.rho * gx, -dt / self.rho * gy
+        mem = self.membrane
+        if mem is not None and mem.implicit and self.cfg.numerics.membrane_correction == "filtered":
+            mem.filter_correction(cu, cv)  # --- membrane: the springs resist the correction too
+        return cu, cv
+
     def _near_membrane(self, nl) -> np.ndarray:
         """Membrane particles and particles within re of one (computed once per list)."""
         if self._near_cache is not None and self._near_cache[0] is nl:
@@ -612,18 +630,12 @@ class Simulation:
             # 17 but is not in the checkpoint, so a resumed run would differ at 1e-10)
             q, info_q = self.ppe.solve(A, b_dens, x0=None, rtol=cfg.numerics.density_rtol)
             info = dict(info, iterations=info["iterations"] + info_q["iterations"])
-            dens_a = np.zeros(s.n)
-            dens_a[unk] = q
-            if periodic:
-                dens_a[solve_mask] -= dens_a[fluid].mean()
+            dens_a = self._scatter_ppe(q, unk, solve_mask)
         self._since_rebuild += 1
         t7 = time.perf_counter()
         T["ppe_solve"] += t7 - t6
         p_old = s.p.copy()
-        dpa = np.zeros(s.n)
-        dpa[unk] = dp
-        if periodic:
-            dpa[solve_mask] -= dpa[fluid].mean()
+        dpa = self._scatter_ppe(dp, unk, solve_mask)
         if self.full_pressure:
             s.p = dpa
         else:
@@ -634,10 +646,7 @@ class Simulation:
         solve_mask = self._roles(nl2, False)[2]
 
         # 6. correction with the increment (full pressure: with the new pressure)
-        gx, gy = self._grad(nl2, s.p if self.full_pressure else dpa, solve_mask)
-        cu, cv = -dt / self.rho * gx, -dt / self.rho * gy
-        if mem is not None and mem.implicit and cfg.numerics.membrane_correction == "filtered":
-            mem.filter_correction(cu, cv)  # --- membrane: the springs resist the correction too
+        cu, cv = self._correction(nl2, s.p if self.full_pressure else dpa, solve_mask, dt)
         un, vn = us.copy(), vs.copy()
         un[mobile] += cu[mobile]
         vn[mobile] += cv[mobile]
@@ -647,10 +656,7 @@ class Simulation:
             # the density-error part moves the particles (r += -dt²/rho grad q) and stays out
             # of the velocity and the pressure
             dens_a[dirichlet | inactive] = 0.0
-            qx, qy = self._grad(nl2, dens_a, solve_mask)
-            cu, cv = -dt / self.rho * qx, -dt / self.rho * qy
-            if mem is not None and mem.implicit and cfg.numerics.membrane_correction == "filtered":
-                mem.filter_correction(cu, cv)
+            cu, cv = self._correction(nl2, dens_a, solve_mask, dt)
             xs[mobile] += dt * cu[mobile]
             ys[mobile] += dt * cv[mobile]
         self._transport_pressure(xs)
