@@ -271,7 +271,7 @@ def jacobi_cg2(A, bu, bv, xu, xv, rtol: float, maxiter: int):
 
 
 class _Backend:
-    """One solver method; ``solve`` returns ``(x, iterations, residual, setup_s, rebuilt, ok)``."""
+    """One solver method; ``solve(A, b, x0, rtol)`` returns ``(x, iterations, residual, setup_s, rebuilt, ok)``."""
 
     def __init__(self, rtol, maxiter, amg_reuse, amg_kind):
         self.rtol = rtol
@@ -284,8 +284,7 @@ class _Backend:
 
 
 class _JacobiCG(_Backend):
-    def solve(self, A, b, x0, rtol=None):
-        rtol = self.rtol if rtol is None else rtol
+    def solve(self, A, b, x0, rtol):
         n = b.shape[0]
         x = np.zeros(n) if x0 is None else np.array(x0, dtype=np.float64)
         maxiter = self.maxiter if self.maxiter is not None else max(1000, 10 * n)
@@ -328,8 +327,7 @@ class _AMGCG(_Backend):
         self.uses = 0
         self.shape = None
 
-    def solve(self, A, b, x0, rtol=None):
-        rtol = self.rtol if rtol is None else rtol
+    def solve(self, A, b, x0, rtol):
         rebuilt = False
         setup_s = 0.0
         if self.ml is None or self.uses >= self.amg_reuse or A.shape != self.shape:
@@ -355,8 +353,7 @@ class _AMGCG(_Backend):
 
 
 class _Direct(_Backend):
-    def solve(self, A, b, x0, rtol=None):
-        rtol = self.rtol if rtol is None else rtol
+    def solve(self, A, b, x0, rtol):
         t = time.perf_counter()
         lu = spla.splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                        options=dict(SymmetricMode=True))
