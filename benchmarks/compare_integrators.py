@@ -17,7 +17,8 @@ the paper's model at l0 = 0.25 µm), where the explicit reference costs ~3 ms a 
 The same continuous model for both runs: the density-error relaxation of the mixed PPE
 source acts on the time scale tau = dt/alpha, so both runs use alpha = dt/tau with one
 ``--relaxation-time`` tau (default 12.5 µs: alpha = 0.2 at dt = 2.5 µs, 0.001 at the
-reference's 1.25e-8 s).  With the project default alpha = 0.01 at 2.5 µs (tau = 250 µs)
+reference's 1.25e-8 s; ``mps.relaxation_time``, the project default since 2026-12-17, does
+the same in every run).  With the former default, a fixed alpha = 0.01 (tau = 250 µs at 2.5 µs),
 the small-dt runs, explicit or implicit alike, develop a membrane kink after ~40 µs (the
 two integrators agree step for step at equal dt until then), so no reference exists there.
 
@@ -103,7 +104,7 @@ def config(resolution, integrator, extra=(), dt=None, tau=None):
     if integrator == "explicit":
         ov += EXTRA_REFERENCE
     if dt is not None and tau is not None:
-        ov.append(f"mps.relaxation={min(dt / tau, 1.0):.6g}")
+        ov += [f"mps.relaxation={min(dt / tau, 1.0):.6g}", f"mps.relaxation_time={tau:.6g}"]
     return load_config(overrides=ov)
 
 

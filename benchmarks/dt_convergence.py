@@ -1,11 +1,12 @@
 """Time-step convergence of the production (implicit) integrator on the transit window.
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/dt_convergence.py [--hct 0.49] [--resolution coarse|paper]
-        [--dt 2.5e-6 1.25e-6 6.25e-7 3.125e-7] [--relaxation-time 2.5e-4] [--set KEY=VALUE ...]
+        [--dt 2.5e-6 1.25e-6 6.25e-7 3.125e-7] [--relaxation-time TAU] [--set KEY=VALUE ...]
 
 Each run caps the time step with ``numerics.dt_max`` (below the CFL step) and holds the
-density-relaxation time tau = dt/alpha of the mixed PPE source fixed (``mps.relaxation =
-dt / tau``), so that the runs discretise the same continuous model; printed per dt: steps,
+density-relaxation time tau = dt/alpha of the mixed PPE source fixed (``mps.relaxation_time
+= tau``, default the config's 12.5 µs; also ``mps.relaxation = dt / tau`` for the velocity
+form), so that the runs discretise the same continuous model; printed per dt: steps,
 wall time, eps_M, dp (Pa) and the Eq. 8 forces averaged over the transit window, and the
 changes between successive dt.  (Measured 2026-12-16, coarse, Hct 0.49: dp fell from 82 to
 24 Pa between 2.5 and 0.3125 µs while F_pressure doubled per halving: not converged;
@@ -13,7 +14,8 @@ with ``--set numerics.divergence=corrected`` 80.7 -> 64.5 Pa; adding ``--set
 numerics.pressure=full`` 104.5 / 97.2 / 97.6 / 101.0 Pa and eps_M 0.123 / 0.124 / 0.122 /
 0.118, but F_pressure 1.3e-6 instead of 1.9e-5: see README, Numerics.  These are with
 ``numerics.density_correction = velocity``; with ``position``, the default since
-2026-12-16: dp 82.9 / 80.0 / 80.3 / 71.5 Pa, eps_M 0.116 / 0.106 / 0.109 / 0.118.)
+2026-12-16: dp 82.9 / 80.0 / 80.3 / 71.5 Pa, eps_M 0.116 / 0.106 / 0.109 / 0.118; all at
+``--relaxation-time 2.5e-4``, the tau of the fixed alpha = 0.01 at 2.5 µs.)
 """
 
 from __future__ import annotations
@@ -37,7 +39,8 @@ def main():
     ap.add_argument("--resolution", choices=("coarse", "paper"), default="coarse")
     ap.add_argument("--hct", type=float, default=0.49)
     ap.add_argument("--dt", type=float, nargs="+", default=[2.5e-6, 1.25e-6, 6.25e-7, 3.125e-7])
-    ap.add_argument("--relaxation-time", type=float, default=2.5e-4, help="tau = dt / alpha (s)")
+    ap.add_argument("--relaxation-time", type=float, default=None,
+                    help="tau = dt / alpha (s; default: the config's mps.relaxation_time)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="config override for every run, e.g. numerics.pressure=full (repeatable)")
     args = ap.parse_args()
@@ -46,9 +49,13 @@ def main():
     print(f"{'dt (s)':>10s} {'alpha':>9s} {'steps':>6s} {'wall (s)':>8s} {'eps_M':>8s} {'dp (Pa)':>8s} "
           f"{'F_p':>9s} {'F_v':>9s} {'F_tot':>9s}")
     prev = None
+    tau = args.relaxation_time if args.relaxation_time is not None else load_config(overrides=base + args.set).mps.relaxation_time
+    if tau <= 0.0:
+        raise SystemExit("dt_convergence: a relaxation time tau > 0 is needed (--relaxation-time)")
     for dt in args.dt:
-        alpha = min(dt / args.relaxation_time, 1.0)
-        cfg = load_config(overrides=base + args.set + [f"numerics.dt_max={dt}", f"mps.relaxation={alpha:.6g}"])
+        alpha = min(dt / tau, 1.0)
+        cfg = load_config(overrides=base + args.set + [f"numerics.dt_max={dt}", f"mps.relaxation={alpha:.6g}",
+                                                       f"mps.relaxation_time={tau:.6g}"])
         ds = run_dataset(run_scene(cfg, "periodic", hct=args.hct), cfg)
         m = run_summary(ds, cfg.analysis.t_start, cfg.analysis.t_end, cfg.analysis.window)
         a = ds.attrs

@@ -8,7 +8,7 @@
 hct: [0.10, 0.49]
 reference: d0_0.18_fine
 variants:
-  production: {}  # the defaults: d0 = 0.25 um, implicit integrator, CFL 0.2, ppe_rtol 1e-6
+  production: {}  # the defaults: d0 = 0.25 um, implicit integrator, CFL 0.2, ppe_rtol 1e-6, density relaxation time 12.5 us
   d0_0.50:
     geometry.spacing: 5.0e-7
     membrane.n_particles: 38
@@ -45,5 +45,9 @@ variants:
     numerics.amg_reuse: 40
   density_velocity:  # the density term in the pressure and velocities (the behaviour before 2026-12-16)
     numerics.density_correction: velocity
+  relaxation_alpha_0.01:  # the fixed weight alpha = 0.01 (tau = dt/alpha ~ 250-300 us; the default before 2026-12-17)
+    mps.relaxation_time: 0.0
+  relaxation_time_5us:  # a faster density relaxation than the default 12.5 us
+    mps.relaxation_time: 5.0e-6
   softened_kl_0.1:  # a labelled approximation: k_l / 10
     membrane.k_l: 5.0e-9

@@ -59,7 +59,8 @@ mps:  # MPS operators (Koshizuka-Oka; Eqs. 5-6).
   re_density: 2.1  # kernel radius for number density and gradient, in units of d0 [d0]
   re_laplacian: 3.1  # kernel radius of the viscous Laplacian, in units of d0 (3.1: measured Poiseuille flux error 0.7 % at d0 = 0.25 um, 2.1: 1.6 %) [d0]
   re_pressure: 2.1  # kernel radius of the Laplacian of the pressure Poisson equation, in units of d0 [d0]
-  relaxation: 0.01  # weight alpha of the number-density error in the mixed source term of the pressure Poisson equation (numerics.ppe_source = mixed) [1]
+  relaxation: 0.01  # weight alpha of the number-density error in the mixed source term of the pressure Poisson equation (numerics.ppe_source = mixed); with numerics.density_correction = position only when relaxation_time = 0 [1]
+  relaxation_time: 1.25e-5  # density_correction = position: relaxation time tau of the number-density error, alpha = min(1, dt/tau) at every step (0: the fixed alpha above); the velocity form (plasma runs under auto) uses relaxation [s]
 
 numerics:  # Solver and time-step choices (named, so the benchmark can sweep them).
   ppe_solver: amg  # pressure Poisson solver: amg (pyamg Ruge-Stueben AMG as the preconditioner of CG), cg (Jacobi-CG), direct (sparse LU)

@@ -278,7 +278,7 @@ def test_density_correction_by_position_stays_out_of_pressure_and_velocity(mode,
     states = []
     for alpha in (0.2, 0.0):
         cfg = coarse(f"numerics.density_correction={mode}", f"numerics.pressure={form}",
-                     f"mps.relaxation={alpha}")
+                     f"mps.relaxation={alpha}", "mps.relaxation_time=0")
         st, geo, _ = periodic_rbc_channel(cfg, 0.245)
         sim = Simulation(cfg, st, geo, drive="flow_rate")
         sim.step(2.5e-6)
@@ -293,6 +293,31 @@ def test_density_correction_by_position_stays_out_of_pressure_and_velocity(mode,
         assert dx > 1e-3 * geo.d0  # the term moved the particles (measured 0.016 d0)
     else:
         assert du > 1e-2 * np.abs(a.u[fl]).max()  # (measured: 23 % of max |u| at alpha 0.2)
+
+
+def test_relaxation_time_sets_the_weight_of_the_position_correction():
+    # mps.relaxation_time tau: alpha = min(1, dt / tau) at every step with the position
+    # form (a step with tau = dt / 0.2 is the step with the fixed weight 0.2, and a different
+    # dt changes alpha), the fixed mps.relaxation with the velocity form
+    dt = 2.5e-6
+    runs = {}
+    for key, sets in {"tau": ("mps.relaxation_time=1.25e-5", "mps.relaxation=0.01"),
+                      "alpha": ("mps.relaxation_time=0", "mps.relaxation=0.2"),
+                      "tau_x2": ("mps.relaxation_time=2.5e-5", "mps.relaxation=0.2")}.items():
+        cfg = coarse("numerics.density_correction=position", *sets)
+        st, geo, _ = periodic_rbc_channel(cfg, 0.245)
+        sim = Simulation(cfg, st, geo, drive="flow_rate")
+        sim.step(dt)
+        runs[key] = sim
+    assert runs["tau"].relaxation_weight(dt) == pytest.approx(0.2)
+    assert runs["tau"].relaxation_weight(1e-4) == 1.0
+    assert runs["alpha"].relaxation_weight(1e-7) == 0.2
+    a, b, c = (runs[k].state for k in ("tau", "alpha", "tau_x2"))
+    np.testing.assert_array_equal(a.x, b.x)
+    assert np.abs(a.x - c.x)[a.fluid].max() > 1e-4 * geo.d0
+    cfg = coarse("numerics.density_correction=velocity", "mps.relaxation_time=1.25e-5", "mps.relaxation=0.01")
+    st, geo, _ = periodic_rbc_channel(cfg, 0.245)
+    assert Simulation(cfg, st, geo, drive="flow_rate").relaxation_weight(dt) == 0.01
 
 
 @pytest.mark.parametrize("form", ["incremental", "full"])

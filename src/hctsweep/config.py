@@ -150,7 +150,8 @@ class MPS:
     re_density: float = param(2.1, "d0", "kernel radius for number density and gradient, in units of d0", gt=1.0, le=5.0)
     re_laplacian: float = param(3.1, "d0", "kernel radius of the viscous Laplacian, in units of d0", gt=1.0, le=5.0)
     re_pressure: float = param(2.1, "d0", "kernel radius of the Laplacian of the pressure Poisson equation, in units of d0", gt=1.0, le=5.0)
-    relaxation: float = param(0.01, "1", "weight alpha of the number-density error in the mixed source term of the pressure Poisson equation (numerics.ppe_source = mixed)", ge=0.0, le=1.0)
+    relaxation: float = param(0.01, "1", "weight alpha of the number-density error in the mixed source term of the pressure Poisson equation (numerics.ppe_source = mixed); with numerics.density_correction = position it is used only when mps.relaxation_time = 0", ge=0.0, le=1.0)
+    relaxation_time: float = param(1.25e-5, "s", "numerics.density_correction = position: relaxation time tau of the number-density error, alpha = min(1, dt / tau) at every step, so that the correction acts on one physical time scale whatever dt is (0: the fixed weight mps.relaxation, tau = dt / alpha); the velocity form always uses mps.relaxation. 12.5 us is the tau of the reference comparison (alpha 0.2 at dt 2.5 us); see README, Performance and accuracy", ge=0.0)
 
 
 @dataclass(frozen=True)

@@ -605,10 +605,11 @@ class Simulation:
             # (n* < n0 there by construction), and its particles are not moved by the correction
             n_star = n_star.copy()
             n_star[fluid & (s.zone == INFLOW)] = self.n0_n
-        split = self.density_by_position and div is not None and cfg.mps.relaxation > 0.0
+        alpha = self.relaxation_weight(dt)
+        split = self.density_by_position and div is not None and alpha > 0.0
         try:
             sys_ = assemble_ppe(nl2, kind_ppe, dirichlet, self.re_p, self.n0_p, self.lam_p, self.rho, dt,
-                                n_star, div_u=div, alpha=cfg.mps.relaxation, source=cfg.numerics.ppe_source,
+                                n_star, div_u=div, alpha=alpha, source=cfg.numerics.ppe_source,
                                 pin_mean=periodic, split=split)
         except SingularPPEError as exc:
             raise SimulationError(f"step {s.step}, t = {s.t:.6g} s: {exc}") from None
@@ -688,6 +689,16 @@ class Simulation:
         self.counters["fluid_particle_steps"] += int(fluid.sum())
         T["rest"] += time.perf_counter() - t7
         return StepInfo(dt, limit, info["iterations"], visc_it, self.g)
+
+    def relaxation_weight(self, dt: float) -> float:
+        """Weight alpha of the density error in the mixed PPE source at this step:
+        ``min(1, dt / mps.relaxation_time)`` when the density part moves the particles and a
+        relaxation time is set (one physical time scale tau at every dt), else the fixed
+        ``mps.relaxation`` (tau = dt / alpha)."""
+        mps_ = self.cfg.mps
+        if self.density_by_position and mps_.relaxation_time > 0.0:
+            return min(1.0, dt / mps_.relaxation_time)
+        return mps_.relaxation
 
     def sync_membrane(self) -> None:
         """Follow a change of the state's rings (particles renumbered by the open boundaries,

@@ -327,7 +327,17 @@ properties:
         maximum: 1.0
         default: 0.01
         description: weight alpha of the number-density error in the mixed source term of the pressure
-          Poisson equation (numerics.ppe_source = mixed) [1]
+          Poisson equation (numerics.ppe_source = mixed); with numerics.density_correction = position
+          it is used only when mps.relaxation_time = 0 [1]
+      relaxation_time:
+        type: number
+        minimum: 0.0
+        default: 1.25e-05
+        description: 'numerics.density_correction = position: relaxation time tau of the number-density
+          error, alpha = min(1, dt / tau) at every step, so that the correction acts on one physical time
+          scale whatever dt is (0: the fixed weight mps.relaxation, tau = dt / alpha); the velocity form
+          always uses mps.relaxation. 12.5 us is the tau of the reference comparison (alpha 0.2 at dt
+          2.5 us); see README, Performance and accuracy [s]'
   numerics:
     type: object
     description: Solver and time-step choices (named, so the benchmark can sweep them).
