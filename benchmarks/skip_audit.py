@@ -97,7 +97,7 @@ def main():
                  f"neighbour phase {ms['neighbours']:.2f} ms/step", "about one cell-list build per reused step"))
 
     print(f"\nskip audit, {args.resolution} resolution, Hct {args.hct:g} (this machine, one thread)\n")
-    print(f"| skip | with it | without it | saved |\n|---|---|---|---|")
+    print("| skip | with it | without it | saved |\n|---|---|---|---|")
     for r in rows:
         print("| " + " | ".join(r) + " |")
 

@@ -90,6 +90,16 @@ def test_benchmark_and_stress_targets_dry_run(root):
         for h in bench["hct"]:
             assert f"results/benchmark/runs/{v}/hct{h:.2f}.nc" in out
     assert "results/benchmark/benchmark.nc" in out
+    # a variant that sets workflow.rbc_scene = channel runs the open channel, and its (Δp)0
+    # comes from the open plasma channel, both with the gradient pinned to min
+    proc = snakemake("-n", "-p", "--forceall", "--cores", "2", "benchmark", cwd=root)
+    runs = [ln for ln in (proc.stdout + proc.stderr).splitlines() if "hctsweep run " in ln]
+    channel = [ln for ln in runs if "hctsweep run channel " in ln]
+    assert any(bench["variants"][v].get("workflow.rbc_scene") == "channel" for v in bench["variants"])
+    assert channel and all("d0_0.50_channel" in ln and '"gradient": "min"' in ln for ln in channel)
+    open_plasma = [ln for ln in runs if "hctsweep run plasma " in ln]
+    assert len(open_plasma) == 1 and '"gradient": "min"' in open_plasma[0]
+    assert sum("hctsweep run periodic " in ln for ln in runs) == 2 * (len(bench["variants"]) - 1)
     proc = snakemake("-n", "--forceall", "--cores", "2", "stress", cwd=root)
     assert proc.returncode == 0 and "results/stress/stability_map.png" in proc.stdout + proc.stderr
 

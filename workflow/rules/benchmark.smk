@@ -26,17 +26,35 @@ if BENCH["reference"] not in BENCH["variants"]:
     raise WorkflowError(f"{BENCH_FILE}: reference {BENCH['reference']!r} is not a variant")
 
 
+def variant_scene(name):
+    """RBC scene of a variant: workflow.rbc_scene (periodic unless the variant sets channel)."""
+    return variant_config(name)["workflow"]["rbc_scene"]
+
+
 def variant_json(name, sections):
     cfg = variant_config(name)
+    if cfg["workflow"]["rbc_scene"] == "channel" and cfg["numerics"]["gradient"] == "auto":
+        # as the channel sweep does (common.smk): the open-channel plasma run and the RBC
+        # runs with one gradient (auto is min with RBCs, corrected without)
+        cfg["numerics"]["gradient"] = "min"
     return json.dumps({s: cfg[s] for s in sections}, sort_keys=True)
 
 
-# one plasma run per distinct plasma config (most variants only change the RBC runs)
-BENCH_PLASMA = {short_hash(variant_json(v, PLASMA_SECTIONS)): variant_json(v, PLASMA_SECTIONS) for v in BENCH_VARIANTS}
+def variant_plasma_scene(name):
+    """(Δp)0 of a variant: the periodic plasma channel, or the open one for a channel variant."""
+    return "plasma" if variant_scene(name) == "channel" else "plasma-periodic"
+
+
+def _plasma_key(name):
+    return short_hash(variant_plasma_scene(name) + variant_json(name, PLASMA_SECTIONS))
+
+
+# one plasma run per distinct plasma scene and config (most variants only change the RBC runs)
+BENCH_PLASMA = {_plasma_key(v): (variant_plasma_scene(v), variant_json(v, PLASMA_SECTIONS)) for v in BENCH_VARIANTS}
 
 
 def bench_plasma_path(variant):
-    return f"{BDIR}/plasma/{short_hash(variant_json(variant, PLASMA_SECTIONS))}.nc"
+    return f"{BDIR}/plasma/{_plasma_key(variant)}.nc"
 
 
 rule bench_rbc:
@@ -50,6 +68,7 @@ rule bench_rbc:
     params:
         cfg=lambda w: variant_json(w.variant, RUN_SECTIONS),
         hct=lambda w: BENCH_HCTS[w.tag],
+        scene=lambda w: variant_scene(w.variant),
         version=VERSION,
     log:
         f"{LOGS}/benchmark/{{variant}}/{{tag}}.log",
@@ -60,7 +79,7 @@ rule bench_rbc:
         mem_mb=3000,
         runtime=60,
     shell:
-        "OPENBLAS_NUM_THREADS=1 hctsweep run periodic --hct {params.hct} --config-json {params.cfg:q} "
+        "OPENBLAS_NUM_THREADS=1 hctsweep run {params.scene} --hct {params.hct} --config-json {params.cfg:q} "
         "--threads {threads} --out {output.nc} > {log} 2>&1"
 
 
@@ -72,7 +91,8 @@ rule bench_plasma:
     wildcard_constraints:
         phash="[0-9a-f]{12}",
     params:
-        cfg=lambda w: BENCH_PLASMA[w.phash],
+        cfg=lambda w: BENCH_PLASMA[w.phash][1],
+        scene=lambda w: BENCH_PLASMA[w.phash][0],
         version=VERSION,
     log:
         f"{LOGS}/benchmark/plasma_{{phash}}.log",
@@ -83,7 +103,7 @@ rule bench_plasma:
         mem_mb=3000,
         runtime=30,
     shell:
-        "OPENBLAS_NUM_THREADS=1 hctsweep run plasma-periodic --config-json {params.cfg:q} --threads {threads} "
+        "OPENBLAS_NUM_THREADS=1 hctsweep run {params.scene} --config-json {params.cfg:q} --threads {threads} "
         "--out {output.nc} > {log} 2>&1"
 
 
