@@ -12,7 +12,7 @@ from hctsweep.errors import UserError
 from hctsweep.scenes.channel import open_channel
 from hctsweep.scenes.rbc import pressure_jump, rest_shape
 from hctsweep.scenes.rbc_channel import open_rbc_channel
-from hctsweep.state import INNER, MEMBRANE, PLASMA
+from hctsweep.state import DUMMY, INNER, INTERIOR, MEMBRANE, PLASMA
 
 from conftest import run_cli
 
@@ -153,3 +153,69 @@ def test_channel_run_short_window(tmp_path):
         fig = tmp_path / f"{what}.png"
         run_cli("plot", what, out, "--out", fig, check=True)
         assert fig.stat().st_size > 1000
+
+
+def _channel_sim(*extra):
+    from hctsweep.solver import Simulation
+
+    cfg = coarse("numerics.gradient=min", *extra)
+    st, geo, info, flow = open_rbc_channel(cfg, 0.49)
+    return Simulation(cfg, st, geo, drive="open", rbc_flow=flow), geo
+
+
+@pytest.mark.parametrize("cap", [0.1, 0.0])
+def test_position_correction_is_capped_per_step_in_the_open_channel(cap):
+    # the first step of the coarse Hct 0.49 channel (alpha = dt / tau ~ 0.5): uncapped, the
+    # density part would move particles by more than a spacing (then the CFL guard at step 2);
+    # numerics.density_max_shift scales the whole correction down to that displacement
+    sim, geo = _channel_sim(f"numerics.density_max_shift={cap}")
+    seen = []
+    correction = sim._correction
+
+    def spy(nl, phi, mask, dt):
+        out = correction(nl, phi, mask, dt)
+        seen.append((out, dt))
+        return out
+
+    sim._correction = spy
+    dt, limit = sim.choose_dt()
+    sim.step(dt, limit)
+    (cu, cv), dt = seen[1]  # the second call is the density part (scaled in place)
+    mobile = sim.state.fluid[: cu.shape[0]]
+    big = dt * np.hypot(cu, cv)[mobile].max() / geo.d0
+    if cap > 0:
+        assert big == pytest.approx(cap, rel=1e-9)
+        assert sim.counters["density_capped"] == 1
+    else:
+        assert big > 1.0  # (measured: 1.6 d0)
+        assert sim.counters["density_capped"] == 0
+
+
+@pytest.mark.parametrize("mode", ["position", "velocity"])
+def test_open_channel_position_correction_acts_on_the_error_about_its_mean(mode):
+    # position form: the density source of the fluid unknowns has the mean of the lattice
+    # (as the periodic scenes' projection gives it), the velocity form keeps n* itself
+    import hctsweep.solver as solver_mod
+
+    sim, _ = _channel_sim(f"numerics.density_correction={mode}")
+    got = {}
+    assemble = solver_mod.assemble_ppe
+
+    def spy(nl, kind, dirichlet, re, n0, lam, rho, dt, n_star, **kw):
+        got.update(kind=np.asarray(kind).copy(), dirichlet=np.asarray(dirichlet).copy(), n_star=n_star.copy())
+        return assemble(nl, kind, dirichlet, re, n0, lam, rho, dt, n_star, **kw)
+
+    solver_mod.assemble_ppe = spy
+    try:
+        s = sim.state
+        fluid_interior = s.fluid & (s.zone == INTERIOR)
+        dt, limit = sim.choose_dt()
+        sim.step(dt, limit)
+    finally:
+        solver_mod.assemble_ppe = assemble
+    cand = fluid_interior & (got["kind"] != DUMMY) & ~got["dirichlet"]
+    mean = got["n_star"][cand].mean() / sim.n0_n - 1.0
+    if mode == "position":
+        assert abs(mean) < 1e-12
+    else:
+        assert abs(mean) > 1e-4  # (the disordered fluid is denser than the lattice on average)

@@ -508,6 +508,7 @@ def run_dataset(res: RunResult, cfg: Config) -> xr.Dataset:
         mean_ppe_iterations=c["ppe_iterations"] / max(c["steps"], 1),
         mean_visc_iterations=c["visc_iterations"] / max(c["steps"], 1),
         ppe_rebuilds=int(c["ppe_rebuilds"]),
+        density_capped_steps=int(c["density_capped"]),
         viscosity=cfg.numerics.viscosity,
         ppe_solver=cfg.numerics.ppe_solver,
         integrator=cfg.numerics.integrator,

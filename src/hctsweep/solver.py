@@ -600,13 +600,23 @@ class Simulation:
             div = self._div(nl2, us, vs, solve_mask)
         kind_ppe, dirichlet, _ = self._roles(nl2, False)
         periodic = self.geo.periodic
+        alpha = self.relaxation_weight(dt)
+        split = self.density_by_position and div is not None and alpha > 0.0
         if self.bounds is not None:
             # no density-error source in the inflow buffer: its upstream end lacks neighbours
             # (n* < n0 there by construction), and its particles are not moved by the correction
             n_star = n_star.copy()
             n_star[fluid & (s.zone == INFLOW)] = self.n0_n
-        alpha = self.relaxation_weight(dt)
-        split = self.density_by_position and div is not None and alpha > 0.0
+            if split:
+                # position form: the error about its mean over the fluid unknowns, as the
+                # periodic scenes have it (the projection of pin_mean). A disordered fluid
+                # at the lattice's particle count has n > n0 on average; about n0 itself,
+                # the open channel would push that excess out through the outlet at every
+                # step (measured, coarse, Hct 0.49, alpha 0.49: a drift growing from the
+                # inlet to 0.06 d0 per step, about 0.5 u0, at the outlet)
+                cand = fluid & (s.zone == INTERIOR) & (kind_ppe != DUMMY) & ~dirichlet
+                if cand.any():
+                    n_star[cand] -= float(n_star[cand].mean()) - self.n0_n
         try:
             sys_ = assemble_ppe(nl2, kind_ppe, dirichlet, self.re_p, self.n0_p, self.lam_p, self.rho, dt,
                                 n_star, div_u=div, alpha=alpha, source=cfg.numerics.ppe_source,
@@ -658,6 +668,16 @@ class Simulation:
             # of the velocity and the pressure
             dens_a[dirichlet | inactive] = 0.0
             cu, cv = self._correction(nl2, dens_a, solve_mask, dt)
+            # at most numerics.density_max_shift d0 per step: the whole field is scaled (it
+            # stays a gradient field; in effect a smaller alpha for this step). In the open
+            # channel a density excess spread over the whole channel is pushed out through
+            # the outlet at once, a displacement of order alpha * excess * L.
+            big = dt * float(np.sqrt((cu[mobile] ** 2 + cv[mobile] ** 2).max())) if mobile.any() else 0.0
+            cap = cfg.numerics.density_max_shift * self.d0
+            if cap > 0.0 and big > cap:
+                cu *= cap / big
+                cv *= cap / big
+                self.counters["density_capped"] += 1
             xs[mobile] += dt * cu[mobile]
             ys[mobile] += dt * cv[mobile]
         self._transport_pressure(xs)

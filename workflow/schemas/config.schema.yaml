@@ -411,6 +411,15 @@ properties:
           measured in the periodic RBC scene, +22 % in the plasma channel) or velocity (one solve; that
           part is in the pressure p, which then carries a non-physical part that grows as 1/dt, and corrects
           the velocities: the usual MPS form and, in effect, the default until 2026-12-16)'
+      density_max_shift:
+        type: number
+        minimum: 0.0
+        default: 0.1
+        description: 'density_correction = position: largest particle displacement of the density part
+          per step, in units of d0; a larger one scales the whole correction down for that step (0: no
+          limit). Binds in the open channel''s first steps, where a density excess over the whole channel
+          would otherwise be pushed out at once (coarse, Hct 0.49, alpha 0.49: 2 d0 at step 1, then the
+          CFL guard) [d0]'
       density_rtol:
         type: number
         exclusiveMinimum: 0.0
