@@ -165,10 +165,11 @@ def _channel_sim(*extra):
 
 @pytest.mark.parametrize("cap", [0.1, 0.0])
 def test_position_correction_is_capped_per_step_in_the_open_channel(cap):
-    # the first step of the coarse Hct 0.49 channel (alpha = dt / tau ~ 0.5): uncapped, the
+    # density_correction = position (auto is velocity in the open channel), the first step
+    # of the coarse Hct 0.49 channel (alpha = dt / tau ~ 0.5): uncapped, the
     # density part would move particles by more than a spacing (then the CFL guard at step 2);
     # numerics.density_max_shift scales the whole correction down to that displacement
-    sim, geo = _channel_sim(f"numerics.density_max_shift={cap}")
+    sim, geo = _channel_sim("numerics.density_correction=position", f"numerics.density_max_shift={cap}")
     seen = []
     correction = sim._correction
 
@@ -218,4 +219,4 @@ def test_open_channel_position_correction_acts_on_the_error_about_its_mean(mode)
     if mode == "position":
         assert abs(mean) < 1e-12
     else:
-        assert abs(mean) > 1e-4  # (the disordered fluid is denser than the lattice on average)
+        assert abs(mean) > 1e-4  # (the disordered fluid's mean number density is not the lattice's)

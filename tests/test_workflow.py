@@ -90,6 +90,7 @@ def test_benchmark_and_stress_targets_dry_run(root):
         for h in bench["hct"]:
             assert f"results/benchmark/runs/{v}/hct{h:.2f}.nc" in out
     assert "results/benchmark/benchmark.nc" in out
+    assert "results/benchmark/integrators/hct0.245.txt" in out and "results/benchmark/integrators/hct0.49.txt" in out
     # a variant that sets workflow.rbc_scene = channel runs the open channel, and its (Δp)0
     # comes from the open plasma channel, both with the gradient pinned to min
     proc = snakemake("-n", "-p", "--forceall", "--cores", "2", "benchmark", cwd=root)

@@ -150,12 +150,15 @@ def resolve_divergence(name: str, open_channel: bool, gradient: str) -> str:
     return "corrected" if open_channel or gradient == "corrected" else "plain"
 
 
-def resolve_density_correction(name: str, has_rbc: bool) -> str:
-    """``numerics.density_correction`` as used: ``auto`` is ``position`` with RBCs and
-    ``velocity`` without (README, "The numerical method (RBCs)")."""
+def resolve_density_correction(name: str, has_rbc: bool, open_channel: bool = False) -> str:
+    """``numerics.density_correction`` as used: ``auto`` is ``position`` in the periodic
+    scenes with RBCs and ``velocity`` otherwise — in the plasma runs and in the open channel
+    with RBCs, where ``position`` trips the guards (coarse, Hct 0.49: the area guard at
+    t/T0 = 0.22 with the fixed alpha, the CFL guard at 0.68 with tau = 12.5 us, after an
+    RBC left at the outlet; README, "The numerical method (RBCs)")."""
     if name != "auto":
         return name
-    return "position" if has_rbc else "velocity"
+    return "position" if has_rbc and not open_channel else "velocity"
 
 
 class Simulation:
@@ -203,7 +206,7 @@ class Simulation:
         has_rbc = state.rings is not None and state.rings.n_rings > 0
         #: numerics.density_correction resolved; position: the density term of the mixed
         #: source is solved on its own and moves particles only (not part of p or of u)
-        self.density_correction = resolve_density_correction(num.density_correction, has_rbc)
+        self.density_correction = resolve_density_correction(num.density_correction, has_rbc, drive == "open")
         self.density_by_position = self.density_correction == "position"
         #: the gradient in use (numerics.gradient; auto: corrected in the open channel, min when periodic)
         self.gradient = resolve_gradient(num.gradient, drive == "open", has_rbc)
@@ -609,11 +612,12 @@ class Simulation:
             n_star[fluid & (s.zone == INFLOW)] = self.n0_n
             if split:
                 # position form: the error about its mean over the fluid unknowns, as the
-                # periodic scenes have it (the projection of pin_mean). A disordered fluid
-                # at the lattice's particle count has n > n0 on average; about n0 itself,
-                # the open channel would push that excess out through the outlet at every
-                # step (measured, coarse, Hct 0.49, alpha 0.49: a drift growing from the
-                # inlet to 0.06 d0 per step, about 0.5 u0, at the outlet)
+                # periodic scenes have it (the projection of pin_mean). The disordered
+                # fluid's mean number density is not the lattice's n0; about n0 itself the
+                # open channel would move that offset through the outlet at every step
+                # (measured, coarse, Hct 0.49, tau 12.5 us: a density-part displacement
+                # growing from the inlet to -0.066 d0 per step at the outlet; -0.029 d0
+                # about the mean)
                 cand = fluid & (s.zone == INTERIOR) & (kind_ppe != DUMMY) & ~dirichlet
                 if cand.any():
                     n_star[cand] -= float(n_star[cand].mean()) - self.n0_n
@@ -670,8 +674,8 @@ class Simulation:
             cu, cv = self._correction(nl2, dens_a, solve_mask, dt)
             # at most numerics.density_max_shift d0 per step: the whole field is scaled (it
             # stays a gradient field; in effect a smaller alpha for this step). In the open
-            # channel a density excess spread over the whole channel is pushed out through
-            # the outlet at once, a displacement of order alpha * excess * L.
+            # channel a density error spread along the channel is moved through the outlet,
+            # a displacement of order alpha * error * L (coarse, Hct 0.49, first step: 1.6 d0)
             big = dt * float(np.sqrt((cu[mobile] ** 2 + cv[mobile] ** 2).max())) if mobile.any() else 0.0
             cap = cfg.numerics.density_max_shift * self.d0
             if cap > 0.0 and big > cap:

@@ -156,9 +156,39 @@ rule benchmark_table:
         "--reference {params.reference} > {log} 2>&1"
 
 
+# The integrator axis: the paper's explicit scheme (the reference, dt ~1e-8 s) against the
+# production integrator on a shared window, coarse d0 = 0.5 um (where the reference is
+# affordable: 6-11 min per Hct on one core); benchmarks/compare_integrators.py's table.
+BENCH_INTEGRATOR_HCTS = [0.245, 0.49]
+
+
+rule bench_integrators:
+    input:
+        warm=rules.warmup.output,
+        script="benchmarks/compare_integrators.py",
+    output:
+        txt=f"{BDIR}/integrators/hct{{hct}}.txt",
+    wildcard_constraints:
+        hct=r"[0-9]\.[0-9]+",
+    params:
+        version=VERSION,
+    log:
+        f"{LOGS}/benchmark/integrators_hct{{hct}}.log",
+    benchmark:
+        f"{BDIR}/timings/integrators_hct{{hct}}.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=60,
+    shell:
+        "OPENBLAS_NUM_THREADS=1 NUMBA_NUM_THREADS={threads} python {input.script} --hct {wildcards.hct} "
+        "--window 0.3 --reference-set numerics.pressure=full > {output.txt}.tmp 2> {log} && mv {output.txt}.tmp {output.txt}"
+
+
 rule benchmark:
     input:
         rules.benchmark_table.output,
+        [f"{BDIR}/integrators/hct{h}.txt" for h in BENCH_INTEGRATOR_HCTS],
 
 
 # Numerical-stability stress map (config/stress.yaml): `snakemake --cores 2 stress`

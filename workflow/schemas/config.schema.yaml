@@ -404,22 +404,23 @@ properties:
         - position
         - velocity
         default: auto
-        description: 'where the density-error term of the mixed PPE source acts: auto (position with RBCs,
-          velocity without; the default), position (a second solve with the same matrix and AMG hierarchy:
-          that part moves the particles, r += -dt^2/rho grad q, and is kept out of p and of the velocities:
-          dt-converged in eps and u_RBC where velocity is not, see README, Numerics; +9 to +37 % per step
-          measured in the periodic RBC scene, +22 % in the plasma channel) or velocity (one solve; that
-          part is in the pressure p, which then carries a non-physical part that grows as 1/dt, and corrects
-          the velocities: the usual MPS form and, in effect, the default until 2026-12-16)'
+        description: 'where the density-error term of the mixed PPE source acts: auto (position in the
+          periodic RBC scene, velocity in the plasma runs and in the open channel with RBCs, where position
+          trips the guards at Hct 0.49; the default), position (a second solve with the same matrix and
+          AMG hierarchy: that part moves the particles, r += -dt^2/rho grad q, and is kept out of p and
+          of the velocities: dt-converged in eps and u_RBC where velocity is not, see README, Numerics;
+          +9 to +37 % per step measured in the periodic RBC scene, +22 % in the plasma channel) or velocity
+          (one solve; that part is in the pressure p, which then carries a non-physical part that grows
+          as 1/dt, and corrects the velocities: the usual MPS form and, in effect, the default until 2026-12-16)'
       density_max_shift:
         type: number
         minimum: 0.0
         default: 0.1
         description: 'density_correction = position: largest particle displacement of the density part
           per step, in units of d0; a larger one scales the whole correction down for that step (0: no
-          limit). Binds in the open channel''s first steps, where a density excess over the whole channel
-          would otherwise be pushed out at once (coarse, Hct 0.49, alpha 0.49: 2 d0 at step 1, then the
-          CFL guard) [d0]'
+          limit). Binds in the open channel, first at start-up (coarse, Hct 0.49, alpha 0.49: uncapped,
+          the first step moves particles by 1.6 d0 and the CFL guard stops the run at step 2), never in
+          the periodic runs measured [d0]'
       density_rtol:
         type: number
         exclusiveMinimum: 0.0
