@@ -80,7 +80,7 @@ def test_grid_sweep_refuses_bad_keys(root):
 
 
 def test_benchmark_and_stress_targets_dry_run(root):
-    proc = snakemake("-n", "--forceall", "--cores", "2", "benchmark", cwd=root)
+    proc = snakemake("-n", "-p", "--forceall", "--cores", "2", "benchmark", cwd=root)
     out = proc.stdout + proc.stderr
     assert proc.returncode == 0, out[-3000:]
     import yaml
@@ -93,8 +93,7 @@ def test_benchmark_and_stress_targets_dry_run(root):
     assert "results/benchmark/integrators/hct0.245.txt" in out and "results/benchmark/integrators/hct0.49.txt" in out
     # a variant that sets workflow.rbc_scene = channel runs the open channel, and its (Δp)0
     # comes from the open plasma channel, both with the gradient pinned to min
-    proc = snakemake("-n", "-p", "--forceall", "--cores", "2", "benchmark", cwd=root)
-    runs = [ln for ln in (proc.stdout + proc.stderr).splitlines() if "hctsweep run " in ln]
+    runs = [ln for ln in out.splitlines() if "hctsweep run " in ln]
     channel = [ln for ln in runs if "hctsweep run channel " in ln]
     assert any(bench["variants"][v].get("workflow.rbc_scene") == "channel" for v in bench["variants"])
     assert channel and all("d0_0.50_channel" in ln and '"gradient": "min"' in ln for ln in channel)

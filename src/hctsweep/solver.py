@@ -676,9 +676,9 @@ class Simulation:
             # stays a gradient field; in effect a smaller alpha for this step). In the open
             # channel a density error spread along the channel is moved through the outlet,
             # a displacement of order alpha * error * L (coarse, Hct 0.49, first step: 1.6 d0)
-            big = dt * float(np.sqrt((cu[mobile] ** 2 + cv[mobile] ** 2).max())) if mobile.any() else 0.0
             cap = cfg.numerics.density_max_shift * self.d0
-            if cap > 0.0 and big > cap:
+            big = dt * float(np.sqrt((cu[mobile] ** 2 + cv[mobile] ** 2).max())) if cap > 0.0 and mobile.any() else 0.0
+            if big > cap > 0.0:
                 cu *= cap / big
                 cv *= cap / big
                 self.counters["density_capped"] += 1

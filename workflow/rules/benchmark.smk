@@ -32,11 +32,7 @@ def variant_scene(name):
 
 
 def variant_json(name, sections):
-    cfg = variant_config(name)
-    if cfg["workflow"]["rbc_scene"] == "channel" and cfg["numerics"]["gradient"] == "auto":
-        # as the channel sweep does (common.smk): the open-channel plasma run and the RBC
-        # runs with one gradient (auto is min with RBCs, corrected without)
-        cfg["numerics"]["gradient"] = "min"
+    cfg = pin_channel_gradient(variant_config(name))  # a channel variant as the channel sweep
     return json.dumps({s: cfg[s] for s in sections}, sort_keys=True)
 
 

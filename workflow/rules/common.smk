@@ -16,17 +16,26 @@ config.update(_resolved.to_dict())
 validate(config, schema="../schemas/config.schema.yaml")
 
 VERSION = hctsweep.__version__
+
+
+def pin_channel_gradient(cfg):
+    """A config dict whose RBC scene is the open channel: (Δp)0 comes from the open-channel
+    plasma run with the RBC runs' numerics, but numerics.gradient = auto resolves to min
+    with RBCs and to corrected without, so auto is pinned to min for both (in place)."""
+    if cfg["workflow"]["rbc_scene"] == "channel" and cfg["numerics"]["gradient"] == "auto":
+        cfg["numerics"]["gradient"] = "min"
+    return cfg
+
+
 # the plasma run: workflow.plasma_scene (periodic channel by default)
 PLASMA_SCENE = config["workflow"]["plasma_scene"]
 if config["workflow"]["rbc_scene"] == "channel":
     # The paper's open channel (config/channel.yaml): every file under results/channel/ (and
-    # logs/channel/), so that it sits beside the periodic sweep; (Δp)0 from the open-channel
-    # plasma run with the RBC runs' numerics: numerics.gradient = auto resolves to min with
-    # RBCs but to corrected without, so it is pinned to min for both.
+    # logs/channel/), so that it sits beside the periodic sweep; (Δp)0 from the open plasma
+    # channel, the gradient pinned as above.
     RESULTS, LOGS = "results/channel", "logs/channel"
     PLASMA_SCENE = "plasma"
-    if config["numerics"]["gradient"] == "auto":
-        config["numerics"]["gradient"] = "min"
+    pin_channel_gradient(config)
 else:
     RESULTS, LOGS = "results", "logs"
 
