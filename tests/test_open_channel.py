@@ -6,8 +6,10 @@ import pytest
 from hctsweep import metrics, mps, neighbors
 from hctsweep.config import load_config
 from hctsweep.scenes.channel import open_channel
-from hctsweep.solver import Simulation, corrected_divergence, corrected_gradient
-from hctsweep.state import INTERIOR, OUTFLOW
+from hctsweep.errors import SimulationError
+from hctsweep.solver import (Simulation, corrected_divergence, corrected_gradient, resolve_density_correction,
+                             resolve_inlet_pressure)
+from hctsweep.state import DUMMY, INFLOW, INTERIOR, OUTFLOW, WALL
 
 
 def sheared_lattice(n=24, d0=1.0, shift=0.37, jitter=0.05, seed=0):
@@ -95,5 +97,88 @@ def test_open_poiseuille_channel_is_stable_and_conserves_the_flow_rate():
     assert umax < 2.5 * u0
     for xc, q in zip(stations, np.mean(qs, axis=0)):
         assert q == pytest.approx(1.0, abs=0.02), f"flow rate at x = {xc} L: {q:.3f} u0 D"
+    assert np.mean(dps) == pytest.approx(dp0, rel=0.03)
+    assert n0 + s.n_spawned - s.n_removed == int(s.fluid.sum())
+
+
+def test_uniform_inlet_resolves_to_the_neumann_inlet_and_the_position_form():
+    assert resolve_inlet_pressure("auto", "uniform") == "neumann"
+    assert resolve_inlet_pressure("auto", "poiseuille") == "continuation"
+    assert resolve_inlet_pressure("continuation", "uniform") == "continuation"
+    assert resolve_density_correction("auto", False, True, "uniform") == "position"
+    assert resolve_density_correction("auto", False, True, "poiseuille") == "velocity"
+    assert resolve_density_correction("auto", True, True, "uniform") == "velocity"  # RBC channel: unchanged
+
+
+def test_neumann_inlet_leaves_the_buffer_out_of_the_pressure_solve():
+    cfg = load_config(overrides=["geometry.spacing=0.5e-6", "fluid.inlet_profile=uniform"])
+    st, geo = open_channel(cfg)
+    sim = Simulation(cfg, st, geo)
+    assert sim.inlet_pressure == "neumann" and sim.bounds.entry_changes_unknowns
+    s = sim.state
+    nl = sim._build(s.x, s.y)
+    kind_ppe, dirichlet, grad, corr = sim._roles(nl, True)
+    buf = s.fluid & (s.zone == INFLOW)
+    assert np.all(kind_ppe[buf] == DUMMY)  # not unknowns
+    assert np.all(grad[buf]) and not np.any(corr[buf])  # in the gradient of p^n, not of the increment
+    # walls next to the buffer only are out as well; walls next to the interior stay in
+    wall = s.kind == WALL
+    assert np.any(wall & (s.x < -2.5 * geo.d0) & (kind_ppe == DUMMY))
+    assert np.all(kind_ppe[wall & (s.x > 2.5 * geo.d0) & (s.x < geo.length - 2.5 * geo.d0)
+                           & (np.abs(s.y - geo.gap / 2) < geo.gap / 2 + geo.d0)] == WALL)
+    # a buffer particle that enters the channel changes the unknowns: a topology change
+    k = int(np.flatnonzero(buf)[np.argmax(s.x[buf])])
+    s.x[k] = 0.01 * geo.d0
+    _, _, changed = sim.bounds.update(s, 1e-9, topology=False)
+    assert changed and s.zone[k] == INTERIOR
+    # with the continuation (Poiseuille inlet) the same entry is not
+    cfg_p = load_config(overrides=["geometry.spacing=0.5e-6", "fluid.inlet_profile=poiseuille"])
+    st_p, geo_p = open_channel(cfg_p)
+    sim_p = Simulation(cfg_p, st_p, geo_p)
+    sp = sim_p.state
+    bufp = sp.fluid & (sp.zone == INFLOW)
+    kp = int(np.flatnonzero(bufp)[np.argmax(sp.x[bufp])])
+    sp.x[kp] = 0.01 * geo_p.d0
+    assert sim_p.bounds.update(sp, 1e-9, topology=False)[2] is False
+
+
+def _uniform_channel(extra=()):
+    cfg = load_config(overrides=["geometry.spacing=0.5e-6", "fluid.inlet_profile=uniform", *extra])
+    st, geo = open_channel(cfg)
+    return cfg, geo, int(st.fluid.sum()), Simulation(cfg, st, geo)
+
+
+def test_uniform_inlet_with_the_continuation_runs_away():
+    # the failure the Neumann inlet removes (d0 = 0.5 um: CFL guard at step 64, t/T0 0.036)
+    cfg, geo, _, sim = _uniform_channel(["numerics.inlet_pressure=continuation"])
+    with pytest.raises(SimulationError):
+        for _ in range(150):
+            sim.step()
+
+
+@pytest.mark.slow
+def test_uniform_inlet_is_stable_and_conserves_the_flow_rate():
+    cfg, geo, n0, sim = _uniform_channel()
+    u0, D, L = cfg.fluid.inlet_velocity, geo.gap, geo.length
+    dp0 = metrics.poiseuille_dp(cfg.fluid.viscosity, u0, L / 3, D)
+    stations = (0.1, 0.33, 0.5, 0.67, 0.9)
+    dps, qs, umax = [], [], 0.0
+    for k in range(450):
+        sim.step()
+        s = sim.state
+        m = (s.kind <= 2) & (s.zone == INTERIOR)
+        umax = max(umax, float(np.hypot(s.u[m], s.v[m]).max()))
+        if k >= 200:
+            dps.append(metrics.pressure_drop(s, L, 2 * geo.d0))
+            qs.append([s.u[m & (np.abs(s.x - xc * L) < 5 * geo.d0)].sum() * geo.d0 / 10 / (u0 * D)
+                       for xc in stations])
+    # measured (steps 200-450, t/T0 ~0.15-0.32): u-flux 0.963 / 0.989 / 1.007 / 1.008 / 1.008
+    # u0 D at the stations, dp/dp0 0.994. Near the inlet the velocity carries 3-4 % less than
+    # the inflow (the density part of the position form and the shifting move the rest; the
+    # particle count balances exactly); with the continuation the run stops at step 64
+    assert umax < 2.5 * u0
+    for xc, q in zip(stations, np.mean(qs, axis=0)):
+        tol = 0.05 if xc < 0.2 else 0.02
+        assert q == pytest.approx(1.0, abs=tol), f"flow rate at x = {xc} L: {q:.3f} u0 D"
     assert np.mean(dps) == pytest.approx(dp0, rel=0.03)
     assert n0 + s.n_spawned - s.n_removed == int(s.fluid.sum())

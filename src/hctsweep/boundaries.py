@@ -4,7 +4,9 @@ Common particle-method practice (DESIGN.md §4; cf. the in/outflow buffers of SP
 
 - Inflow buffer, x < 0: particles move with the prescribed inlet velocity (u(y), 0); they
   are pressure unknowns (solved for like the walls) but their velocity is not corrected.
-  Its pressure is the linear continuation of the interior one (set by the solver).  A
+  Its pressure is the linear continuation of the interior one (set by the solver).  With
+  the solver's Neumann inlet (``numerics.inlet_pressure``, auto for the uniform profile)
+  the buffer is left out of the pressure solve instead.  A
   buffer particle that crosses x = 0 becomes interior fluid.  New columns are spawned
   upstream so that the buffer always holds at least ``n_buffer`` columns.
 - Outflow buffer, x >= L: an interior particle that crosses x = L joins it; its pressure is
@@ -55,6 +57,9 @@ class OpenBoundaries:
 
     profile: str = "uniform"  # inlet velocity profile: uniform (paper) or poiseuille (same flux)
     gap: float = 0.0
+    #: a buffer particle entering the channel changes the pressure unknowns (the solver's
+    #: Neumann inlet, where the buffer is not in the solve): then it is a topology change
+    entry_changes_unknowns: bool = False
 
     def inlet_u(self, y: np.ndarray) -> np.ndarray:
         if self.profile == "poiseuille":
@@ -95,9 +100,10 @@ class OpenBoundaries:
         """Zone transitions after a step of length dt.
 
         Every step: inflow-buffer particles past x = 0 become interior fluid (this does not
-        change the pressure unknowns).  When ``topology`` (or when a buffer would run
-        short): interior particles past x = L join the outflow buffer (Dirichlet), particles
-        past the outflow buffer are deleted, and inflow columns are spawned.
+        change the pressure unknowns, unless ``entry_changes_unknowns``: then it counts as a
+        topology change).  When ``topology`` (or when a buffer would run short): interior
+        particles past x = L join the outflow buffer (Dirichlet), particles past the outflow
+        buffer are deleted, and inflow columns are spawned.
 
         Returns (spawned, deleted, changed): ``changed`` tells whether the set of pressure
         unknowns or Dirichlet particles changed.
@@ -106,6 +112,8 @@ class OpenBoundaries:
         fluid = s.fluid
         enter = fluid & (s.zone == INFLOW) & (s.x >= 0.0)
         s.zone[enter] = INTERIOR
+        entered = self.entry_changes_unknowns and bool(enter.any())
+        topology = topology or entered
         thin = bool(np.any(self.x_front > -(self.n_buffer - 0.5) * self.d0))
         far = fluid & (s.zone == OUTFLOW) & (s.x >= self.length + (self.n_buffer + 10) * self.d0)
         if not (topology or thin or far.any()):
@@ -120,7 +128,7 @@ class OpenBoundaries:
         n_new = self._spawn(s)
         s.n_removed += n_del
         s.n_spawned += n_new
-        return n_new, n_del, bool(n_new or n_del or leave.any())
+        return n_new, n_del, bool(n_new or n_del or leave.any() or entered)
 
     def _spawn(self, s: State) -> int:
         """Add particles upstream until each row reaches ``n_buffer + 4`` spacings behind x = 0."""

@@ -12,7 +12,8 @@ here), readable as a recipe in :meth:`Simulation.step`:
    the last interior columns);
 4. predicted positions r* = r + dt u*, a neighbour list there, number density n*;
 5. pressure Poisson equation at r* for the increment dp = p^{n+1} - p^n (source: density
-   or mixed; the inflow buffer is an unknown, without density source), Dirichlet p = 0
+   or mixed; the inflow buffer is an unknown, without density source, or, with the Neumann
+   inlet of ``numerics.inlet_pressure``, left out), Dirichlet p = 0
    in the outflow buffer; solved by the named PPE solver with warm start and hierarchy
    reuse;
 6. correction u^{n+1} = u* - dt/rho grad dp, r^{n+1} = r* + dt (u^{n+1} - u*) (with
@@ -90,7 +91,8 @@ from .viscosity import (WALL_KINDS, ViscousSolver, assemble_viscous, explicit_vi
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Simulation", "StepInfo", "resolve_gradient", "resolve_divergence", "resolve_density_correction"]
+__all__ = ["Simulation", "StepInfo", "resolve_gradient", "resolve_divergence", "resolve_density_correction",
+           "resolve_inlet_pressure"]
 
 PHASES = ("neighbours", "membrane", "viscous", "ppe_assembly", "ppe_solve", "rest")
 
@@ -150,15 +152,29 @@ def resolve_divergence(name: str, open_channel: bool, gradient: str) -> str:
     return "corrected" if open_channel or gradient == "corrected" else "plain"
 
 
-def resolve_density_correction(name: str, has_rbc: bool, open_channel: bool = False) -> str:
+def resolve_density_correction(name: str, has_rbc: bool, open_channel: bool = False,
+                               inlet_profile: str = "poiseuille") -> str:
     """``numerics.density_correction`` as used: ``auto`` is ``position`` in the periodic
-    scenes with RBCs and ``velocity`` otherwise — in the plasma runs and in the open channel
-    with RBCs, where ``position`` trips the guards (coarse, Hct 0.49: the area guard at
-    t/T0 = 0.22 with the fixed alpha, the CFL guard at 0.68 with tau = 12.5 us, after an
-    RBC left at the outlet; README, "The numerical method (RBCs)")."""
+    scenes with RBCs and in the open plasma channel with the uniform inlet, ``velocity``
+    otherwise — in the other plasma runs and in the open channel with RBCs, where
+    ``position`` trips the guards (coarse, Hct 0.49: the area guard at t/T0 = 0.22 with the
+    fixed alpha, the CFL guard at 0.68 with tau = 12.5 us, after an RBC left at the outlet;
+    README, "The numerical method (RBCs)").  The uniform inlet needs ``position``: with
+    ``velocity`` (and the Neumann inlet) the flow rate runs away from t/T0 ~ 0.2 (coarse
+    plasma channel: Q/Q0 1.02 -> 1.53 between t/T0 0.14 and 0.25, then the CFL guard)."""
     if name != "auto":
         return name
+    if open_channel and not has_rbc and inlet_profile == "uniform":
+        return "position"
     return "position" if has_rbc and not open_channel else "velocity"
+
+
+def resolve_inlet_pressure(name: str, inlet_profile: str) -> str:
+    """``numerics.inlet_pressure`` as used: ``auto`` is ``neumann`` with the uniform inlet
+    profile and ``continuation`` with the Poiseuille one (:meth:`Simulation._ppe_roles`)."""
+    if name != "auto":
+        return name
+    return "neumann" if inlet_profile == "uniform" else "continuation"
 
 
 class Simulation:
@@ -193,6 +209,13 @@ class Simulation:
         self.visc = ViscousSolver(num.visc_rtol)
         self.bounds = (OpenBoundaries.for_geometry(geo, cfg.fluid.inlet_velocity, state, cfg.fluid.inlet_profile)
                        if drive == "open" else None)
+        #: numerics.inlet_pressure resolved (open channel only; None when periodic)
+        self.inlet_pressure = resolve_inlet_pressure(num.inlet_pressure, cfg.fluid.inlet_profile) \
+            if drive == "open" else None
+        self.inlet_neumann = self.inlet_pressure == "neumann"
+        if self.inlet_neumann:
+            # the buffer particles that enter the channel become pressure unknowns
+            self.bounds.entry_changes_unknowns = True
         self.timers = defaultdict(float)
         self.counters = defaultdict(int)
         self._since_rebuild = 0
@@ -206,7 +229,8 @@ class Simulation:
         has_rbc = state.rings is not None and state.rings.n_rings > 0
         #: numerics.density_correction resolved; position: the density term of the mixed
         #: source is solved on its own and moves particles only (not part of p or of u)
-        self.density_correction = resolve_density_correction(num.density_correction, has_rbc, drive == "open")
+        self.density_correction = resolve_density_correction(num.density_correction, has_rbc, drive == "open",
+                                                             cfg.fluid.inlet_profile)
         self.density_by_position = self.density_correction == "position"
         #: the gradient in use (numerics.gradient; auto: corrected in the open channel, min when periodic)
         self.gradient = resolve_gradient(num.gradient, drive == "open", has_rbc)
@@ -247,6 +271,19 @@ class Simulation:
         outflow buffer and the walls past x = L next to interior fluid.  Excluded
         (zero-flux, Neumann-like): dummies, walls without fluid; they carry p = 0 and
         are left out of gradients.
+
+        ``numerics.inlet_pressure = neumann`` (auto with the uniform inlet): the inflow
+        buffer and the walls next to it alone are excluded as well, so the increment has a
+        zero-flux condition at x = 0 — the buffer's velocity is prescribed and never
+        corrected, so an increment that continued into it would ask for a flux through
+        x = 0 that nothing delivers.  With the uniform inlet, where the buffer's profile
+        does not match the interior's, that mismatch is a divergence source on the buffer
+        every step, which the continuation carries into a rising inlet pressure and a flow
+        rate that runs away (measured, d0 = 0.5 um: Q/Q0 1.10 after 10 steps, 6.0 after 63,
+        CFL guard at t/T0 = 0.036; smaller dt fails after as many steps).  The buffer keeps
+        its continuation pressure for the predictor's gradient of p^n
+        (:meth:`_transport_pressure`); the increment's gradient leaves it out
+        (:meth:`_roles`).
         """
         s = self.state
         fluid = s.fluid
@@ -262,22 +299,31 @@ class Simulation:
         near_any = near | _has_neighbour(nl, inflow, self.re_p)
         out_wall = wall & (s.x >= self.geo.length)
         dirichlet = (fluid & (s.zone == OUTFLOW)) | (out_wall & near)
-        kind[wall & ~near_any] = DUMMY
+        if self.inlet_neumann:
+            kind[inflow] = DUMMY
+            kind[wall & ~near] = DUMMY
+        else:
+            kind[wall & ~near_any] = DUMMY
         return kind, dirichlet
 
     def _roles(self, nl, refresh: bool):
-        """(kind for the PPE, Dirichlet mask, gradient mask), recomputed only at rebuild steps.
+        """(kind for the PPE, Dirichlet mask, gradient mask, correction-gradient mask),
+        recomputed only at rebuild steps.
 
         Between rebuilds the particle set and zones are fixed (see boundaries.py), so the
         roles change only through walls gaining or losing fluid neighbours, which the next
-        rebuild picks up; keeping them fixed keeps the AMG hierarchy valid.  The gradient
-        sees PPE unknowns (the inflow buffer among them) and Dirichlet particles.
+        rebuild picks up; keeping them fixed keeps the AMG hierarchy valid (with the Neumann
+        inlet a buffer particle entering the channel forces a rebuild).  The gradient
+        sees PPE unknowns (the inflow buffer among them) and Dirichlet particles; the
+        gradient of the correction the same, except for the inflow buffer with the Neumann
+        inlet (the increment's zero flux at x = 0).
         """
         s = self.state
         if refresh or self._role_cache is None or self._role_cache[0].shape[0] != s.n:
             kind_ppe, dirichlet = self._ppe_roles(nl)
             grad = (kind_ppe != DUMMY) | (s.fluid & (s.zone == INFLOW))
-            self._role_cache = (kind_ppe, dirichlet, grad)
+            corr = kind_ppe != DUMMY if self.inlet_neumann else grad
+            self._role_cache = (kind_ppe, dirichlet, grad, corr)
         return self._role_cache
 
     def _grad(self, nl, phi, mask) -> tuple[np.ndarray, np.ndarray]:
@@ -450,7 +496,7 @@ class Simulation:
         s = self.state
         nl = self._build(s.x, s.y)
         ax, ay, _ = self.membrane.accelerations(s)
-        kind_ppe, dirichlet, grad_mask = self._roles(nl, True)
+        kind_ppe, dirichlet, grad_mask = self._roles(nl, True)[:3]
         mask = s.kind != DUMMY
         fl = s.fluid
         s.p[:] = 0.0
@@ -601,7 +647,7 @@ class Simulation:
         div = None
         if cfg.numerics.ppe_source == "mixed":
             div = self._div(nl2, us, vs, solve_mask)
-        kind_ppe, dirichlet, _ = self._roles(nl2, False)
+        kind_ppe, dirichlet, _ = self._roles(nl2, False)[:3]
         periodic = self.geo.periodic
         alpha = self.relaxation_weight(dt)
         split = self.density_by_position and div is not None and alpha > 0.0
@@ -657,8 +703,11 @@ class Simulation:
             s.p += dpa
         inactive = kind_ppe == DUMMY
         s.p[dirichlet | inactive] = 0.0
+        if self.inlet_neumann:  # not in the solve: the buffer keeps its pressure (no increment)
+            buf = fluid & (s.zone == INFLOW)
+            s.p[buf] = p_old[buf]
         dpa = s.p - p_old
-        solve_mask = self._roles(nl2, False)[2]
+        solve_mask = self._roles(nl2, False)[3]
 
         # 6. correction with the increment (full pressure: with the new pressure)
         cu, cv = self._correction(nl2, s.p if self.full_pressure else dpa, solve_mask, dt)
@@ -768,8 +817,13 @@ class Simulation:
         i = int(np.argmax(speed)) if speed.size else 0
         if speed.size and speed[i] * dt > 0.5 * self.d0:
             j = int(np.flatnonzero(fl)[i])
+            hint = ""
+            if self.bounds is not None and self.bounds.profile == "uniform" and s.x[j] < self.geo.gap:
+                hint = ("; at the uniform inlet's corner: numerics.cfl = 0.1 runs at d0 = 0.25 um "
+                        "(README, The numerical method (fluid))")
             raise SimulationError(f"{where}: CFL exceeded, particle {j} moved {speed[i] * dt / self.d0:.2f} d0 "
-                                  f"in one step (|u| = {speed[i]:.3g} m/s at x = {s.x[j]:.4g}, y = {s.y[j]:.4g} m)")
+                                  f"in one step (|u| = {speed[i]:.3g} m/s at x = {s.x[j]:.4g}, y = {s.y[j]:.4g} m)"
+                                  + hint)
         out = fl & ((s.y < -0.5 * self.d0) | (s.y > self.geo.gap + 0.5 * self.d0))
         if out.any():
             j = int(np.flatnonzero(out)[0])

@@ -115,9 +115,10 @@ properties:
         - uniform
         - poiseuille
         default: poiseuille
-        description: 'inlet velocity profile of the open channel: poiseuille (same flux; the default:
-          the paper''s uniform profile blows up at the inlet corners within 0.04 T0, see README) or uniform
-          (paper)'
+        description: 'inlet velocity profile of the open channel: poiseuille (same flux, the developed
+          flow; the default) or uniform (the paper''s; with numerics.inlet_pressure and density_correction
+          on auto it runs in the plasma channel, at d0 = 0.25 um with numerics.cfl = 0.1 (at 0.2 the inlet
+          corner stops it at t/T0 0.37); see README)'
       inlet_velocity:
         type: number
         exclusiveMinimum: 0.0
@@ -405,13 +406,28 @@ properties:
         - velocity
         default: auto
         description: 'where the density-error term of the mixed PPE source acts: auto (position in the
-          periodic RBC scene, velocity in the plasma runs and in the open channel with RBCs, where position
-          trips the guards at Hct 0.49; the default), position (a second solve with the same matrix and
-          AMG hierarchy: that part moves the particles, r += -dt^2/rho grad q, and is kept out of p and
-          of the velocities: dt-converged in eps and u_RBC where velocity is not, see README, Numerics;
-          +9 to +37 % per step measured in the periodic RBC scene, +22 % in the plasma channel) or velocity
-          (one solve; that part is in the pressure p, which then carries a non-physical part that grows
-          as 1/dt, and corrects the velocities: the usual MPS form and, in effect, the default until 2026-12-16)'
+          periodic RBC scene and in the open plasma channel with the uniform inlet, velocity in the other
+          plasma runs and in the open channel with RBCs, where position trips the guards at Hct 0.49;
+          the default), position (a second solve with the same matrix and AMG hierarchy: that part moves
+          the particles, r += -dt^2/rho grad q, and is kept out of p and of the velocities: dt-converged
+          in eps and u_RBC where velocity is not, see README, Numerics; +9 to +37 % per step measured
+          in the periodic RBC scene, +22 % in the plasma channel) or velocity (one solve; that part is
+          in the pressure p, which then carries a non-physical part that grows as 1/dt, and corrects the
+          velocities: the usual MPS form and, in effect, the default until 2026-12-16)'
+      inlet_pressure:
+        type: string
+        enum:
+        - auto
+        - continuation
+        - neumann
+        default: auto
+        description: 'open channel: how the pressure step treats the inflow buffer: auto (neumann with
+          the uniform inlet profile, continuation with the Poiseuille one; the default), continuation
+          (buffer particles are unknowns of the pressure solve like the walls and carry the linear continuation
+          of the interior pressure; with the uniform inlet the flow rate then runs away within 0.04 T0)
+          or neumann (the buffer is left out of the solve and of the increment''s gradient, a zero-flux
+          condition for the increment at x = 0 as a prescribed inflow velocity needs; a hierarchy rebuild
+          whenever buffer particles enter the channel; see README, The numerical method (fluid))'
       density_max_shift:
         type: number
         minimum: 0.0
