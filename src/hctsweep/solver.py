@@ -82,6 +82,7 @@ from .boundaries import OpenBoundaries
 from .config import Config
 from .coupling import MembraneCoupling
 from .errors import SimulationError
+from .kernels import mps as _mps
 from .kernels import corrected as _corr
 from .kernels import walls as _walls
 from .pressure import PressureSolver, SingularPPEError, assemble_ppe, laplacian_coefficient
@@ -130,10 +131,12 @@ def corrected_divergence(nl, u, v, re, n0, mask) -> np.ndarray:
 
 
 def _has_neighbour(nl, flags: np.ndarray, re: float) -> np.ndarray:
-    """Per particle: does it have a neighbour j with ``flags[j]`` closer than ``re``?"""
-    n = nl.ptr.shape[0] - 1
-    rows = np.repeat(np.arange(n), np.diff(nl.ptr))
-    return np.bincount(rows, weights=(flags[nl.idx] & (nl.r < re)), minlength=n) > 0
+    """Per particle: does it have a neighbour j with ``flags[j]`` closer than ``re``?
+    (numba; the numpy form, a repeat and a bincount over the whole list, cost ~6 ms a step
+    in the paper-resolution RBC channel)."""
+    out = np.empty(nl.ptr.shape[0] - 1, dtype=np.uint8)
+    _mps.has_neighbour(nl.ptr, nl.idx, nl.r, _bool_mask(flags), float(re), out)
+    return out.view(bool)
 
 
 def resolve_gradient(name: str, open_channel: bool, has_rbc: bool) -> str:

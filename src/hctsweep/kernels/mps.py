@@ -119,3 +119,17 @@ def divergence(ptr, idx, dx, dy, r, u, v, re, n0, has_mask, mask, out):
                 w_ij = re / r_ij - 1.0
                 acc += ((u[j] - u_i) * dx[k] + (v[j] - v_i) * dy[k]) * w_ij / (r_ij * r_ij)
         out[i] = c * acc
+
+
+@njit_parallel
+def has_neighbour(ptr, idx, r, flags, re, out):
+    """``out[i] = 1`` if particle i has a list neighbour j with ``flags[j] != 0`` and
+    ``r_ij < re``, else 0 (``flags``, ``out``: uint8)."""
+    n = ptr.shape[0] - 1
+    for i in prange(n):
+        hit = 0
+        for k in range(ptr[i], ptr[i + 1]):
+            if r[k] < re and flags[idx[k]] != 0:
+                hit = 1
+                break
+        out[i] = hit
