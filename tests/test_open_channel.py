@@ -73,6 +73,26 @@ def test_outflow_buffer_takes_the_interior_profile():
     assert np.all(s.v[out] == 0.0)
 
 
+#: stations (x / L) where the open-channel tests measure the flow rate
+STATIONS = (0.1, 0.33, 0.5, 0.67, 0.9)
+
+
+def _run_open_channel(cfg, geo, sim, steps, start):
+    """Step ``sim``; return the largest interior speed, the mean Δp over the middle third and
+    the mean u-flux at :data:`STATIONS` (in u0 D, over 10 d0 wide slabs) from step ``start`` on."""
+    u0, D, L, d0 = cfg.fluid.inlet_velocity, geo.gap, geo.length, geo.d0
+    dps, qs, umax = [], [], 0.0
+    for k in range(steps):
+        sim.step()
+        s = sim.state
+        m = (s.kind <= 2) & (s.zone == INTERIOR)
+        umax = max(umax, float(np.hypot(s.u[m], s.v[m]).max()))
+        if k >= start:
+            dps.append(metrics.pressure_drop(s, L, 2 * d0))
+            qs.append([s.u[m & (np.abs(s.x - xc * L) < 5 * d0)].sum() * d0 / 10 / (u0 * D) for xc in STATIONS])
+    return umax, float(np.mean(dps)), np.mean(qs, axis=0)
+
+
 @pytest.mark.slow
 def test_open_poiseuille_channel_is_stable_and_conserves_the_flow_rate():
     # d0 = 0.5 um, ~t/T0 = 0.2: before the fixes the flow rate swung by +-20 % along the
@@ -81,23 +101,13 @@ def test_open_poiseuille_channel_is_stable_and_conserves_the_flow_rate():
     st, geo = open_channel(cfg)
     n0 = int(st.fluid.sum())
     sim = Simulation(cfg, st, geo)
-    u0, D, L = cfg.fluid.inlet_velocity, geo.gap, geo.length
-    dp0 = metrics.poiseuille_dp(cfg.fluid.viscosity, u0, L / 3, D)
-    stations = (0.1, 0.33, 0.5, 0.67, 0.9)
-    dps, qs, umax = [], [], 0.0
-    for k in range(280):
-        sim.step()
-        s = sim.state
-        m = (s.kind <= 2) & (s.zone == INTERIOR)
-        umax = max(umax, float(np.hypot(s.u[m], s.v[m]).max()))
-        if k >= 180:
-            dps.append(metrics.pressure_drop(s, L, 2 * geo.d0))
-            qs.append([s.u[m & (np.abs(s.x - xc * L) < 5 * geo.d0)].sum() * geo.d0 / 10 / (u0 * D)
-                       for xc in stations])
-    assert umax < 2.5 * u0
-    for xc, q in zip(stations, np.mean(qs, axis=0)):
+    umax, dp, qs = _run_open_channel(cfg, geo, sim, 280, 180)
+    s = sim.state
+    assert umax < 2.5 * cfg.fluid.inlet_velocity
+    for xc, q in zip(STATIONS, qs):
         assert q == pytest.approx(1.0, abs=0.02), f"flow rate at x = {xc} L: {q:.3f} u0 D"
-    assert np.mean(dps) == pytest.approx(dp0, rel=0.03)
+    assert dp == pytest.approx(metrics.poiseuille_dp(cfg.fluid.viscosity, cfg.fluid.inlet_velocity,
+                                                     geo.length / 3, geo.gap), rel=0.03)
     assert n0 + s.n_spawned - s.n_removed == int(s.fluid.sum())
 
 
@@ -159,26 +169,16 @@ def test_uniform_inlet_with_the_continuation_runs_away():
 @pytest.mark.slow
 def test_uniform_inlet_is_stable_and_conserves_the_flow_rate():
     cfg, geo, n0, sim = _uniform_channel()
-    u0, D, L = cfg.fluid.inlet_velocity, geo.gap, geo.length
-    dp0 = metrics.poiseuille_dp(cfg.fluid.viscosity, u0, L / 3, D)
-    stations = (0.1, 0.33, 0.5, 0.67, 0.9)
-    dps, qs, umax = [], [], 0.0
-    for k in range(450):
-        sim.step()
-        s = sim.state
-        m = (s.kind <= 2) & (s.zone == INTERIOR)
-        umax = max(umax, float(np.hypot(s.u[m], s.v[m]).max()))
-        if k >= 200:
-            dps.append(metrics.pressure_drop(s, L, 2 * geo.d0))
-            qs.append([s.u[m & (np.abs(s.x - xc * L) < 5 * geo.d0)].sum() * geo.d0 / 10 / (u0 * D)
-                       for xc in stations])
+    umax, dp, qs = _run_open_channel(cfg, geo, sim, 450, 200)
+    s = sim.state
     # measured (steps 200-450, t/T0 ~0.15-0.32): u-flux 0.963 / 0.989 / 1.007 / 1.008 / 1.008
     # u0 D at the stations, dp/dp0 0.994. Near the inlet the velocity carries 3-4 % less than
     # the inflow (the density part of the position form and the shifting move the rest; the
     # particle count balances exactly); with the continuation the run stops at step 64
-    assert umax < 2.5 * u0
-    for xc, q in zip(stations, np.mean(qs, axis=0)):
+    assert umax < 2.5 * cfg.fluid.inlet_velocity
+    for xc, q in zip(STATIONS, qs):
         tol = 0.05 if xc < 0.2 else 0.02
         assert q == pytest.approx(1.0, abs=tol), f"flow rate at x = {xc} L: {q:.3f} u0 D"
-    assert np.mean(dps) == pytest.approx(dp0, rel=0.03)
+    assert dp == pytest.approx(metrics.poiseuille_dp(cfg.fluid.viscosity, cfg.fluid.inlet_velocity,
+                                                     geo.length / 3, geo.gap), rel=0.03)
     assert n0 + s.n_spawned - s.n_removed == int(s.fluid.sum())
