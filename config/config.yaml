@@ -21,7 +21,7 @@ fluid:  # Plasma and RBC inner fluid (Sec. 2.2).
   density: 1.0e+3  # density rho of plasma and inner fluid [kg m-3]
   viscosity: 1.0e-3  # dynamic viscosity mu of plasma [Pa s]
   inner_viscosity_ratio: 1.0  # inner-fluid viscosity / plasma viscosity (paper gives no value) [1]
-  inlet_profile: poiseuille  # inlet velocity profile of the open channel: poiseuille (same flux, the developed flow; the default) or uniform (the paper's; stable at d0 = 0.5 um with numerics.inlet_pressure auto, not yet at 0.25 um, see README)
+  inlet_profile: poiseuille  # inlet velocity profile of the open channel: poiseuille (same flux, the developed flow; the default) or uniform (the paper's; runs with numerics.inlet_pressure and density_correction on auto: at d0 = 0.5 um, and at 0.25 um with numerics.cfl = 0.1 (at 0.2 the inlet corner stops it at t/T0 0.37), see README)
   inlet_velocity: 1.1e-2  # uniform inlet velocity u0 (also the mean velocity of the periodic scene) [m s-1]
 
 membrane:  # RBC membrane spring network (Eqs. 1-4, Appendix).

@@ -7,7 +7,8 @@ then ``dummy_layers`` rows of dummy particles (number density only).  The no-sli
 half-way between the last fluid row and the first wall row, i.e. at y = 0 and y = D.
 
 Open channel (``plasma``, ``channel`` scenes): fluid over x in [0, L); an inflow buffer of
-``n_buffer`` columns upstream of x = 0 moving with the uniform inlet velocity u0; an
+``n_buffer`` columns upstream of x = 0 moving with the inlet profile (``fluid.inlet_profile``:
+the developed Poiseuille profile of mean u0 by default, or the paper's uniform u0); an
 outflow buffer downstream of x = L held at p = 0.  Walls run over both buffers and beyond.
 
 Periodic channel: fluid and walls over x in [0, Lp), wrapped in x.
