@@ -47,13 +47,15 @@ class OpenBoundaries:
     x_front: np.ndarray  # x of the most upstream inflow particle of each row (m)
 
     @classmethod
-    def for_geometry(cls, geo, u_in: float, state: State, profile: str = "uniform") -> "OpenBoundaries":
+    def for_geometry(cls, geo, u_in: float, state: State, profile: str = "uniform",
+                     entry_changes_unknowns: bool = False) -> "OpenBoundaries":
         inflow = (state.zone == INFLOW) & state.fluid
         x_front = np.full(geo.ny, -0.5 * geo.d0)
         if inflow.any():
             row = np.clip((state.y[inflow] / geo.d0).astype(np.int64), 0, geo.ny - 1)
             np.minimum.at(x_front, row, state.x[inflow])
-        return cls(geo.length, geo.d0, geo.rows_y, u_in, geo.n_buffer, x_front, profile, geo.gap)
+        return cls(geo.length, geo.d0, geo.rows_y, u_in, geo.n_buffer, x_front, profile, geo.gap,
+                   entry_changes_unknowns)
 
     profile: str = "uniform"  # inlet velocity profile: uniform (paper) or poiseuille (same flux)
     gap: float = 0.0

@@ -210,15 +210,14 @@ class Simulation:
         # the solver rebuilds its hierarchy when we say so (at topology steps)
         self.ppe = PressureSolver(num.ppe_solver, num.ppe_rtol, amg_reuse=10**9, amg_kind=num.amg_kind)
         self.visc = ViscousSolver(num.visc_rtol)
-        self.bounds = (OpenBoundaries.for_geometry(geo, cfg.fluid.inlet_velocity, state, cfg.fluid.inlet_profile)
-                       if drive == "open" else None)
         #: numerics.inlet_pressure resolved (open channel only; None when periodic)
         self.inlet_pressure = resolve_inlet_pressure(num.inlet_pressure, cfg.fluid.inlet_profile) \
             if drive == "open" else None
         self.inlet_neumann = self.inlet_pressure == "neumann"
-        if self.inlet_neumann:
-            # the buffer particles that enter the channel become pressure unknowns
-            self.bounds.entry_changes_unknowns = True
+        # (Neumann inlet: buffer particles that enter the channel become pressure unknowns)
+        self.bounds = (OpenBoundaries.for_geometry(geo, cfg.fluid.inlet_velocity, state, cfg.fluid.inlet_profile,
+                                                   entry_changes_unknowns=self.inlet_neumann)
+                       if drive == "open" else None)
         self.timers = defaultdict(float)
         self.counters = defaultdict(int)
         self._since_rebuild = 0
