@@ -84,7 +84,8 @@ numerics:  # Solver and time-step choices (named, so the benchmark can sweep the
   integrator: implicit  # membrane springs (Eq. 7 external force): explicit (paper; dt limited by the springs) or implicit (backward-Euler springs folded into the implicit viscous solve; needs viscosity = implicit)
   initial_pressure: equilibrium  # RBC scenes: pressure at t = 0: zero, or equilibrium (solve lap p = rho div(F/m) once, the pressure jump that balances the membrane forces at rest)
   initial_pressure_iterations: 10  # initial_pressure = equilibrium: defect-correction passes of the pressure solve [1]
-  membrane_correction: filtered  # implicit integrator: pressure-correction velocity of membrane particles: plain (as any fluid particle) or filtered (through (I + dt**2/m K)^-1, the springs' resistance)
+  membrane_correction: filtered  # implicit integrator: pressure-correction velocity of membrane particles: plain (as any fluid particle) or filtered (through (I + theta dt**2/m K)^-1, theta = membrane_filter_scale: the springs' resistance)
+  membrane_filter_scale: 1.0e-3  # membrane_correction = filtered: scale theta of the stiffness in the filter, (I + theta dt**2/m K)^-1 (1: the backward-Euler step's own stiffness; smaller passes more of the pressure correction to the membrane's smooth modes while still damping its stretch zig-zag; 1e-3 chosen against the paper's scheme at the paper's resolution, README) [1]
   spring_safety: 0.5  # explicit springs: dt <= spring_safety * l0 * sqrt(m / (k_l + k_b)), m = rho d0**2 (the symplectic-Euler bound of the zig-zag mode) [1]
   guard_strain: 0.2  # guard: stop when a membrane segment's strain |l/l0 - 1| exceeds this [1]
   guard_bend_angle: 1.5  # guard: stop when a membrane turning angle |theta| exceeds this [rad]

@@ -179,6 +179,36 @@ def test_coupled_pcg_matches_a_direct_solve():
     assert info["iterations"] < 200
 
 
+
+@pytest.mark.parametrize("theta", [1.0, 1.0e-3])
+def test_filtered_membrane_correction_is_the_scaled_stiffness_solve(theta):
+    # (I + theta dt²/m K)^-1 on the membrane particles, identity elsewhere, K with the area term
+    cfg = coarse(f"numerics.membrane_filter_scale={theta}")
+    st, geo, _ = periodic_rbc_channel(cfg, 0.3, n_pitch=2)
+    sim = Simulation(cfg, st, geo, drive="body_force")
+    sim.step(2.5e-6)  # stiffness (scaled by dt²/m) of the last coupled solve
+    memc = sim.membrane
+    n = memc._mrow.size
+    K = np.zeros((2 * n, 2 * n))
+    for r in range(memc.rings.n_rings):
+        a, b = memc._local_ptr[r], memc._local_ptr[r + 1]
+        g = memc._gvec[a:b].ravel()
+        K[2 * a:2 * b, 2 * a:2 * b] = _band_matrix(memc._band[a:b], b - a) + memc._crank[r] * np.outer(g, g)
+    rng = np.random.default_rng(5)
+    cu, cv = rng.normal(size=st.n), rng.normal(size=st.n)
+    fu, fv = cu.copy(), cv.copy()
+    memc.filter_correction(fu, fv)
+    idx = memc.rings.idx
+    ref = np.linalg.solve(np.eye(2 * n) + theta * K, np.column_stack([cu[idx], cv[idx]]).ravel())
+    np.testing.assert_allclose(np.column_stack([fu[idx], fv[idx]]).ravel(), ref, rtol=0, atol=1e-9)
+    off = np.ones(st.n, bool)
+    off[idx] = False
+    np.testing.assert_array_equal(fu[off], cu[off])
+    np.testing.assert_array_equal(fv[off], cv[off])
+    # the full stiffness holds back most of a random correction; theta = 1e-3 passes more of it
+    kept = np.linalg.norm(ref) / np.linalg.norm(np.column_stack([cu[idx], cv[idx]]))
+    assert kept < 0.5 if theta == 1.0 else kept > 0.5
+
 # ------------------------------------------------------------------ momentum balance
 def test_spring_forces_are_internal_and_a_stretched_rbc_relaxes():
     # the equilibrium pressure of numerics.initial_pressure is for relaxed shapes (see solver.py)

@@ -37,8 +37,11 @@ Integrators (config ``numerics.integrator``, registry :data:`INTEGRATORS`):
     Jacobi on fluid rows and the exact inverse of each ring's own block (banded Cholesky of
     viscous + stiffness in a folded node order, Sherman-Morrison for the rank-1 term) on
     membrane rows.  The pressure correction of the membrane particles then goes through
-    ``(I + dt**2/m K)^-1`` too (``numerics.membrane_correction = filtered``): with the
-    plain correction an alternating segment strain grows by ~1.2 per step at dt = 2.5 µs.
+    ``(I + theta dt**2/m K)^-1`` too (``numerics.membrane_correction = filtered``,
+    theta = ``numerics.membrane_filter_scale``, default 1e-3): with the plain correction an
+    alternating segment strain grows (the open channel stops within ~80 steps); with
+    theta = 1 the RBC deforms ~10 % more than in the paper's scheme
+    (:meth:`MembraneCoupling.filter_correction`).
     Needs ``numerics.viscosity = implicit``.
 
 Guards (every step, :meth:`MembraneCoupling.check`): segment strain ``|l/l0 - 1|``,
@@ -101,6 +104,7 @@ class MembraneCoupling:
         self.period = (geo.x_max - geo.x_min) if geo.periodic else 0.0
         self.rtol = num.visc_rtol
         self.spring_safety = num.spring_safety
+        self.filter_scale = num.membrane_filter_scale
         self.guard_strain, self.guard_angle, self.guard_area = num.guard_strain, num.guard_bend_angle, \
             num.guard_area_drift
         self.rings = state.rings
@@ -219,30 +223,41 @@ class MembraneCoupling:
         return xu, xv, info
 
     def filter_correction(self, cu, cv):
-        """Pressure-correction velocities of the membrane particles through ``(I + dt²/m K)^-1``
-        (K with the area term).
+        """Pressure-correction velocities of the membrane particles through
+        ``(I + theta dt²/m K)^-1`` (K with the area term, theta = ``numerics.membrane_filter_scale``).
 
         The pressure step assumes unit "mass" (``du = -dt grad(dp)/rho``); for membrane
         particles the implicit springs make the stiff (stretch) directions ``1 + dt²/m K``
-        heavier.  Without this the correction stretches segments that the next predictor
-        pulls back, an alternating-strain feedback that grows by ~1.2 per step at
-        dt = 2.5 µs (measured).  ``cu``, ``cv`` per particle (m/s), changed in place on the
-        membrane particles; uses the stiffness of the last :meth:`solve_coupled`.
+        heavier.  Without a filter the correction stretches segments that the next
+        predictor pulls back, an alternating-strain feedback (measured: ~1.2 per step at
+        dt = 2.5 µs in the first periodic runs; the paper-resolution open channel at
+        Hct 0.49 stops at step 76 on the area guard).  With the full stiffness (theta = 1)
+        the filter also holds back the membrane's smooth modes (at dt = 2.5 µs and the
+        paper's constants dt²/m K is ~3e5 for the zig-zag and still ~500 for the ring's
+        longest stretch mode, k_l q² with q = 2 pi / perimeter), which the PPE assumed to
+        move like fluid: the RBC deforms ~10 % more than in the paper's scheme at Hct 0.49
+        (README, "The numerical method (RBCs)").  theta = 1e-3 is backward Euler over
+        sqrt(theta) dt = 79 ns: the zig-zag is still damped ~300-fold, the longest stretch
+        mode by ~1.5.  ``cu``, ``cv`` per particle
+        (m/s), changed in place on the membrane particles; uses the stiffness of the last
+        :meth:`solve_coupled`.
         """
         m = self._mrow.shape[0]
+        band = self._band if self.filter_scale == 1.0 else self._band * self.filter_scale
+        crank = self._crank * self.filter_scale
         eye = sp.identity(m, format="csr")
         ptr, ind, data = _csr_views(eye)
         chol = np.empty((2 * m, _kc.HALF_BAND + 1))
         row_pos = np.full(m, -1, dtype=np.int64)
         local = np.arange(m, dtype=np.int64)
-        bad = _kc.ring_cholesky(ptr, ind, data, local, self._local_ptr, self._band, row_pos, chol)
+        bad = _kc.ring_cholesky(ptr, ind, data, local, self._local_ptr, band, row_pos, chol)
         if bad:
             raise SolverError(f"membrane correction filter: ring {bad - 1}'s block is not positive definite")
-        hvec, den = self._sherman_morrison(local, chol, self._crank, m)
+        hvec, den = self._sherman_morrison(local, chol, crank, m)
         ru = np.ascontiguousarray(cu[self.rings.idx])
         rv = np.ascontiguousarray(cv[self.rings.idx])
         zu, zv = np.empty(m), np.empty(m)
-        _kc.precondition(np.ones(m), local, self._local_ptr, chol, self._gvec, hvec, self._crank, den, ru, rv, zu, zv,
+        _kc.precondition(np.ones(m), local, self._local_ptr, chol, self._gvec, hvec, crank, den, ru, rv, zu, zv,
                          np.empty(2 * m))
         cu[self.rings.idx] = zu
         cv[self.rings.idx] = zv

@@ -533,7 +533,17 @@ properties:
         - filtered
         default: filtered
         description: 'implicit integrator: pressure-correction velocity of membrane particles: plain (as
-          any fluid particle) or filtered (through (I + dt**2/m K)^-1, the springs'' resistance)'
+          any fluid particle) or filtered (through (I + theta dt**2/m K)^-1, theta = membrane_filter_scale:
+          the springs'' resistance)'
+      membrane_filter_scale:
+        type: number
+        exclusiveMinimum: 0.0
+        maximum: 1.0
+        default: 0.001
+        description: 'membrane_correction = filtered: scale theta of the stiffness in the filter, (I +
+          theta dt**2/m K)^-1 (1: the backward-Euler step''s own stiffness; smaller passes more of the
+          pressure correction to the membrane''s smooth modes while still damping its stretch zig-zag;
+          1e-3 chosen against the paper''s scheme at the paper''s resolution, README) [1]'
       spring_safety:
         type: number
         exclusiveMinimum: 0.0
