@@ -83,6 +83,7 @@ from hctsweep.coupling import explicit_spring_dt_limit  # noqa: E402
 from hctsweep.errors import SimulationError  # noqa: E402
 from hctsweep.scenes.rbc import periodic_rbc_channel  # noqa: E402
 from hctsweep.solver import Simulation  # noqa: E402
+from hctsweep.state import DUMMY, INNER, MEMBRANE, PLASMA  # noqa: E402
 
 SHAPE = os.path.join(os.path.dirname(__file__), "..", "results", "shape", "rbc_shape.nc")
 RESOLUTIONS = {
@@ -121,21 +122,46 @@ def build(cfg, resolution, hct):
     return Simulation(cfg, st, geo, drive="flow_rate"), info
 
 
-def run(cfg, resolution, hct, dt, t_end, record_every=None):
+def run(cfg, resolution, hct, dt, t_end, pressure_stats=False):
     sim, info = build(cfg, resolution, hct)
     n = int(round(t_end / dt))
     t0 = time.perf_counter()
-    tail = []
+    tail, stats = [], []
     for k in range(n):
+        in_tail = k >= n - max(n // 10, 1)
+        p_old = sim.state.p.copy() if pressure_stats and in_tail else None
         sim.step(dt)
-        if k >= n - max(n // 10, 1):
+        if in_tail:
             tail.append(summary(sim, info, cfg, full=False))
+            if p_old is not None:
+                stats.append(pressure_noise(sim, p_old))
     wall = time.perf_counter() - t0
     out = summary(sim, info, cfg)
     for key in ("eps", "u_rbc", "dp", "flux"):
         out[key + "_mean"] = float(np.mean([r[key] for r in tail]))
+    if stats:
+        out.update({key: float(np.mean([r[key] for r in stats])) for key in stats[0]})
     out.update(steps=n, dt=dt, wall=wall, coupled_it=sim.counters["visc_iterations"] / max(n, 1))
     return out
+
+
+def pressure_noise(sim, p_old):
+    """Per-step pressure increment and left-over divergence (``--pressure-stats``).
+
+    rms of p^{n+1} - p^n over the plasma, membrane and inner particles (Pa), the standard
+    deviation of the plasma pressure (Pa; periodic: no mean gradient, so this is its
+    fluctuation), and the rms of the discrete divergence of the corrected velocity u^{n+1}
+    at r^{n+1} (the divergence the next PPE source starts from), in units of u0/d0.
+    """
+    s, cfg = sim.state, sim.cfg
+    dp = s.p - p_old
+    plasma = s.fluid & (s.kind == PLASMA)
+    nl = sim._build(s.x, s.y)
+    div = sim._div(nl, s.u, s.v, s.kind != DUMMY)
+    scale = cfg.fluid.inlet_velocity / cfg.geometry.spacing
+    rms = lambda a, m: float(np.sqrt((a[m] ** 2).mean())) if m.any() else float("nan")  # noqa: E731
+    return {"dp_plasma": rms(dp, plasma), "dp_membrane": rms(dp, s.kind == MEMBRANE), "dp_inner": rms(dp, s.kind == INNER),
+            "p_std": float(s.p[plasma].std()), "div_fluid": rms(div, s.fluid) / scale}
 
 
 def summary(sim, info, cfg, full=True):
@@ -196,13 +222,22 @@ def dt_series(args):
     T0 = load_config().T0
     print(f"production integrator, {args.resolution}, window {args.window} T0 from rest, tau "
           f"{args.relaxation_time:.3g} s; means over the last tenth")
-    print(f"{'Hct':>5s} {'dt (s)':>9s} {'steps':>6s} {'wall (s)':>8s} {'eps_mean':>9s} {'u_RBC_mean':>10s} {'dp_mean':>8s}")
+    head = f"{'Hct':>5s} {'dt (s)':>9s} {'steps':>6s} {'wall (s)':>8s} {'eps_mean':>9s} {'u_RBC_mean':>10s} {'dp_mean':>8s}"
+    if args.pressure_stats:
+        print("pressure stats: rms per-step increment p^{n+1} - p^n (Pa) on plasma / membrane / inner particles, "
+              "std of the plasma pressure (Pa), rms divergence of u^{n+1} at r^{n+1} (u0/d0)")
+        head += f" {'dp_plasma':>9s} {'dp_membr':>9s} {'dp_inner':>9s} {'p_std':>6s} {'div_u':>7s}"
+    print(head)
     for hct in args.hct:
         for dt in args.dt_series:
             r = run(config(args.resolution, "implicit", dt=dt, tau=args.relaxation_time), args.resolution, hct, dt,
-                    args.window * T0)
-            print(f"{hct:5.3g} {dt:9.3g} {r['steps']:6d} {r['wall']:8.1f} {r['eps_mean']:9.5f} {r['u_rbc_mean']:10.6f} "
-                  f"{r['dp_mean']:8.2f}", flush=True)
+                    args.window * T0, pressure_stats=args.pressure_stats)
+            line = (f"{hct:5.3g} {dt:9.3g} {r['steps']:6d} {r['wall']:8.1f} {r['eps_mean']:9.5f} {r['u_rbc_mean']:10.6f} "
+                    f"{r['dp_mean']:8.2f}")
+            if args.pressure_stats:
+                line += (f" {r['dp_plasma']:9.4f} {r['dp_membrane']:9.4f} {r['dp_inner']:9.4f} {r['p_std']:6.2f} "
+                         f"{r['div_fluid']:7.4f}")
+            print(line, flush=True)
 
 
 def is_stable(resolution, integrator_mode, dt, probe_time, hct):
@@ -288,6 +323,9 @@ def main(argv=None):
                     help="config override for both integrators, e.g. numerics.pressure=full (repeatable)")
     ap.add_argument("--dt-series", type=float, nargs="+", default=None, metavar="DT",
                     help="run only the production integrator at each of these dt (its dt-convergence)")
+    ap.add_argument("--pressure-stats", action="store_true",
+                    help="with --dt-series: also the per-step pressure increments, the plasma pressure's spread and "
+                         "the divergence left in the corrected velocity, over the last tenth of the window")
     ap.add_argument("--reference-set", action="append", default=[], metavar="KEY=VALUE",
                     help="config override for the explicit reference only, e.g. numerics.pressure=full "
                          "(Koshizuka-Oka's non-incremental form, the paper's scheme; repeatable)")
