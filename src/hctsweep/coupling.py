@@ -40,8 +40,7 @@ Integrators (config ``numerics.integrator``, registry :data:`INTEGRATORS`):
     ``(I + theta dt**2/m K)^-1`` too (``numerics.membrane_correction = filtered``,
     theta = ``numerics.membrane_filter_scale``, default 1e-3): with the plain correction an
     alternating segment strain grows (the open channel stops within ~80 steps); with
-    theta = 1 the RBC deforms ~10 % more than in the paper's scheme
-    (:meth:`MembraneCoupling.filter_correction`).
+    theta = 1 eps is 5-10 % off the paper's scheme (:meth:`MembraneCoupling.filter_correction`).
     Needs ``numerics.viscosity = implicit``.
 
 Guards (every step, :meth:`MembraneCoupling.check`): segment strain ``|l/l0 - 1|``,
@@ -235,15 +234,15 @@ class MembraneCoupling:
         the filter also holds back the membrane's smooth modes (at dt = 2.5 µs and the
         paper's constants dt²/m K is ~3e5 for the zig-zag and still ~500 for the ring's
         longest stretch mode, k_l q² with q = 2 pi / perimeter), which the PPE assumed to
-        move like fluid: the RBC deforms ~10 % more than in the paper's scheme at Hct 0.49
-        (README, "The numerical method (RBCs)").  theta = 1e-3 is backward Euler over
+        move like fluid: against the paper's scheme at the paper's resolution, eps is
+        +9.7 % / -5.2 % off at Hct 0.49 / 0.245 (theta = 1e-3: +3.3 % / +2.5 %; README,
+        "The numerical method (RBCs)").  theta = 1e-3 is backward Euler over
         sqrt(theta) dt = 79 ns: the zig-zag is still damped ~300-fold, the longest stretch
-        mode by ~1.5.  ``cu``, ``cv`` per particle
-        (m/s), changed in place on the membrane particles; uses the stiffness of the last
-        :meth:`solve_coupled`.
+        mode by ~1.5.  ``cu``, ``cv`` per particle (m/s), changed in place on the membrane
+        particles; uses the stiffness of the last :meth:`solve_coupled`.
         """
         m = self._mrow.shape[0]
-        band = self._band if self.filter_scale == 1.0 else self._band * self.filter_scale
+        band = self._band * self.filter_scale
         crank = self._crank * self.filter_scale
         eye = sp.identity(m, format="csr")
         ptr, ind, data = _csr_views(eye)
