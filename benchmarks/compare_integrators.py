@@ -159,7 +159,10 @@ def pressure_noise(sim, p_old):
     nl = sim._build(s.x, s.y)
     div = sim._div(nl, s.u, s.v, s.kind != DUMMY)
     scale = cfg.fluid.inlet_velocity / cfg.geometry.spacing
-    rms = lambda a, m: float(np.sqrt((a[m] ** 2).mean())) if m.any() else float("nan")  # noqa: E731
+
+    def rms(a, m):
+        return float(np.sqrt((a[m] ** 2).mean())) if m.any() else float("nan")
+
     return {"dp_plasma": rms(dp, plasma), "dp_membrane": rms(dp, s.kind == MEMBRANE), "dp_inner": rms(dp, s.kind == INNER),
             "p_std": float(s.p[plasma].std()), "div_fluid": rms(div, s.fluid) / scale}
 

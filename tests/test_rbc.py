@@ -146,6 +146,18 @@ def test_gauss_newton_stiffness_is_the_hessian_where_it_should_be():
     np.testing.assert_allclose(K @ np.tile([1.0, 0.0], n), 0.0, atol=1e-9 * np.abs(K).max())
 
 
+def _coupled_stiffness(memc):
+    """dt²/m K of the last coupled solve, dense, in local (node, component) order, with the
+    area term's rank-1 block of each ring."""
+    n = memc._mrow.size
+    K = np.zeros((2 * n, 2 * n))
+    for r in range(memc.rings.n_rings):
+        a, b = memc._local_ptr[r], memc._local_ptr[r + 1]
+        g = memc._gvec[a:b].ravel()
+        K[2 * a:2 * b, 2 * a:2 * b] = _band_matrix(memc._band[a:b], b - a) + memc._crank[r] * np.outer(g, g)
+    return K
+
+
 def test_coupled_pcg_matches_a_direct_solve():
     st, geo, _ = periodic_rbc_channel(coarse(), 0.3, n_pitch=2)
     sim = Simulation(coarse(), st, geo, drive="body_force")
@@ -165,19 +177,13 @@ def test_coupled_pcg_matches_a_direct_solve():
     # assemble the same operator densely-by-blocks and solve directly
     mrow = memc._mrow
     n = mrow.size
-    K = np.zeros((2 * n, 2 * n))
-    for r in range(memc.rings.n_rings):
-        a, b = memc._local_ptr[r], memc._local_ptr[r + 1]
-        Kr = _band_matrix(memc._band[a:b], b - a)
-        g = memc._gvec[a:b].ravel()
-        K[2 * a:2 * b, 2 * a:2 * b] = Kr + memc._crank[r] * np.outer(g, g)
+    K = _coupled_stiffness(memc)
     rows = np.column_stack([mrow, m + mrow]).ravel()  # local dof 2a + c -> global row c m + mrow[a]
     P = sp.csr_matrix((np.ones(2 * n), (rows, np.arange(2 * n))), shape=(2 * m, 2 * n))
     M = sp.block_diag([A, A]) + P @ sp.csr_matrix(K) @ P.T
     ref = spla.spsolve(M.tocsc(), np.concatenate([ru, rv]))
     np.testing.assert_allclose(np.concatenate([uu, vv]), ref, rtol=0, atol=1e-6 * np.abs(ref).max())
     assert info["iterations"] < 200
-
 
 
 @pytest.mark.parametrize("theta", [1.0, 1.0e-3])
@@ -189,11 +195,7 @@ def test_filtered_membrane_correction_is_the_scaled_stiffness_solve(theta):
     sim.step(2.5e-6)  # stiffness (scaled by dt²/m) of the last coupled solve
     memc = sim.membrane
     n = memc._mrow.size
-    K = np.zeros((2 * n, 2 * n))
-    for r in range(memc.rings.n_rings):
-        a, b = memc._local_ptr[r], memc._local_ptr[r + 1]
-        g = memc._gvec[a:b].ravel()
-        K[2 * a:2 * b, 2 * a:2 * b] = _band_matrix(memc._band[a:b], b - a) + memc._crank[r] * np.outer(g, g)
+    K = _coupled_stiffness(memc)
     rng = np.random.default_rng(5)
     cu, cv = rng.normal(size=st.n), rng.normal(size=st.n)
     fu, fv = cu.copy(), cv.copy()
@@ -208,6 +210,7 @@ def test_filtered_membrane_correction_is_the_scaled_stiffness_solve(theta):
     # the full stiffness holds back most of a random correction; theta = 1e-3 passes more of it
     kept = np.linalg.norm(ref) / np.linalg.norm(np.column_stack([cu[idx], cv[idx]]))
     assert kept < 0.5 if theta == 1.0 else kept > 0.5
+
 
 # ------------------------------------------------------------------ momentum balance
 def test_spring_forces_are_internal_and_a_stretched_rbc_relaxes():
