@@ -197,6 +197,9 @@ class Simulation:
         self.re_l = cfg.mps.re_laplacian * d0
         self.re_p = cfg.mps.re_pressure * d0
         self.radius = max(self.re_n, self.re_l, self.re_p)
+        #: radius of the list at the predicted positions r*: the pressure step (number
+        #: density, divergence, PPE, correction, shifting) uses only re_n and re_p
+        self.radius_star = max(self.re_n, self.re_p)
         self.n0_n, _ = mps.lattice_constants(cfg.mps.re_density, d0)
         self.n0_l, self.lam_l = mps.lattice_constants(cfg.mps.re_laplacian, d0)
         self.coef_l = laplacian_coefficient(self.n0_l, self.lam_l)
@@ -246,11 +249,12 @@ class Simulation:
             self.membrane.area0 = rbc_flow.area_reference()
 
     # ------------------------------------------------------------------ helpers
-    def _build(self, x, y) -> neighbors.NeighborList:
+    def _build(self, x, y, radius: float | None = None) -> neighbors.NeighborList:
         g = self.geo
+        radius = self.radius if radius is None else radius
         if g.periodic:
-            return neighbors.build(x, y, self.radius, periodic_x=True, x_min=g.x_min, x_max=g.x_max)
-        return neighbors.build(x, y, self.radius)
+            return neighbors.build(x, y, radius, periodic_x=True, x_min=g.x_min, x_max=g.x_max)
+        return neighbors.build(x, y, radius)
 
     def _wall_extra(self, nl) -> np.ndarray:
         """Per-particle extra viscous wall coefficient (kernels/walls.py: no-slip at the plates)."""
@@ -631,16 +635,11 @@ class Simulation:
             xs[move] = self.geo.x_min + np.mod(xs[move] - self.geo.x_min, self.geo.x_max - self.geo.x_min)
         t4 = time.perf_counter()
         T["rest"] += t4 - t3
-        # the pairs at r* come from the list at r^n when its radius leaves room for the motion
-        disp = float(np.sqrt(((xs - s.x)[move] ** 2 + (ys - s.y)[move] ** 2).max())) if move.any() else 0.0
-        if self.geo.periodic:
-            disp = min(disp, float(np.abs(ys - s.y).max()) + dt * float(np.abs(us[move]).max()))
-        if 2.0 * disp < self.radius - max(self.re_n, self.re_p):
-            g = self.geo
-            nl2 = neighbors.moved(nl, xs, ys, periodic_x=g.periodic, x_min=g.x_min, x_max=g.x_max)
-            self.counters["list_reuse"] += 1
-        else:
-            nl2 = self._build(xs, ys)
+        # the pairs at r*: a list of its own at the pressure step's radius max(re_n, re_p),
+        # not the r^n list moved (that holds the viscous radius re_l: measured at the
+        # paper's resolution, Hct 0.49 channel, 28 entries a row against 12, so every
+        # operator of the pressure step read 2.3x the entries and branched on r < re)
+        nl2 = self._build(xs, ys, self.radius_star)
         t5 = time.perf_counter()
         T["neighbours"] += t5 - t4
 
