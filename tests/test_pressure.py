@@ -199,6 +199,39 @@ def _perturbed(s, amount, seed):
                               "n_star": _number_density(nl, s.re, x.shape[0])})
 
 
+@pytest.mark.parametrize("amg_kind", ["rs", "rs-symmetric"])
+def test_numba_cycle_is_pyamgs_v_cycle_and_scipy_cg(amg_kind):
+    """The numba V-cycle (kernels/amg.py) against pyamg's own preconditioner, and its CG
+    against scipy's cg with that preconditioner: the same iterates to round-off."""
+    import scipy.sparse.linalg as spla
+
+    from hctsweep.kernels import amg as _amg
+    from hctsweep.pressure import _NUMBA_CYCLE, _amg_builder, _Hierarchy
+
+    s = _setup(nx=200, ny=20, seed=3)
+    A, b, _ = assemble_ppe(s.nl, s.kind, s.dirichlet, s.re, s.n0, s.lam, RHO, DT, s.n_star)
+    ml = _amg_builder(amg_kind)(A)
+    assert len(ml.levels) >= 3  # a real multilevel cycle, not the coarse solve alone
+    h = _Hierarchy(ml, *_NUMBA_CYCLE[amg_kind])
+    r = np.random.default_rng(7).standard_normal(A.shape[0])
+    z = np.empty_like(r)
+    work = [np.empty(h.vo[-1]) for _ in range(3)]
+    _amg.vcycle(h.nlev, h.vo, *h.a, *h.p, *h.r, h.cinv, h.pre, h.post, r, z, *work)
+    z_ref = ml.aspreconditioner(cycle="V").matvec(r)
+    np.testing.assert_allclose(z, z_ref, rtol=0, atol=1e-12 * np.abs(z_ref).max())
+    # CG on a different matrix than the hierarchy's (a reused hierarchy)
+    s1 = _perturbed(s, 0.01, seed=8)
+    A1, b1, _ = assemble_ppe(s1.nl, s1.kind, s1.dirichlet, s1.re, s1.n0, s1.lam, RHO, DT, s1.n_star)
+    count = [0]
+    x_ref, info = spla.cg(A1, b1, rtol=1e-9, atol=0.0, M=ml.aspreconditioner(cycle="V"),
+                          callback=lambda _x: count.__setitem__(0, count[0] + 1))
+    assert info == 0
+    x = np.zeros_like(b1)
+    iters, res, ok = h.pcg(A1, b1, x, 1e-9, 1000)
+    assert ok and iters == count[0] and res <= 1e-9
+    np.testing.assert_allclose(x, x_ref, rtol=0, atol=1e-10 * np.abs(x_ref).max())
+
+
 @pytest.mark.parametrize("method,amg_kind", [("amg", "sa"), ("amg", "rs"), ("cg", "sa")])
 def test_warm_start_reduces_iterations(method, amg_kind):
     s0 = _setup(nx=80, ny=16, seed=2)

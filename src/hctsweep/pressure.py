@@ -39,10 +39,12 @@ connected group, as in a channel.)
 
 Solvers (``PressureSolver``, method by name through :data:`PPE_SOLVERS`):
 
-- ``amg``: pyamg algebraic multigrid as the preconditioner of scipy's CG: Ruge-Stueben
+- ``amg``: pyamg algebraic multigrid as the preconditioner of CG: Ruge-Stueben
   (``amg_kind="rs"``, the default: forward/backward Gauss-Seidel and a 100-unknown coarsest
   level, see ``_amg_builder``; ``"rs-symmetric"``: pyamg's defaults) or smoothed
-  aggregation (``"sa"``).
+  aggregation (``"sa"``).  pyamg builds the hierarchy; for ``rs`` and ``rs-symmetric``
+  CG and the V-cycle then run in numba (:mod:`hctsweep.kernels.amg`, the iterates of
+  scipy's ``cg`` with pyamg's preconditioner to round-off, tested), for ``sa`` in scipy.
   The hierarchy is rebuilt every ``amg_reuse`` calls, and whenever the matrix size
   changes; in between, the hierarchy of an earlier matrix preconditions CG on the current
   one (still SPD, so CG converges; the benchmark measures what the reuse costs).
@@ -68,6 +70,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .errors import SimulationError
+from .kernels import amg as _amg
 from .kernels import assembly as _k
 
 __all__ = [
@@ -315,7 +318,58 @@ def _amg_builder(kind: str):
     raise ValueError(f"amg_kind {kind!r} is not one of {', '.join(AMG_KINDS)}")
 
 
+#: Gauss-Seidel sweeps of the hierarchies whose cycle runs in numba (kernels/amg.py), as
+#: (pre-smoother, post-smoother) modes: 0 forward, 1 backward, 2 symmetric
+_NUMBA_CYCLE = {"rs": (0, 1), "rs-symmetric": (2, 2)}
+
+
+class _Hierarchy:
+    """A pyamg hierarchy flattened for :func:`hctsweep.kernels.amg.amg_pcg`."""
+
+    def __init__(self, ml, pre: int, post: int):
+        from scipy.linalg import pinv
+
+        levels = ml.levels
+        self.nlev = len(levels)
+        sizes = [lv.A.shape[0] for lv in levels]
+        self.vo = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        self.a = self._pack([lv.A for lv in levels[:-1]])
+        self.p = self._pack([lv.P for lv in levels[:-1]])
+        self.r = self._pack([lv.R for lv in levels[:-1]])
+        # the coarsest level as pyamg's default coarse solver ('pinv') has it
+        self.cinv = np.ascontiguousarray(pinv(levels[-1].A.toarray()), dtype=np.float64).ravel()
+        self.pre, self.post = int(pre), int(post)
+
+    @staticmethod
+    def _pack(mats):
+        """(ptr, ind, dat, ptr offsets, entry offsets) of CSR matrices laid end to end."""
+        ptrs, inds, dats, po, eo = [], [], [], [0], [0]
+        for m in mats:
+            m = sp.csr_matrix(m)
+            ptrs.append(m.indptr.astype(np.uint64))
+            inds.append(m.indices.astype(np.uint32))
+            dats.append(m.data.astype(np.float64))
+            po.append(po[-1] + m.indptr.shape[0])
+            eo.append(eo[-1] + m.indices.shape[0])
+        cat = (lambda xs, dt: np.concatenate(xs).astype(dt)) if mats else (lambda xs, dt: np.zeros(1, dt))
+        return (cat(ptrs, np.uint64), cat(inds, np.uint32), cat(dats, np.float64),
+                np.array(po[:-1] or [0], dtype=np.int64), np.array(eo[:-1] or [0], dtype=np.int64))
+
+    def pcg(self, A, b, x, rtol: float, maxiter: int):
+        """CG preconditioned by this hierarchy's V-cycle: ``(iterations, true residual, converged)``."""
+        ptr, ind, data = _csr_views(A)
+        out = np.zeros(2)
+        fail = _amg.amg_pcg(ptr, ind, data, b, x, float(rtol), int(maxiter), self.nlev, self.vo, *self.a, *self.p,
+                            *self.r, self.cinv, self.pre, self.post, out)
+        return int(out[0]), float(out[1]), not fail
+
+
 class _AMGCG(_Backend):
+    """pyamg's hierarchy as the preconditioner of CG.  For the Gauss-Seidel hierarchies
+    (``rs``, ``rs-symmetric``) CG and the V-cycle run in numba (kernels/amg.py, the same
+    iteration as scipy's ``cg`` with pyamg's ``aspreconditioner``); ``sa`` (block
+    Gauss-Seidel smoothing) goes through scipy and pyamg."""
+
     def __init__(self, *args):
         super().__init__(*args)
         self._build = _amg_builder(self.amg_kind)
@@ -324,6 +378,7 @@ class _AMGCG(_Backend):
     def reset(self):
         self.ml = None
         self.M = None
+        self.hier = None
         self.uses = 0
         self.shape = None
 
@@ -333,18 +388,26 @@ class _AMGCG(_Backend):
         if self.ml is None or self.uses >= self.amg_reuse or A.shape != self.shape:
             t = time.perf_counter()
             self.ml = self._build(A)
-            self.M = self.ml.aspreconditioner(cycle="V")
+            if self.amg_kind in _NUMBA_CYCLE:
+                self.hier = _Hierarchy(self.ml, *_NUMBA_CYCLE[self.amg_kind])
+            else:
+                self.M = self.ml.aspreconditioner(cycle="V")
             setup_s = time.perf_counter() - t
             self.uses = 0
             self.shape = A.shape
             rebuilt = True
         self.uses += 1
+        maxiter = self.maxiter if self.maxiter is not None else 1000
+        if self.hier is not None:
+            x = np.zeros(b.shape[0]) if x0 is None else np.array(x0, dtype=np.float64)
+            iters, res, conv = self.hier.pcg(A, b, x, rtol, maxiter)
+            ok = conv and np.isfinite(res) and res <= 10.0 * rtol
+            return x, iters, res, setup_s, rebuilt, ok
         count = [0]
 
         def cb(_xk):
             count[0] += 1
 
-        maxiter = self.maxiter if self.maxiter is not None else 1000
         x, info = spla.cg(A, b, x0=x0, rtol=rtol, atol=0.0, maxiter=maxiter, M=self.M,
                           callback=cb)
         res = _rel_residual(A, b, x)
