@@ -161,16 +161,17 @@ def build(x, y, radius, *, periodic_x=False, x_min=0.0, x_max=None) -> NeighborL
     ncell = ncx * ncy
     cell_start = np.empty(ncell + 1, dtype=np.int64)
     order = np.empty(n, dtype=np.int32)
+    rank = np.empty(n, dtype=np.int32)
     xs = np.empty(n)
     ys = np.empty(n)
     cell_sorted = np.empty(n, dtype=np.int64)
     cursor = np.empty(ncell, dtype=np.int64)
-    _k.bin_particles(x, y, x0, y0, hx, hy, ncx, ncy, cell_start, order, xs, ys, cell_sorted, cursor)
+    _k.bin_particles(x, y, x0, y0, hx, hy, ncx, ncy, cell_start, order, rank, xs, ys, cell_sorted, cursor)
 
     periodic = bool(periodic_x)
     r2_cut = _r2_cut(radius)
     counts = np.empty(n, dtype=np.int64)
-    _k.count_neighbors(xs, ys, order, cell_sorted, cell_start, ncx, ncy, _REACH, periodic, period, r2_cut,
+    _k.count_neighbors(xs, ys, order, rank, cell_sorted, cell_start, ncx, ncy, _REACH, periodic, period, r2_cut,
                        counts)
     ptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(counts, out=ptr[1:])
@@ -179,7 +180,7 @@ def build(x, y, radius, *, periodic_x=False, x_min=0.0, x_max=None) -> NeighborL
     dx = np.empty(nnz)
     dy = np.empty(nnz)
     r = np.empty(nnz)
-    _k.fill_neighbors(xs, ys, order, cell_sorted, cell_start, ncx, ncy, _REACH, periodic, period, r2_cut,
+    _k.fill_neighbors(xs, ys, order, rank, cell_sorted, cell_start, ncx, ncy, _REACH, periodic, period, r2_cut,
                       ptr, idx, dx, dy, r)
     return NeighborList(ptr=ptr, idx=idx, dx=dx, dy=dy, r=r, radius=radius)
 
