@@ -14,8 +14,8 @@ with like):
    forces, Eq. 8, profiles) times the steps, against the cost of the records made;
 4. snapshots only at ``output.snapshot_interval``: the same for particle snapshots;
 5. membrane work only over membrane particles: the membrane phase's share of a step;
-6. neighbour lists reused at the predicted positions (``neighbors.moved``) instead of a
-   second cell-list build per step: the share of steps that reused, and the build cost.
+6. the pressure step's neighbour list at its own radius max(re_n, re_p) instead of the
+   step's list at the viscous radius re_l: the entries per row of both.
 """
 
 from __future__ import annotations
@@ -93,8 +93,11 @@ def main():
                  f"{total:.1f} ms/step", "(the kernels loop over the rings only)",
                  f"{ms['membrane'] / total:.1%} of a step is membrane work"))
     c = res_f.sim.counters
-    rows.append(("neighbour list reused at predicted positions", f"{c['list_reuse']} of {c['steps']} steps reused",
-                 f"neighbour phase {ms['neighbours']:.2f} ms/step", "about one cell-list build per reused step"))
+    per_n = c["pairs_n"] / max(c["pair_rows"], 1)
+    per_star = c["pairs_star"] / max(c["pair_rows"], 1)
+    rows.append(("pressure step's neighbour list at its own radius (re_n, re_p)", f"{per_star:.1f} entries a row",
+                 f"{per_n:.1f} a row at the viscous radius re_l", f"{1 - per_star / per_n:.0%} of the entries "
+                 "every pressure-step operator reads"))
 
     print(f"\nskip audit, {args.resolution} resolution, Hct {args.hct:g} (this machine, one thread)\n")
     print("| skip | with it | without it | saved |\n|---|---|---|---|")

@@ -640,6 +640,9 @@ class Simulation:
         # paper's resolution, Hct 0.49 channel, 28 entries a row against 12, so every
         # operator of the pressure step read 2.3x the entries and branched on r < re)
         nl2 = self._build(xs, ys, self.radius_star)
+        self.counters["pair_rows"] += nl.n
+        self.counters["pairs_n"] += nl.nnz
+        self.counters["pairs_star"] += nl2.nnz
         t5 = time.perf_counter()
         T["neighbours"] += t5 - t4
 
