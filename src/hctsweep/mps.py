@@ -31,7 +31,7 @@ import math
 import numpy as np
 
 from .kernels import mps as _k
-from .neighbors import NeighborList
+from .neighbors import NeighborList, uidx, uptr
 
 __all__ = ["weight", "lattice_constants", "number_density", "gradient", "laplacian", "divergence"]
 
@@ -112,7 +112,7 @@ def number_density(nl: NeighborList, re, out=None) -> np.ndarray:
     n = _n(nl)
     re = _check_re(nl, re)
     out = _out(out, n, "out")
-    _k.number_density(nl.ptr, nl.r, re, out)
+    _k.number_density(uptr(nl), nl.r, re, out)
     return out
 
 
@@ -124,7 +124,7 @@ def gradient(nl: NeighborList, phi, re, n0, *, min_variant=True, mask=None, out_
     has_mask, m = _mask(mask, n)
     out_x = _out(out_x, n, "out_x")
     out_y = _out(out_y, n, "out_y")
-    _k.gradient(nl.ptr, nl.idx, nl.dx, nl.dy, nl.r, phi, re, float(n0), bool(min_variant),
+    _k.gradient(uptr(nl), uidx(nl), nl.dx, nl.dy, nl.r, phi, re, float(n0), bool(min_variant),
                 has_mask, m, out_x, out_y)
     return out_x, out_y
 
@@ -136,7 +136,7 @@ def laplacian(nl: NeighborList, phi, re, n0, lam, *, mask=None, out=None) -> np.
     phi = _field(phi, n, "phi")
     has_mask, m = _mask(mask, n)
     out = _out(out, n, "out")
-    _k.laplacian(nl.ptr, nl.idx, nl.r, phi, re, float(n0), float(lam), has_mask, m, out)
+    _k.laplacian(uptr(nl), uidx(nl), nl.r, phi, re, float(n0), float(lam), has_mask, m, out)
     return out
 
 
@@ -148,5 +148,5 @@ def divergence(nl: NeighborList, u, v, re, n0, *, mask=None, out=None) -> np.nda
     v = _field(v, n, "v")
     has_mask, m = _mask(mask, n)
     out = _out(out, n, "out")
-    _k.divergence(nl.ptr, nl.idx, nl.dx, nl.dy, nl.r, u, v, re, float(n0), has_mask, m, out)
+    _k.divergence(uptr(nl), uidx(nl), nl.dx, nl.dy, nl.r, u, v, re, float(n0), has_mask, m, out)
     return out

@@ -25,7 +25,7 @@ import numpy as np
 
 from .kernels import neighbors as _k
 
-__all__ = ["NeighborList", "build", "brute_force"]
+__all__ = ["NeighborList", "build", "brute_force", "uptr", "uidx"]
 
 #: relative margin by which ``_REACH`` cell sides exceed the radius, so that rounding of a
 #: cell index can never put a pair inside the radius more than ``_REACH`` cells apart
@@ -79,6 +79,26 @@ class NeighborList:
     def nnz(self) -> int:
         """Number of stored (i, j) entries (each pair counted twice)."""
         return self.idx.shape[0]
+
+
+
+def uptr(nl) -> np.ndarray:
+    """A list's ``ptr`` as uint64 (a free view): what the numba kernels take, so that their
+    loop counters are unsigned and every ``idx[k]``, ``r[k]`` is read without numba's
+    negative-index check (measured: the min-gradient on the paper-resolution list at
+    3.1 d0, 463 000 entries, 6.0 -> 4.5 ms with both views).  Any object with the
+    :class:`NeighborList` layout."""
+    return _unsigned(nl.ptr)
+
+
+def uidx(nl) -> np.ndarray:
+    """A list's ``idx`` as uint32 (a free view), for the same reason (the gathers ``phi[j]``)."""
+    return _unsigned(nl.idx)
+
+
+def _unsigned(a: np.ndarray) -> np.ndarray:
+    a = np.ascontiguousarray(a)
+    return a.view(np.uint32 if a.dtype.itemsize == 4 else np.uint64)
 
 
 def _check_inputs(x, y, radius, periodic_x, x_min, x_max):

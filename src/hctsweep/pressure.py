@@ -72,6 +72,7 @@ import scipy.sparse.linalg as spla
 from .errors import SimulationError
 from .kernels import amg as _amg
 from .kernels import assembly as _k
+from .neighbors import uidx, uptr
 
 __all__ = [
     "SolverError",
@@ -135,14 +136,14 @@ def csr_from_roles(nl, role: np.ndarray, s: np.ndarray, re: float, scale: float,
     row_of = np.full(role.shape[0], -1, dtype=np.int32)
     row_of[rows] = np.arange(m, dtype=np.int32)
     counts = np.empty(m, dtype=np.int32)
-    _k.laplacian_row_counts(nl.ptr, nl.idx, nl.r, role, rows, re, counts)
+    _k.laplacian_row_counts(uptr(nl), uidx(nl), nl.r, role, rows, re, counts)
     indptr = np.zeros(m + 1, dtype=np.int32)
     np.cumsum(counts, out=indptr[1:])
     nnz = int(indptr[-1])
     indices = np.empty(nnz, dtype=np.int32)
     data = np.empty(nnz, dtype=np.float64)
     add = np.empty(0) if diag_add is None else np.ascontiguousarray(diag_add, dtype=np.float64)
-    n_empty = _k.laplacian_fill(nl.ptr, nl.idx, nl.r, role, rows, row_of,
+    n_empty = _k.laplacian_fill(uptr(nl), uidx(nl), nl.r, role, rows, row_of,
                                 np.ascontiguousarray(s, dtype=np.float64), re, scale, shift, add, bool(sort),
                                 indptr, indices, data)
     A = sp.csr_matrix((data, indices, indptr), shape=(m, m))
@@ -228,7 +229,7 @@ def assemble_ppe(nl, kind, dirichlet, re, n0, lam, rho, dt, n_star, div_u=None, 
     if p_dirichlet is not None and not pin_mean and np.any(role == 2):
         vals = np.where(role == 2, np.asarray(p_dirichlet, dtype=np.float64), 0.0)
         bd = np.empty(unknowns.shape[0])
-        _k.fixed_neighbour_sum(nl.ptr, nl.idx, nl.r, role, unknowns, ones, re, coef, vals, bd)
+        _k.fixed_neighbour_sum(uptr(nl), uidx(nl), nl.r, role, unknowns, ones, re, coef, vals, bd)
         b += bd  # (a boundary term: it stays with the divergence part when split)
     if split:
         return A, b, unknowns, b_density

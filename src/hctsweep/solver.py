@@ -78,6 +78,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import mps, neighbors
+from .neighbors import uidx, uptr
 from .boundaries import OpenBoundaries
 from .config import Config
 from .coupling import MembraneCoupling
@@ -115,7 +116,7 @@ def corrected_gradient(nl, phi, re, n0, mask) -> tuple[np.ndarray, np.ndarray]:
     """Renormalised Eq. 5 gradient (exact for linear fields; :mod:`hctsweep.kernels.corrected`)."""
     n = nl.ptr.shape[0] - 1
     gx, gy = np.empty(n), np.empty(n)
-    _corr.corrected_gradient(nl.ptr, nl.idx, nl.dx, nl.dy, nl.r, np.ascontiguousarray(phi, dtype=np.float64),
+    _corr.corrected_gradient(uptr(nl), uidx(nl), nl.dx, nl.dy, nl.r, np.ascontiguousarray(phi, dtype=np.float64),
                              float(re), float(n0), True, _bool_mask(mask), gx, gy)
     return gx, gy
 
@@ -124,7 +125,7 @@ def corrected_divergence(nl, u, v, re, n0, mask) -> np.ndarray:
     """Renormalised MPS divergence (exact for linear fields; :mod:`hctsweep.kernels.corrected`)."""
     n = nl.ptr.shape[0] - 1
     out = np.empty(n)
-    _corr.corrected_divergence(nl.ptr, nl.idx, nl.dx, nl.dy, nl.r, np.ascontiguousarray(u, dtype=np.float64),
+    _corr.corrected_divergence(uptr(nl), uidx(nl), nl.dx, nl.dy, nl.r, np.ascontiguousarray(u, dtype=np.float64),
                                np.ascontiguousarray(v, dtype=np.float64), float(re), float(n0), True,
                                _bool_mask(mask), out)
     return out
@@ -135,7 +136,7 @@ def _has_neighbour(nl, flags: np.ndarray, re: float) -> np.ndarray:
     (numba; the numpy form, a repeat and a bincount over the whole list, cost ~6 ms a step
     in the paper-resolution RBC channel)."""
     out = np.empty(nl.ptr.shape[0] - 1, dtype=np.uint8)
-    _mps.has_neighbour(nl.ptr, nl.idx, nl.r, _bool_mask(flags), float(re), out)
+    _mps.has_neighbour(uptr(nl), uidx(nl), nl.r, _bool_mask(flags), float(re), out)
     return out.view(bool)
 
 
@@ -259,7 +260,7 @@ class Simulation:
     def _wall_extra(self, nl) -> np.ndarray:
         """Per-particle extra viscous wall coefficient (kernels/walls.py: no-slip at the plates)."""
         out = np.empty(self.state.n)
-        _walls.wall_extra_diagonal(nl.ptr, nl.idx, nl.r, self.state.y, self.state.kind, WALL, DUMMY, 0.0,
+        _walls.wall_extra_diagonal(uptr(nl), uidx(nl), nl.r, self.state.y, self.state.kind, WALL, DUMMY, 0.0,
                                    self.geo.gap, self.re_l, self.beta_max, out)
         return out
 
@@ -410,7 +411,7 @@ class Simulation:
                    self.cfg.fluid.inlet_velocity)
         courant = min(umax * dt / self.d0, 1.0)
         sx, sy = np.empty(s.n), np.empty(s.n)
-        _corr.shift_displacement(nl.ptr, nl.idx, nl.dx, nl.dy, nl.r, self.re_n,
+        _corr.shift_displacement(uptr(nl), uidx(nl), nl.dx, nl.dy, nl.r, self.re_n,
                                  self.shift_coefficient * courant * self.d0**2 / self.n0_n, 0.2 * self.d0,
                                  _bool_mask(mobile), sx, sy)
         vm = s.kind != DUMMY

@@ -47,6 +47,7 @@ import time
 import numpy as np
 
 from .kernels import assembly as _k
+from .neighbors import uidx, uptr
 from .pressure import FLUID_KINDS, SolverError, csr_from_roles, jacobi_cg2, laplacian_coefficient
 
 __all__ = [
@@ -120,9 +121,9 @@ def viscous_boundary_rhs(nl, kind, u, v, re, n0, lam, nu, dt, wall_kinds=WALL_KI
     scale = dt * laplacian_coefficient(n0, lam)
     bu = np.empty(rows.shape[0])
     bv = np.empty(rows.shape[0])
-    _k.fixed_neighbour_sum(nl.ptr, nl.idx, nl.r, role, rows, nu, re, scale,
+    _k.fixed_neighbour_sum(uptr(nl), uidx(nl), nl.r, role, rows, nu, re, scale,
                            np.ascontiguousarray(u, dtype=np.float64), bu)
-    _k.fixed_neighbour_sum(nl.ptr, nl.idx, nl.r, role, rows, nu, re, scale,
+    _k.fixed_neighbour_sum(uptr(nl), uidx(nl), nl.r, role, rows, nu, re, scale,
                            np.ascontiguousarray(v, dtype=np.float64), bv)
     return bu, bv
 
@@ -139,7 +140,7 @@ def explicit_viscous_acceleration(nl, kind, u, v, re, n0, lam, nu, out_u, out_v,
     role = _roles(kind, wall_kinds, prescribed)
     nu = _nu_array(nu, role.shape[0])
     coef = laplacian_coefficient(n0, lam)
-    _k.pair_laplacian2(nl.ptr, nl.idx, nl.r, role, nu, re, coef,
+    _k.pair_laplacian2(uptr(nl), uidx(nl), nl.r, role, nu, re, coef,
                        np.ascontiguousarray(u, dtype=np.float64),
                        np.ascontiguousarray(v, dtype=np.float64), out_u, out_v)
     return out_u, out_v
