@@ -191,7 +191,9 @@ def build(x, y, radius, *, periodic_x=False, x_min=0.0, x_max=None) -> NeighborL
     periodic = bool(periodic_x)
     r2_cut = _r2_cut(radius)
     counts = np.empty(n, dtype=np.int64)
-    _k.count_neighbors(xs, ys, order, rank, cell_sorted, cell_start, ncx, ncy, _REACH, periodic, period, r2_cut,
+    # (unsigned views: the candidate loops run without numba's negative-index checks)
+    cs_u, order_u = cell_start.view(np.uint64), order.view(np.uint32)
+    _k.count_neighbors(xs, ys, order_u, rank, cell_sorted, cs_u, ncx, ncy, _REACH, periodic, period, r2_cut,
                        counts)
     ptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(counts, out=ptr[1:])
@@ -200,7 +202,7 @@ def build(x, y, radius, *, periodic_x=False, x_min=0.0, x_max=None) -> NeighborL
     dx = np.empty(nnz)
     dy = np.empty(nnz)
     r = np.empty(nnz)
-    _k.fill_neighbors(xs, ys, order, rank, cell_sorted, cell_start, ncx, ncy, _REACH, periodic, period, r2_cut,
+    _k.fill_neighbors(xs, ys, order_u, rank, cell_sorted, cs_u, ncx, ncy, _REACH, periodic, period, r2_cut,
                       ptr, idx, dx, dy, r)
     return NeighborList(ptr=ptr, idx=idx, dx=dx, dy=dy, r=r, radius=radius)
 
