@@ -11,7 +11,7 @@
 hct: [0.10, 0.49]
 reference: d0_0.18_fine
 variants:
-  production: {}  # the defaults: d0 = 0.25 um, implicit integrator, CFL 0.2, ppe_rtol 1e-6, density relaxation time 12.5 us
+  production: {}  # the defaults: d0 = 0.25 um, implicit integrator, CFL 0.2, ppe_rtol 1e-6, visc_rtol 1e-6, density relaxation time 12.5 us
   d0_0.50:
     geometry.spacing: 5.0e-7
     membrane.n_particles: 38
@@ -39,6 +39,7 @@ variants:
     membrane.k_b: 6.9444e-10
     numerics.cfl: 0.1
     numerics.ppe_rtol: 1.0e-8
+    numerics.visc_rtol: 1.0e-8
   cfl_0.1:
     numerics.cfl: 0.1
   # (larger CFL numbers are not stable at every Hct: 0.3 diverges at Hct 0.10, t/T0 = 0.18,
@@ -49,6 +50,8 @@ variants:
     numerics.ppe_rtol: 1.0e-8
   visc_rtol_1e-5:
     numerics.visc_rtol: 1.0e-5
+  visc_rtol_1e-8:  # the default before 2026-12-17 (session 9)
+    numerics.visc_rtol: 1.0e-8
   amg_reuse_1:
     numerics.amg_reuse: 1
   amg_reuse_40:
