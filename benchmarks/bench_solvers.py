@@ -188,7 +188,7 @@ def section_setup(repeat):
     print()
 
 
-SOLVER_ROWS = [("amg-sa (SA + scipy CG)", "amg", "sa"), ("amg-rs (RS + scipy CG)", "amg", "rs"),
+SOLVER_ROWS = [("amg-sa (SA + scipy CG)", "amg", "sa"), ("amg-rs (RS + numba CG)", "amg", "rs"),
                ("cg (Jacobi, numba)", "cg", "sa"), ("direct (SuperLU)", "direct", "sa")]
 
 
@@ -215,6 +215,21 @@ def section_cold(step, repeat):
     res = []
     t_py, _ = best(lambda: ml.solve(step.b["channel"], tol=1e-8, accel="cg", maxiter=200, residuals=res), repeat)
     print(f"(pyamg's own accel='cg' around the RS V-cycle: {t_py * 1e3:.1f} ms, {len(res) - 1} iterations)")
+    # the V-cycle of amg_kind rs: pyamg's preconditioner against the numba cycle that the solver runs
+    from hctsweep.kernels import amg as _amg
+    from hctsweep.pressure import _NUMBA_CYCLE, _amg_builder, _Hierarchy
+
+    ml = _amg_builder("rs")(step.A)
+    h = _Hierarchy(ml, *_NUMBA_CYCLE["rs"])
+    r = step.b["channel"]
+    z = np.empty_like(r)
+    work = [np.empty(h.vo[-1]) for _ in range(3)]
+    t_nb, _ = best(lambda: _amg.vcycle(h.nlev, h.vo, *h.a, *h.p, *h.r, h.cinv, h.pre, h.post, r, z, *work),
+                   max(repeat, 20))
+    pre = ml.aspreconditioner(cycle="V")
+    t_pa, _ = best(lambda: pre.matvec(r), max(repeat, 20))
+    print(f"(one RS V-cycle, {h.nlev} levels: pyamg's preconditioner {t_pa * 1e3:.2f} ms, "
+          f"the numba cycle {t_nb * 1e3:.2f} ms)")
     print("iter* = iterations for the 'noise' right-hand side")
     print()
 

@@ -5,6 +5,11 @@ solve and the rest, mean iteration counts and fluid-particle-steps per second, m
 a real run of the scene (after a warm-up), and the numba compile time cold and from cache.
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/bench_step.py [--scene plasma-periodic] [--steps 60]
+        [--hct 0.49 --advance 3000] [--only TEXT ...]
+
+``--scene channel --hct 0.49 --advance 3000 --only defaults`` times the paper-resolution RBC
+channel after 3000 steps (t/T0 ~ 1, the inflow developed), the state the 3-T0 benchmark
+spends most of its time in; run it from two checkouts one after the other to compare code.
 
 Compare rows as ratios within one run: the machine is shared and noisy.
 """
@@ -37,10 +42,10 @@ def compile_times() -> tuple[float, float]:
     return out[0], out[1]
 
 
-def bench(scene: str, overrides: list[str], steps: int, warm: int) -> dict:
+def bench(scene: str, overrides: list[str], steps: int, warm: int, hct=None, advance: int = 0) -> dict:
     cfg = load_config(overrides=overrides)
-    sim, _ = SCENES[scene].build(cfg, None, None)
-    for _ in range(warm):
+    sim, _ = SCENES[scene].build(cfg, hct, None)
+    for _ in range(advance + warm):
         sim.step()
     sim.timers.clear()
     sim.counters.clear()
@@ -61,6 +66,8 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=60)
     ap.add_argument("--warm", type=int, default=15)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--hct", type=float, default=None, help="hematocrit of an RBC scene (periodic, channel)")
+    ap.add_argument("--advance", type=int, default=0, help="steps to run before the warm-up (a developed state)")
     ap.add_argument("--no-compile", action="store_true", help="skip the numba compile-time measurement")
     ap.add_argument("--only", nargs="+", default=None, metavar="TEXT",
                     help="run only the variants whose name contains one of these strings")
@@ -71,12 +78,12 @@ def main() -> None:
         print(f"numba kernels (hctsweep warmup, incl. interpreter start): cold {cold:.1f} s, from cache {cached:.1f} s")
     variants = [
         ("amg (RS) + CG, rtol 1e-8", ["numerics.ppe_solver=amg", "numerics.ppe_rtol=1e-8"]),
-        ("amg (RS) + CG, rtol 1e-6", ["numerics.ppe_solver=amg", "numerics.ppe_rtol=1e-6"]),
+        ("amg (RS) + CG, rtol 1e-6 (the defaults)", ["numerics.ppe_solver=amg", "numerics.ppe_rtol=1e-6"]),
         ("amg rs-symmetric, rtol 1e-6", ["numerics.ppe_solver=amg", "numerics.amg_kind=rs-symmetric"]),
         ("amg, no hierarchy reuse", ["numerics.ppe_solver=amg", "numerics.amg_reuse=1"]),
         ("cg (Jacobi)", ["numerics.ppe_solver=cg"]),
         ("direct (SuperLU)", ["numerics.ppe_solver=direct"]),
-        ("amg, visc_rtol 1e-6", ["numerics.ppe_solver=amg", "numerics.visc_rtol=1e-6"]),
+        ("amg, visc_rtol 1e-8 (the default before)", ["numerics.ppe_solver=amg", "numerics.visc_rtol=1e-8"]),
         # numerics.density_correction: auto is velocity in the plasma scenes, position with RBCs
         ("amg, density by position", ["numerics.ppe_solver=amg", "numerics.density_correction=position"]),
         ("amg, density by position, rtol 1e-3", ["numerics.ppe_solver=amg", "numerics.density_correction=position",
@@ -86,14 +93,14 @@ def main() -> None:
         variants = [v for v in variants if any(t in v[0] for t in args.only)]
         if not variants:
             ap.error("--only matches no variant")
-    head = f"{'variant':36s} " + " ".join(f"{p:>11s}" for p in PHASES) + \
+    head = f"{'variant':40s} " + " ".join(f"{p:>11s}" for p in PHASES) + \
         f" {'total':>8s} {'ppe it':>7s} {'visc it':>7s} {'fluid-particle-steps/s':>23s}"
-    print(f"scene {args.scene}, d0 = 0.25 um, {args.steps} steps after {args.warm} warm-up steps, "
+    print(f"scene {args.scene}, d0 = 0.25 um, {args.steps} steps after {args.advance} + {args.warm} warm-up steps, "
           f"{args.threads} numba thread(s); ms per step:")
     print(head)
     for name, ov in variants:
-        r = bench(args.scene, ov, args.steps, args.warm)
-        print(f"{name:36s} " + " ".join(f"{r[p]:11.2f}" for p in PHASES) +
+        r = bench(args.scene, ov, args.steps, args.warm, args.hct, args.advance)
+        print(f"{name:40s} " + " ".join(f"{r[p]:11.2f}" for p in PHASES) +
               f" {r['total']:8.1f} {r['ppe_it']:7.1f} {r['visc_it']:7.1f} {r['fps']:23.3g}", flush=True)
     print(f"({r['n_fluid']} fluid particles)")
 
