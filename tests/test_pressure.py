@@ -230,6 +230,15 @@ def test_numba_cycle_is_pyamgs_v_cycle_and_scipy_cg(amg_kind):
     iters, res, ok = h.pcg(A1, b1, x, 1e-9, 1000)
     assert ok and iters == count[0] and res <= 1e-9
     np.testing.assert_allclose(x, x_ref, rtol=0, atol=1e-10 * np.abs(x_ref).max())
+    # a small system (for rs below its 100-unknown coarsest level: the coarse solve alone)
+    t = _setup(nx=8, ny=4, seed=5)
+    At, bt, _ = assemble_ppe(t.nl, t.kind, t.dirichlet, t.re, t.n0, t.lam, RHO, DT, t.n_star)
+    if amg_kind == "rs":
+        assert len(_amg_builder(amg_kind)(At).levels) == 1
+    pt, info = PressureSolver("amg", 1e-10, amg_kind=amg_kind).solve(At, bt)
+    pd, _ = PressureSolver("direct", 1e-10).solve(At, bt)
+    assert info["iterations"] <= (2 if amg_kind == "rs" else 20)  # (rs: the pinv solve is exact)
+    np.testing.assert_allclose(pt, pd, rtol=0, atol=1e-8 * np.abs(pd).max())
 
 
 @pytest.mark.parametrize("method,amg_kind", [("amg", "sa"), ("amg", "rs"), ("cg", "sa")])

@@ -81,7 +81,6 @@ class NeighborList:
         return self.idx.shape[0]
 
 
-
 def uptr(nl) -> np.ndarray:
     """A list's ``ptr`` as uint64 (a free view): what the numba kernels take, so that their
     loop counters are unsigned and every ``idx[k]``, ``r[k]`` is read without numba's

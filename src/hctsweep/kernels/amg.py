@@ -15,10 +15,12 @@ Smoothers are Gauss-Seidel sweeps in row order (pyamg's ``gauss_seidel``: ``x_i 
 sum_{j != i} a_ij x_j) / a_ii``, rows with a zero diagonal skipped), coded per level by
 ``mode``: 0 one forward sweep, 1 one backward sweep, 2 symmetric (forward, then backward).
 
-What the numba cycle saves against pyamg's (measured at the paper's resolution, 60 steps
-of the Hct 0.49 channel, one thread): pyamg's preconditioner computes two residual norms
-per call that the preconditioner does not need (two extra fine-level products), and its
-per-level Python calls cost about a third of the V-cycle at these sizes.
+What the numba cycle saves against pyamg's: pyamg's preconditioner computes two residual
+norms per call that a preconditioner does not need (two extra fine-level products) and
+makes a Python call per operation and level.  Measured on one thread on a PPE system of
+the paper-resolution Hct 0.49 channel (14 000 unknowns, 5 levels): 1.5 ms per V-cycle
+against 2.5-2.8 ms, one solve to rtol 1e-6 (12 iterations) 21-22 ms against 33-37 ms;
+on ``benchmarks/bench_solvers.py``'s jittered lattice 1.11 ms against 1.46 ms.
 
 All levels live in concatenated arrays with per-level offsets: level l's matrix A has row
 pointers ``a_ptr[a_po[l] : a_po[l] + n_l + 1]`` (local to its own ``a_ind``/``a_dat``

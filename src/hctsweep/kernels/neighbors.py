@@ -47,8 +47,9 @@ def bin_particles(x, y, x0, y0, hx, hy, ncx, ncy, cell_start, order, rank, xs, y
 
     Fills ``cell_start`` (int64, ncx*ncy + 1; particles of cell c are sorted positions
     ``cell_start[c]:cell_start[c+1]``), ``order`` (int32, n; original index of sorted
-    position s), ``rank`` (int32, n; its inverse, the sorted position of particle i), ``xs``, ``ys`` (float64, n; sorted copies), ``cell_sorted`` (int64, n;
-    cell of sorted position s).  ``cursor`` (int64, ncx*ncy) is scratch.
+    position s), ``rank`` (int32, n; its inverse, the sorted position of particle i),
+    ``xs``, ``ys`` (float64, n; sorted copies), ``cell_sorted`` (int64, n; cell of sorted
+    position s).  ``cursor`` (int64, ncx*ncy) is scratch.
     Cell indices are clamped to the grid, so a coordinate that rounds onto the far edge
     lands in the last cell.
     """
