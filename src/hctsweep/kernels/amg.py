@@ -80,6 +80,15 @@ def _spmv(ptr, ind, dat, x, y):
 
 
 @njit
+def _dot(a, b):
+    """a . b by a sequential loop (not BLAS: the result does not depend on its threads)."""
+    acc = 0.0
+    for i in range(a.shape[0]):
+        acc += a[i] * b[i]
+    return acc
+
+
+@njit
 def _level(ptr, ind, dat, po, eo, lev, nrows):
     """Level ``lev``'s CSR arrays as views (unsigned indices: gathers without wraparound checks)."""
     p = ptr[po[lev]:po[lev] + nrows + 1]
@@ -150,50 +159,33 @@ def amg_pcg(indptr, indices, data, b, x, rtol, maxiter, nlev, vo, a_ptr, a_ind, 
     z = np.empty(n)
     p = np.empty(n)
     q = np.empty(n)
-    bb = 0.0
-    for i in range(n):
-        bb += b[i] * b[i]
+    bb = _dot(b, b)
     if bb == 0.0:
-        for i in range(n):
-            x[i] = 0.0
+        x[:] = 0.0
         out[0] = 0
         out[1] = 0.0
         return 0
     tol2 = rtol * rtol * bb
-    for i in range(n):
-        acc = 0.0
-        for t in range(indptr[i], indptr[i + 1]):
-            acc += data[t] * x[indices[t]]
-        r[i] = b[i] - acc
+    _spmv(indptr, indices, data, x, q)
+    r[:] = b - q
     it = 0
     rz_old = 0.0
     converged = False
     while it < maxiter:
-        rr = 0.0
-        for i in range(n):
-            rr += r[i] * r[i]
-        if rr < tol2:
+        if _dot(r, r) < tol2:
             converged = True
             break
         vcycle(nlev, vo, a_ptr, a_ind, a_dat, a_po, a_eo, p_ptr, p_ind, p_dat, p_po, p_eo,
                r_ptr, r_ind, r_dat, r_po, r_eo, cinv, pre, post, r, z, xs, bs, res)
-        rz = 0.0
-        for i in range(n):
-            rz += r[i] * z[i]
+        rz = _dot(r, z)
         if it == 0:
-            for i in range(n):
-                p[i] = z[i]
+            p[:] = z
         else:
             beta = rz / rz_old
             for i in range(n):
                 p[i] = z[i] + beta * p[i]
-        pq = 0.0
-        for i in range(n):
-            acc = 0.0
-            for t in range(indptr[i], indptr[i + 1]):
-                acc += data[t] * p[indices[t]]
-            q[i] = acc
-            pq += p[i] * acc
+        _spmv(indptr, indices, data, p, q)
+        pq = _dot(p, q)
         if not pq > 0.0:
             break
         alpha = rz / pq
@@ -203,16 +195,9 @@ def amg_pcg(indptr, indices, data, b, x, rtol, maxiter, nlev, vo, a_ptr, a_ind, 
         rz_old = rz
         it += 1
     if not converged:
-        rr = 0.0
-        for i in range(n):
-            rr += r[i] * r[i]
-        converged = rr < tol2
-    s = 0.0
-    for i in range(n):
-        acc = 0.0
-        for t in range(indptr[i], indptr[i + 1]):
-            acc += data[t] * x[indices[t]]
-        s += (b[i] - acc) ** 2
+        converged = _dot(r, r) < tol2
+    _spmv(indptr, indices, data, x, q)
+    q -= b
     out[0] = it
-    out[1] = np.sqrt(s / bb)
+    out[1] = np.sqrt(_dot(q, q) / bb)
     return 0 if converged else 1
