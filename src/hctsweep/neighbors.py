@@ -25,7 +25,7 @@ import numpy as np
 
 from .kernels import neighbors as _k
 
-__all__ = ["NeighborList", "build", "brute_force", "uptr", "uidx"]
+__all__ = ["NeighborList", "build", "brute_force", "uptr", "uidx", "unsigned_view"]
 
 #: relative margin by which ``_REACH`` cell sides exceed the radius, so that rounding of a
 #: cell index can never put a pair inside the radius more than ``_REACH`` cells apart
@@ -87,15 +87,17 @@ def uptr(nl) -> np.ndarray:
     negative-index check (measured: the min-gradient on the paper-resolution list at
     3.1 d0, 463 000 entries, 6.0 -> 4.5 ms with both views).  Any object with the
     :class:`NeighborList` layout."""
-    return _unsigned(nl.ptr)
+    return unsigned_view(nl.ptr)
 
 
 def uidx(nl) -> np.ndarray:
     """A list's ``idx`` as uint32 (a free view), for the same reason (the gathers ``phi[j]``)."""
-    return _unsigned(nl.idx)
+    return unsigned_view(nl.idx)
 
 
-def _unsigned(a: np.ndarray) -> np.ndarray:
+def unsigned_view(a: np.ndarray) -> np.ndarray:
+    """A 32- or 64-bit integer index array as uint32 / uint64 (a view; copied only if not
+    contiguous): the index arrays every numba kernel takes."""
     a = np.ascontiguousarray(a)
     return a.view(np.uint32 if a.dtype.itemsize == 4 else np.uint64)
 

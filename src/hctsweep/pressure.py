@@ -72,7 +72,7 @@ import scipy.sparse.linalg as spla
 from .errors import SimulationError
 from .kernels import amg as _amg
 from .kernels import assembly as _k
-from .neighbors import uidx, uptr
+from .neighbors import uidx, unsigned_view, uptr
 
 __all__ = [
     "SolverError",
@@ -247,9 +247,7 @@ def _rel_residual(A, b, x) -> float:
 def _csr_views(A):
     """CSR arrays with unsigned index types (free ``.view``; faster numba gathers)."""
     A = A.tocsr()
-    ind = A.indices.view(np.uint32 if A.indices.dtype == np.int32 else np.uint64)
-    ptr = A.indptr.view(np.uint32 if A.indptr.dtype == np.int32 else np.uint64)
-    return ptr, ind, A.data
+    return unsigned_view(A.indptr), unsigned_view(A.indices), A.data
 
 
 def jacobi_cg(A, b, x, rtol: float, maxiter: int):
