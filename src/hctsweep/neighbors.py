@@ -231,23 +231,3 @@ def brute_force(x, y, radius, periodic_x=False, x_min=0.0, x_max=None) -> Neighb
     np.cumsum(np.bincount(i, minlength=n), out=ptr[1:])
     return NeighborList(ptr=ptr, idx=j.astype(np.int32), dx=dx[i, j].copy(), dy=dy[i, j].copy(),
                         r=r[i, j].copy(), radius=radius)
-
-
-def moved(nl: NeighborList, x, y, *, periodic_x=False, x_min=0.0, x_max=None) -> NeighborList:
-    """The same pairs as ``nl`` with dx, dy, r at new positions (no new search).
-
-    Valid for operators with kernel radius ``re`` as long as no pair closer than ``re`` at
-    the new positions was farther than ``nl.radius`` at the old ones, i.e. as long as
-    every particle moved less than ``(nl.radius - re) / 2``; pairs now beyond
-    ``nl.radius`` stay listed (the kernels test ``r < re``).
-    """
-    x = np.ascontiguousarray(x, dtype=np.float64)
-    y = np.ascontiguousarray(y, dtype=np.float64)
-    if x.shape[0] != nl.n:
-        raise ValueError(f"moved(): {x.shape[0]} positions for a list of {nl.n} particles")
-    period = float(x_max - x_min) if periodic_x else 0.0
-    dx = np.empty_like(nl.dx)
-    dy = np.empty_like(nl.dy)
-    r = np.empty_like(nl.r)
-    _k.pair_geometry(x, y, nl.ptr, nl.idx, bool(periodic_x), period, dx, dy, r)
-    return NeighborList(ptr=nl.ptr, idx=nl.idx, dx=dx, dy=dy, r=r, radius=nl.radius)

@@ -190,25 +190,3 @@ def fill_neighbors(xs, ys, order, rank, cell_sorted, cell_start, ncx, ncy, reach
                     dy_out[k] = dy
                     r_out[k] = np.sqrt(r2)
                     k += 1
-
-
-@njit_parallel
-def pair_geometry(x, y, ptr, idx, periodic, period, dx, dy, r):
-    """dx, dy, r of the listed pairs at positions (x, y) (minimum image when periodic)."""
-    n = ptr.shape[0] - 1
-    half = 0.5 * period
-    for i in prange(n):
-        xi = x[i]
-        yi = y[i]
-        for k in range(ptr[i], ptr[i + 1]):
-            j = idx[k]
-            ddx = x[j] - xi
-            if periodic:
-                if ddx > half:
-                    ddx -= period
-                elif ddx < -half:
-                    ddx += period
-            ddy = y[j] - yi
-            dx[k] = ddx
-            dy[k] = ddy
-            r[k] = np.sqrt(ddx * ddx + ddy * ddy)
