@@ -11,7 +11,7 @@
 hct: [0.10, 0.49]
 reference: d0_0.18_fine
 variants:
-  production: {}  # the defaults: d0 = 0.25 um, implicit integrator, CFL 0.2, ppe_rtol 1e-6, visc_rtol 1e-6, density relaxation time 12.5 us
+  production: {}  # the defaults: d0 = 0.25 um, implicit integrator, CFL 0.2, ppe_rtol 1e-6, visc_rtol 1e-8, density relaxation time 12.5 us
   d0_0.50:
     geometry.spacing: 5.0e-7
     membrane.n_particles: 38
@@ -50,8 +50,8 @@ variants:
     numerics.ppe_rtol: 1.0e-8
   visc_rtol_1e-5:
     numerics.visc_rtol: 1.0e-5
-  visc_rtol_1e-8:  # the default before 2026-12-17 (session 9)
-    numerics.visc_rtol: 1.0e-8
+  visc_rtol_1e-6:  # 30 % fewer coupled iterations; trips the CFL guard in the coarse open channel at Hct 0.49 (t/T0 0.46)
+    numerics.visc_rtol: 1.0e-6
   amg_reuse_1:
     numerics.amg_reuse: 1
   amg_reuse_40:

@@ -77,7 +77,7 @@ numerics:  # Solver and time-step choices (named, so the benchmark can sweep the
   amg_kind: rs  # ppe_solver = amg: hierarchy of pyamg: rs (Ruge-Stueben, forward/backward Gauss-Seidel, coarsest level <= 100 unknowns; the default), rs-symmetric (pyamg's defaults: symmetric Gauss-Seidel, coarsest <= 10) or sa (smoothed aggregation)
   amg_reuse: 10  # steps an AMG hierarchy is reused before it is rebuilt [1]
   viscosity: implicit  # viscous term: explicit (paper) or implicit (SPD solve)
-  visc_rtol: 1.0e-6  # relative residual tolerance of the implicit viscous (and coupled viscous-spring) solve (1e-6 since 2026-12-17, was 1e-8: 30 % fewer coupled iterations; the reference comparison moves less than it does between 1e-8 and 1e-10, README) [1]
+  visc_rtol: 1.0e-8  # relative residual tolerance of the implicit viscous (and coupled viscous-spring) solve (1e-6 takes 30 % fewer coupled iterations but trips the CFL guard in the coarse open channel at Hct 0.49, README) [1]
   cfl: 0.2  # Courant number: dt <= cfl * d0 / max|u| [1]
   dt_max: 1.0e-5  # upper bound on the time step [s]
   visc_safety: 0.5  # explicit viscosity limit: dt <= visc_safety * d0**2 / nu_max [1]

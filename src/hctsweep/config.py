@@ -180,7 +180,7 @@ class Numerics:
                           choices=("rs", "rs-symmetric", "sa"))
     amg_reuse: int = param(10, "1", "steps an AMG hierarchy is reused before it is rebuilt", ge=1)
     viscosity: str = param("implicit", "", "viscous term: explicit (paper) or implicit (SPD solve)", choices=("explicit", "implicit"))
-    visc_rtol: float = param(1.0e-6, "1", "relative residual tolerance of the implicit viscous (and coupled viscous-spring) solve (1e-6 since 2026-12-17, was 1e-8: 30 % fewer coupled iterations; the reference comparison moves less than it does between 1e-8 and 1e-10, README)", gt=0.0, lt=1.0)
+    visc_rtol: float = param(1.0e-8, "1", "relative residual tolerance of the implicit viscous (and coupled viscous-spring) solve (1e-6 takes 30 % fewer coupled iterations but trips the CFL guard in the coarse open channel at Hct 0.49, README)", gt=0.0, lt=1.0)
     cfl: float = param(0.2, "1", "Courant number: dt <= cfl * d0 / max|u|", gt=0.0, le=1.0)
     dt_max: float = param(1.0e-5, "s", "upper bound on the time step", gt=0.0)
     visc_safety: float = param(0.5, "1", "explicit viscosity limit: dt <= visc_safety * d0**2 / nu_max", gt=0.0, le=1.0)

@@ -485,10 +485,10 @@ properties:
         type: number
         exclusiveMinimum: 0.0
         exclusiveMaximum: 1.0
-        default: 1.0e-06
-        description: 'relative residual tolerance of the implicit viscous (and coupled viscous-spring)
-          solve (1e-6 since 2026-12-17, was 1e-8: 30 % fewer coupled iterations; the reference comparison
-          moves less than it does between 1e-8 and 1e-10, README) [1]'
+        default: 1.0e-08
+        description: relative residual tolerance of the implicit viscous (and coupled viscous-spring)
+          solve (1e-6 takes 30 % fewer coupled iterations but trips the CFL guard in the coarse open channel
+          at Hct 0.49, README) [1]
       cfl:
         type: number
         exclusiveMinimum: 0.0
