@@ -83,7 +83,7 @@ def main() -> None:
         ("amg, no hierarchy reuse", ["numerics.ppe_solver=amg", "numerics.amg_reuse=1"]),
         ("cg (Jacobi)", ["numerics.ppe_solver=cg"]),
         ("direct (SuperLU)", ["numerics.ppe_solver=direct"]),
-        ("amg, visc_rtol 1e-8 (the default before)", ["numerics.ppe_solver=amg", "numerics.visc_rtol=1e-8"]),
+        ("amg, visc_rtol 1e-6", ["numerics.ppe_solver=amg", "numerics.visc_rtol=1e-6"]),
         # numerics.density_correction: auto is velocity in the plasma scenes, position with RBCs
         ("amg, density by position", ["numerics.ppe_solver=amg", "numerics.density_correction=position"]),
         ("amg, density by position, rtol 1e-3", ["numerics.ppe_solver=amg", "numerics.density_correction=position",
