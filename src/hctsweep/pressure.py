@@ -342,17 +342,12 @@ class _Hierarchy:
     @staticmethod
     def _pack(mats):
         """(ptr, ind, dat, ptr offsets, entry offsets) of CSR matrices laid end to end."""
-        ptrs, inds, dats, po, eo = [], [], [], [0], [0]
-        for m in mats:
-            m = sp.csr_matrix(m)
-            ptrs.append(m.indptr.astype(np.uint64))
-            inds.append(m.indices.astype(np.uint32))
-            dats.append(m.data.astype(np.float64))
-            po.append(po[-1] + m.indptr.shape[0])
-            eo.append(eo[-1] + m.indices.shape[0])
-        cat = (lambda xs, dt: np.concatenate(xs).astype(dt)) if mats else (lambda xs, dt: np.zeros(1, dt))
-        return (cat(ptrs, np.uint64), cat(inds, np.uint32), cat(dats, np.float64),
-                np.array(po[:-1] or [0], dtype=np.int64), np.array(eo[:-1] or [0], dtype=np.int64))
+        mats = [sp.csr_matrix(m) for m in mats] or [sp.csr_matrix((0, 0))]  # (one level: nothing to pack)
+        po = np.cumsum([0] + [m.indptr.shape[0] for m in mats[:-1]]).astype(np.int64)
+        eo = np.cumsum([0] + [m.indices.shape[0] for m in mats[:-1]]).astype(np.int64)
+        return (np.concatenate([m.indptr for m in mats]).astype(np.uint64),
+                np.concatenate([m.indices for m in mats]).astype(np.uint32),
+                np.concatenate([m.data for m in mats]).astype(np.float64), po, eo)
 
     def pcg(self, A, b, x, rtol: float, maxiter: int):
         """CG preconditioned by this hierarchy's V-cycle: ``(iterations, true residual, converged)``."""

@@ -37,6 +37,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._jit import njit
+from .assembly import csr_residual_norm
 
 
 @njit
@@ -196,8 +197,6 @@ def amg_pcg(indptr, indices, data, b, x, rtol, maxiter, nlev, vo, a_ptr, a_ind, 
         it += 1
     if not converged:
         converged = _dot(r, r) < tol2
-    _spmv(indptr, indices, data, x, q)
-    q -= b
     out[0] = it
-    out[1] = np.sqrt(_dot(q, q) / bb)
+    out[1] = csr_residual_norm(indptr, indices, data, b, x)
     return 0 if converged else 1
