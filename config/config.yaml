@@ -90,6 +90,7 @@ numerics:  # Solver and time-step choices (named, so the benchmark can sweep the
   guard_strain: 0.2  # guard: stop when a membrane segment's strain |l/l0 - 1| exceeds this [1]
   guard_bend_angle: 1.5  # guard: stop when a membrane turning angle |theta| exceeds this [rad]
   guard_area_drift: 0.05  # guard: stop when an RBC's area drifts from its initial value by more than this (relative) [1]
+  guard_cfl: 0.5  # guard: stop when a fluid particle moved more than this many d0 in one step (|u^{n+1}| dt; must exceed cfl, which bounds |u^n| dt) [d0]
   guard_dt_min: 1.0e-10  # guard: stop when the chosen time step falls below this (a velocity blow-up shrinking the CFL step; keeps a diverging run from crawling on) [s]
 
 output:  # What a run writes, and how often.

@@ -11,7 +11,7 @@ axes:
   cfl:             # time-step multipliers (dt = cfl * d0 / max|u|; default 0.2)
     key: numerics.cfl
     values: [0.1, 0.2, 0.4, 0.7, 1.0]
-    extra: {numerics.dt_max: 1.0e-4}
+    extra: {numerics.dt_max: 1.0e-4, numerics.guard_cfl: 2.0}   # the displacement guard above the largest cfl
   k_l:
     key: membrane.k_l
     factors: [0.1, 1, 10, 100]

@@ -197,6 +197,7 @@ class Numerics:
     guard_strain: float = param(0.2, "1", "guard: stop when a membrane segment's strain |l/l0 - 1| exceeds this", gt=0.0)
     guard_bend_angle: float = param(1.5, "rad", "guard: stop when a membrane turning angle |theta| exceeds this", gt=0.0, lt=3.14159)
     guard_area_drift: float = param(0.05, "1", "guard: stop when an RBC's area drifts from its initial value by more than this (relative)", gt=0.0, lt=1.0)
+    guard_cfl: float = param(0.5, "d0", "guard: stop when a fluid particle moved more than this many d0 in one step (|u^{n+1}| dt; must exceed cfl, which bounds |u^n| dt)", gt=0.0, le=2.0)
     guard_dt_min: float = param(1.0e-10, "s", "guard: stop when the chosen time step falls below this (a velocity blow-up shrinking the CFL step; keeps a diverging run from crawling on)", gt=0.0)
 
 
@@ -390,6 +391,10 @@ def _cross_checks(cfg: Config) -> None:
                           f"{g.gap:g} m; allowed: <= {g.gap / 8:g}")
     if g.gap >= g.length:
         raise ConfigError(f"geometry.gap: {g.gap:g} m must be smaller than geometry.length {g.length:g} m")
+    n = cfg.numerics
+    if n.guard_cfl <= n.cfl:
+        raise ConfigError(f"numerics.guard_cfl: {n.guard_cfl:g} d0 per step must exceed numerics.cfl = {n.cfl:g}, "
+                          "or the guard stops the first step whose velocity grows; allowed: > numerics.cfl")
     if cfg.analysis.t_start >= cfg.analysis.t_end:
         raise ConfigError(f"analysis.t_start: {cfg.analysis.t_start:g} must be < analysis.t_end {cfg.analysis.t_end:g}")
     circ = math.pi * m.diameter

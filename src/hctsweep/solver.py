@@ -820,7 +820,7 @@ class Simulation:
             self.membrane.check(s, where)
         speed = np.sqrt(s.u[fl] ** 2 + s.v[fl] ** 2)
         i = int(np.argmax(speed)) if speed.size else 0
-        if speed.size and speed[i] * dt > 0.5 * self.d0:
+        if speed.size and speed[i] * dt > self.cfg.numerics.guard_cfl * self.d0:
             j = int(np.flatnonzero(fl)[i])
             hint = ""
             if self.bounds is not None and self.bounds.profile == "uniform" and s.x[j] < self.geo.gap:

@@ -571,6 +571,13 @@ properties:
         default: 0.05
         description: 'guard: stop when an RBC''s area drifts from its initial value by more than this
           (relative) [1]'
+      guard_cfl:
+        type: number
+        exclusiveMinimum: 0.0
+        maximum: 2.0
+        default: 0.5
+        description: 'guard: stop when a fluid particle moved more than this many d0 in one step (|u^{n+1}|
+          dt; must exceed cfl, which bounds |u^n| dt) [d0]'
       guard_dt_min:
         type: number
         exclusiveMinimum: 0.0
