@@ -264,3 +264,30 @@ def test_neighborlist_is_frozen():
     with pytest.raises(AttributeError):
         nl.radius = 2.0
     assert nl.n == 2 and nl.nnz == 2
+
+
+@pytest.mark.parametrize("periodic", [False, True])
+def test_subset_of_a_larger_list_is_the_cell_list_of_the_moved_points(periodic):
+    """The pressure step's list at r* out of the r^n list: the same pairs as a fresh cell
+    list at the moved positions, bit for bit, as long as every move is within the bound;
+    None (the caller builds) once the bound leaves no room."""
+    rng = np.random.default_rng(7)
+    d0, nx, ny = 0.25e-6, 40, 16
+    x, y = jittered_lattice(nx, ny, d0, 0.2, rng)
+    kw = dict(periodic_x=True, x_min=0.0, x_max=nx * d0) if periodic else {}
+    big = nb.build(x, y, 3.1 * d0, **kw)
+    shift = 0.45 * d0  # 2.1 + 2 * 0.45 = 3.0 < 3.1
+    ang = rng.uniform(0.0, 2.0 * np.pi, x.size)
+    mag = shift * np.sqrt(rng.uniform(0.0, 1.0, x.size))
+    mag[:5] = shift  # some at the bound itself
+    x2, y2 = x + mag * np.cos(ang), y + mag * np.sin(ang)
+    if periodic:
+        x2 = np.mod(x2, nx * d0)
+    sub = nb.subset(big, x2, y2, 2.1 * d0, shift, **kw)
+    check_structure(sub, x2, y2, 2.1 * d0)
+    ref = nb.build(x2, y2, 2.1 * d0, **kw)
+    assert np.array_equal(sub.ptr, ref.ptr)
+    for a, b in zip(_sorted_rows(sub), _sorted_rows(ref)):
+        assert np.array_equal(a, b)
+    assert nb.subset(big, x2, y2, 2.1 * d0, 0.51 * d0, **kw) is None  # 2.1 + 1.02 > 3.1
+    assert nb.subset(big, x2[:-1], y2[:-1], 2.1 * d0, 0.0, **kw) is None  # other particles

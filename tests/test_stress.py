@@ -19,6 +19,7 @@ COARSE = {"geometry.spacing": 5.0e-7, "membrane.n_particles": 38, "membrane.rest
           "membrane.k_l": 1.0e-7, "membrane.k_b": 2.5e-10}
 SPEC = dict(window=0.03, hct=0.49, base=COARSE, wall_limit=60, axes={
     "cfl": {"key": "numerics.cfl", "values": [0.2, 1.0], "extra": {"numerics.dt_max": 1.0e-4}},
+    "guard_strain": {"key": "numerics.guard_strain", "values": [1.0e-4]},
     "k_l": {"key": "membrane.k_l", "factors": [0.01, 1]},
     "hct": {"values": [0.49, "max", 0.9], "extra": {"geometry.rbc_pitches": 2}},
     "jitter": {"key": "geometry.jitter", "values": [0.3]},
@@ -41,8 +42,10 @@ def _case(ds, axis, label):
 def test_stress_cases_end_stable_diverged_or_refused(stress):
     ds = stress
     assert _case(ds, "cfl", "0.2")["status"] == "stable"
-    c = _case(ds, "cfl", "1")  # the CFL guard allows 0.5 d0 per step: CFL 1 is caught at once
-    assert c["status"] == "diverged" and c["guard"] == "cfl" and "CFL exceeded" in c["message"]
+    c = _case(ds, "cfl", "1")  # the displacement guard (0.5 d0 per step) below the CFL number: refused
+    assert c["status"] == "refused" and c["guard"] == "config" and "numerics.guard_cfl" in c["message"]
+    c = _case(ds, "guard_strain", "0.0001")  # a guard far inside the flow's strains stops the first steps
+    assert c["status"] == "diverged" and c["guard"] == "strain" and "membrane strain" in c["message"]
     assert 0 < c["t_fail"] < 0.03
     assert _case(ds, "k_l", "x0.01")["status"] in ("stable", "diverged")
     assert _case(ds, "k_l", "x1")["status"] == "stable"
@@ -65,7 +68,7 @@ def test_stress_cli_writes_dataset_and_map(tmp_path):
     out = tmp_path / "s.nc"
     proc = run_cli("stress", "--spec", spec, "--out", out, "--figure", tmp_path / "m.png", "--csv",
                    tmp_path / "s.csv", check=True)
-    assert "diverged" in proc.stdout and "stable" in proc.stdout
+    assert "refused" in proc.stdout and "stable" in proc.stdout
     with xr.open_dataset(out) as ds:
         assert ds.sizes["case"] == 2
     assert (tmp_path / "m.png").stat().st_size > 5000

@@ -25,7 +25,7 @@ import numpy as np
 
 from .kernels import neighbors as _k
 
-__all__ = ["NeighborList", "build", "brute_force", "uptr", "uidx", "unsigned_view"]
+__all__ = ["NeighborList", "build", "brute_force", "subset", "uptr", "uidx", "unsigned_view"]
 
 #: relative margin by which ``_REACH`` cell sides exceed the radius, so that rounding of a
 #: cell index can never put a pair inside the radius more than ``_REACH`` cells apart
@@ -205,6 +205,39 @@ def build(x, y, radius, *, periodic_x=False, x_min=0.0, x_max=None) -> NeighborL
     r = np.empty(nnz)
     _k.fill_neighbors(xs, ys, order_u, rank, cell_sorted, cs_u, ncx, ncy, _REACH, periodic, period, r2_cut,
                       ptr, idx, dx, dy, r)
+    return NeighborList(ptr=ptr, idx=idx, dx=dx, dy=dy, r=r, radius=radius)
+
+
+def subset(nl: NeighborList, x, y, radius, max_shift, *, periodic_x=False, x_min=0.0, x_max=None):
+    """The list at ``radius`` for positions ``x``, ``y`` taken from the candidates of ``nl``
+    (a list of the same particles at other positions), or None when that is not safe.
+
+    ``max_shift`` bounds every particle's displacement between ``nl``'s positions and
+    these (m).  A pair within ``radius`` now was within ``radius + 2 * max_shift`` then,
+    so ``nl`` holds all of them when that is below ``nl.radius``; otherwise (or with a
+    different particle count) None, and the caller builds a cell list.  The same pairs,
+    ``dx``, ``dy`` and ``r`` as :func:`build` gives, bit for bit; only the order within a
+    row differs (``nl``'s order).  The pressure step of the solver takes its list at r*
+    this way from the r^n list (radius 2.1 d0 out of 3.1 d0).
+    """
+    x, y, radius, x_min, period = _check_inputs(x, y, radius, periodic_x, x_min, x_max)
+    n = x.shape[0]
+    if n != nl.n or not radius + 2.0 * float(max_shift) < nl.radius * (1.0 - 1e-12):
+        return None
+    if n < 2:
+        return _empty(n, radius)
+    r2_cut = _r2_cut(radius)
+    ptr_u, idx_u = uptr(nl), uidx(nl)
+    counts = np.empty(n, dtype=np.int64)
+    _k.count_within(ptr_u, idx_u, x, y, bool(periodic_x), period, r2_cut, counts)
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(counts, out=ptr[1:])
+    nnz = int(ptr[-1])
+    idx = np.empty(nnz, dtype=np.int32)
+    dx = np.empty(nnz)
+    dy = np.empty(nnz)
+    r = np.empty(nnz)
+    _k.fill_within(ptr_u, idx_u, x, y, bool(periodic_x), period, r2_cut, ptr, idx, dx, dy, r)
     return NeighborList(ptr=ptr, idx=idx, dx=dx, dy=dy, r=r, radius=radius)
 
 

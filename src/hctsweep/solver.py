@@ -257,6 +257,18 @@ class Simulation:
             return neighbors.build(x, y, radius, periodic_x=True, x_min=g.x_min, x_max=g.x_max)
         return neighbors.build(x, y, radius)
 
+    def _subset(self, nl, x, y, radius: float, max_shift: float) -> neighbors.NeighborList:
+        """The list at ``radius`` for ``x``, ``y`` out of the candidates of ``nl`` (built
+        at other positions of the same particles, each moved by at most ``max_shift``), or
+        a cell list when ``nl`` may lack a pair (:func:`neighbors.subset`)."""
+        g = self.geo
+        kw = dict(periodic_x=True, x_min=g.x_min, x_max=g.x_max) if g.periodic else {}
+        out = neighbors.subset(nl, x, y, radius, max_shift * (1.0 + 1e-9), **kw)
+        if out is None:
+            self.counters["star_builds"] += 1
+            return self._build(x, y, radius)
+        return out
+
     def _wall_extra(self, nl) -> np.ndarray:
         """Per-particle extra viscous wall coefficient (kernels/walls.py: no-slip at the plates)."""
         out = np.empty(self.state.n)
@@ -640,7 +652,10 @@ class Simulation:
         # not the r^n list moved (that holds the viscous radius re_l: measured at the
         # paper's resolution, Hct 0.49 channel, 28 entries a row against 12, so every
         # operator of the pressure step read 2.3x the entries and branched on r < re)
-        nl2 = self._build(xs, ys, self.radius_star)
+        # (taken from the r^n list when no particle moved far enough to bring in a pair
+        # the r^n list lacks: at CFL 0.2 by 0.2 d0 of the 1.0 d0 the radii leave)
+        shift = dt * float(np.sqrt((us[move] ** 2 + vs[move] ** 2).max())) if move.any() else 0.0
+        nl2 = self._subset(nl, xs, ys, self.radius_star, shift)
         self.counters["pair_rows"] += nl.n
         self.counters["pairs_n"] += nl.nnz
         self.counters["pairs_star"] += nl2.nnz

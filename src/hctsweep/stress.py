@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from .config import config_from_dict, with_values
+from .config import ConfigError, config_from_dict, with_values
 from .errors import SimulationError, UserError
 
 log = logging.getLogger(__name__)
@@ -82,8 +82,11 @@ def stress_cases(spec: dict, base_cfg) -> list[dict]:
         else:
             items = [(v, v, f"{v:g}") for v in a["values"]]
         for shown, v, label in items:
-            cfg = config_from_dict(with_values(base, {**extra, key: v}))
-            cases.append(dict(axis=axis, value=float(shown), label=label, hct=hct, config=cfg))
+            try:
+                cfg, refused = config_from_dict(with_values(base, {**extra, key: v})), ""
+            except ConfigError as exc:  # a value the configuration itself refuses: on the map as such
+                cfg, refused = None, str(exc)
+            cases.append(dict(axis=axis, value=float(shown), label=label, hct=hct, config=cfg, refused=refused))
     if not cases:
         raise UserError("stress: no cases (the spec has no axes)")
     return cases
@@ -95,6 +98,9 @@ def _run_case(case: dict, window: float, wall_limit: float) -> dict:
     cfg = case["config"]
     t0 = time.perf_counter()
     out = dict(status="stable", guard="", message="", t_fail=-1.0, steps=0)
+    if case.get("refused"):
+        out.update(status="refused", guard="config", message=case["refused"], wall=0.0)
+        return out
     sim = None
     try:
         sim, _ = SCENES["periodic"].build(cfg, case["hct"], None)

@@ -190,3 +190,56 @@ def fill_neighbors(xs, ys, order, rank, cell_sorted, cell_start, ncx, ncy, reach
                     dy_out[k] = dy
                     r_out[k] = np.sqrt(r2)
                     k += 1
+
+
+@njit_parallel
+def count_within(ptr, idx, x, y, periodic, period, r2_cut, counts):
+    """Pass 1 of :func:`hctsweep.neighbors.subset`: per row of a candidate list (``ptr``
+    uint64, ``idx`` uint32), the candidates j with ``|r_ij| < radius`` at the positions
+    ``x``, ``y`` (minimum image in x when periodic; the same test as the cell list)."""
+    n = x.shape[0]
+    half = 0.5 * period
+    for i in prange(n):
+        xi = x[i]
+        yi = y[i]
+        cnt = 0
+        for k in range(ptr[i], ptr[i + 1]):
+            j = idx[k]
+            dx = x[j] - xi
+            if periodic:
+                if dx > half:
+                    dx -= period
+                elif dx < -half:
+                    dx += period
+            dy = y[j] - yi
+            cnt += dx * dx + dy * dy < r2_cut
+        counts[i] = cnt
+
+
+@njit_parallel
+def fill_within(ptr, idx, x, y, periodic, period, r2_cut, out_ptr, out_idx, dx_out, dy_out, r_out):
+    """Pass 2 of :func:`hctsweep.neighbors.subset`: write the kept candidates of row i, in
+    the candidate list's order, from ``out_ptr[i]`` on (``idx``, ``dx``, ``dy``, ``r`` as
+    :func:`fill_neighbors` writes them)."""
+    n = x.shape[0]
+    half = 0.5 * period
+    for i in prange(n):
+        xi = x[i]
+        yi = y[i]
+        o = out_ptr[i]
+        for k in range(ptr[i], ptr[i + 1]):
+            j = idx[k]
+            dx = x[j] - xi
+            if periodic:
+                if dx > half:
+                    dx -= period
+                elif dx < -half:
+                    dx += period
+            dy = y[j] - yi
+            r2 = dx * dx + dy * dy
+            if r2 < r2_cut:
+                out_idx[o] = j
+                dx_out[o] = dx
+                dy_out[o] = dy
+                r_out[o] = np.sqrt(r2)
+                o += 1
