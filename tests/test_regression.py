@@ -40,7 +40,7 @@ SEM_FACTOR = 3.0
 SEMS = tuple(v + "_sem" for v in COMPARED if v != "pries")
 #: the other summary variables: name -> (relative tolerance, absolute tolerance)
 OTHERS = {"window_start": (0.01, 0.0), "window_end": (0.01, 0.0), "steps": (0.02, 0.0), "max_area_drift": (0.0, 1e-4),
-          "n_rbc": (0.0, 0.0)}
+          "n_rbc": (0.0, 0.0), "flow_rate_ratio": (0.01, 0.0), "flow_rate_ratio_std": (0.0, 0.01)}
 FIGURES = ("fig07_eps_vs_hct", "fig09_force_vs_hct", "fig12_dp_vs_hct", "fig06_eps_time", "fig11_dp_time",
            "fig10_profiles", "fig04_05_rbc_shapes", "fig08_force_vectors", "shape_relaxation", "plasma_verification")
 

@@ -127,6 +127,12 @@ def test_sweep_dataset_and_table(runs, tmp_path):
     assert ds.dp_ratio.values == pytest.approx(ds.dp_mean.values / dp0)
     with xr.open_dataset(paths[0.49]) as r:
         assert ds.eps_M_mean.values[1] == pytest.approx(run_summary(r, 0.05, 0.1)["eps_M_mean"])
+        cfg = json.loads(r.attrs["config"])
+        sel = (r.t_T0.values >= 0.05 - 1e-9) & (r.t_T0.values <= 0.1 + 1e-9)
+        q = r.flow_rate.values[sel] / (cfg["fluid"]["inlet_velocity"] * cfg["geometry"]["gap"])
+    assert ds.flow_rate_ratio.values[1] == pytest.approx(q.mean()) and ds.flow_rate_ratio_std.values[1] == \
+        pytest.approx(q.std())
+    assert 0.95 < ds.flow_rate_ratio.values.min() and ds.flow_rate_ratio.values.max() < 1.05  # driven at u0
     assert ds.pries.values == pytest.approx([1.162, 1.344], abs=1e-3)
     df = comparison_table(ds)
     assert df.diff_vs_pries.values == pytest.approx(ds.dp_ratio.values / ds.pries.values - 1)

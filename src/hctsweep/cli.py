@@ -120,7 +120,9 @@ def cmd_run(args) -> int:
                   f"{m['samples']} records): eps_M = {m['eps_M_mean']:.4f} +- {m['eps_M_mean_sem']:.4f}, "
                   f"dp = {m['dp_mean']:.4g} Pa, F total/pressure/viscous = "
                   f"{m['F_total']:.4g}/{m['F_pressure']:.4g}/{m['F_viscous']:.4g}, "
-                  f"max area drift {a['max_area_drift']:.2e}")
+                  + (f"flow rate Q/(u0 D) = {m['flow_rate_ratio']:.3f} (sd {m['flow_rate_ratio_std']:.3f}), "
+                     if "flow_rate_ratio" in m else "")
+                  + f"max area drift {a['max_area_drift']:.2e}")
         log.info("wrote %s", args.out)
         return 0
     print(f"{args.scene}: {a['steps']} steps, {a['wall_time']:.1f} s, steady={bool(a['steady'])}, "

@@ -79,6 +79,17 @@ def run_summary(ds: xr.Dataset, t_start: float, t_end: float, window: str = "tim
         mean, sem, n = metrics.time_mean(t, ds[var].values, t_start, t_end)
         out[name], out[name + "_sem"] = mean, sem
         out["samples"] = n
+    if "flow_rate" in ds and "config" in ds.attrs:
+        # the flow rate Q / (u0 D) over the window (metrics.flow_rate, the middle part),
+        # mean and standard deviation of the records: the periodic scenes drive the mean
+        # particle velocity to u0; in the open channel it is free, and Δp follows its
+        # swings (README, The numerical method (RBCs))
+        cfg = json.loads(ds.attrs["config"])
+        q0 = cfg["fluid"]["inlet_velocity"] * cfg["geometry"]["gap"]
+        sel = (t >= t_start - 1e-9) & (t <= t_end + 1e-9)
+        q = ds.flow_rate.values[sel] / q0
+        out["flow_rate_ratio"] = float(q.mean()) if q.size else float("nan")
+        out["flow_rate_ratio_std"] = float(q.std()) if q.size else float("nan")
     return out
 
 
@@ -130,6 +141,15 @@ def sweep_dataset(run_paths, plasma_path, t_start: float, t_end: float, window: 
         data[name] = ("hct", np.array([r[name] for r in rows]), dict(units=units, long_name=long_name))
         data[name + "_sem"] = ("hct", np.array([r[name + "_sem"] for r in rows]),
                                dict(units=units, long_name=f"standard error (block averaging) of {name}"))
+    if all("flow_rate_ratio" in r for r in rows):
+        data["flow_rate_ratio"] = ("hct", np.array([r["flow_rate_ratio"] for r in rows]),
+                                   dict(units="1", long_name="time-mean flow rate through the middle part over u0 D "
+                                                             "(the periodic scenes drive the mean particle "
+                                                             "velocity to u0; the open channel's is free)"))
+        data["flow_rate_ratio_std"] = ("hct", np.array([r["flow_rate_ratio_std"] for r in rows]),
+                                       dict(units="1", long_name="standard deviation of the flow rate over u0 D "
+                                                                 "across the window's records (the open channel's "
+                                                                 "flow-rate swings, which Δp follows)"))
     data["dp_ratio"] = ("hct", data["dp_mean"][1] / dp0,
                         dict(units="1", long_name="time-mean pressure drop over the plasma run's (Δp)0"))
     data["dp_ratio_sem"] = ("hct", data["dp_mean_sem"][1] / dp0,
