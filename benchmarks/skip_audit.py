@@ -98,6 +98,10 @@ def main():
     rows.append(("pressure step's neighbour list at its own radius (re_n, re_p)", f"{per_star:.1f} entries a row",
                  f"{per_n:.1f} a row at the viscous radius re_l", f"{1 - per_star / per_n:.0%} of the entries "
                  "every pressure-step operator reads"))
+    steps = max(c["steps"], 1)
+    rows.append(("that list out of the r^n list's candidates (neighbors.subset)",
+                 f"{1 - c['star_builds'] / steps:.0%} of {steps} steps", "a second cell-list build every step",
+                 "the build (the subset is 2 passes over the r^n candidates)"))
 
     print(f"\nskip audit, {args.resolution} resolution, Hct {args.hct:g} (this machine, one thread)\n")
     print("| skip | with it | without it | saved |\n|---|---|---|---|")

@@ -652,8 +652,10 @@ class Simulation:
         # not the r^n list moved (that holds the viscous radius re_l: measured at the
         # paper's resolution, Hct 0.49 channel, 28 entries a row against 12, so every
         # operator of the pressure step read 2.3x the entries and branched on r < re)
-        # (taken from the r^n list when no particle moved far enough to bring in a pair
-        # the r^n list lacks: at CFL 0.2 by 0.2 d0 of the 1.0 d0 the radii leave)
+        # It is taken out of the r^n list's candidates whenever no particle moved far enough
+        # to bring in a pair that list lacks (2 x the largest move below re_l - r* = 1.0 d0;
+        # at CFL 0.2 about 0.4 d0), else built (counter star_builds). Measured on a late
+        # Hct 0.49 channel state: the neighbour phase 20.7 / 18.2 -> 16.4 / 14.9 ms a step.
         shift = dt * float(np.sqrt((us[move] ** 2 + vs[move] ** 2).max())) if move.any() else 0.0
         nl2 = self._subset(nl, xs, ys, self.radius_star, shift)
         self.counters["pair_rows"] += nl.n
