@@ -162,6 +162,14 @@ def _grid(x, y, radius, periodic_x, x_min, period):
         h *= 2.0
 
 
+def _allocate(counts):
+    """The CSR arrays (ptr, idx, dx, dy, r) for rows of ``counts`` entries, at their exact size."""
+    ptr = np.zeros(counts.shape[0] + 1, dtype=np.int64)
+    np.cumsum(counts, out=ptr[1:])
+    nnz = int(ptr[-1])
+    return ptr, np.empty(nnz, dtype=np.int32), np.empty(nnz), np.empty(nnz), np.empty(nnz)
+
+
 def _empty(n, radius):
     return NeighborList(ptr=np.zeros(n + 1, dtype=np.int64), idx=np.zeros(0, dtype=np.int32),
                         dx=np.zeros(0), dy=np.zeros(0), r=np.zeros(0), radius=radius)
@@ -196,13 +204,7 @@ def build(x, y, radius, *, periodic_x=False, x_min=0.0, x_max=None) -> NeighborL
     cs_u, order_u = cell_start.view(np.uint64), order.view(np.uint32)
     _k.count_neighbors(xs, ys, order_u, rank, cell_sorted, cs_u, ncx, ncy, _REACH, periodic, period, r2_cut,
                        counts)
-    ptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(counts, out=ptr[1:])
-    nnz = int(ptr[-1])
-    idx = np.empty(nnz, dtype=np.int32)
-    dx = np.empty(nnz)
-    dy = np.empty(nnz)
-    r = np.empty(nnz)
+    ptr, idx, dx, dy, r = _allocate(counts)
     _k.fill_neighbors(xs, ys, order_u, rank, cell_sorted, cs_u, ncx, ncy, _REACH, periodic, period, r2_cut,
                       ptr, idx, dx, dy, r)
     return NeighborList(ptr=ptr, idx=idx, dx=dx, dy=dy, r=r, radius=radius)
@@ -230,13 +232,7 @@ def subset(nl: NeighborList, x, y, radius, max_shift, *, periodic_x=False, x_min
     ptr_u, idx_u = uptr(nl), uidx(nl)
     counts = np.empty(n, dtype=np.int64)
     _k.count_within(ptr_u, idx_u, x, y, bool(periodic_x), period, r2_cut, counts)
-    ptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(counts, out=ptr[1:])
-    nnz = int(ptr[-1])
-    idx = np.empty(nnz, dtype=np.int32)
-    dx = np.empty(nnz)
-    dy = np.empty(nnz)
-    r = np.empty(nnz)
+    ptr, idx, dx, dy, r = _allocate(counts)
     _k.fill_within(ptr_u, idx_u, x, y, bool(periodic_x), period, r2_cut, ptr, idx, dx, dy, r)
     return NeighborList(ptr=ptr, idx=idx, dx=dx, dy=dy, r=r, radius=radius)
 

@@ -192,27 +192,29 @@ def fill_neighbors(xs, ys, order, rank, cell_sorted, cell_start, ncx, ncy, reach
                     k += 1
 
 
+
+@njit(inline="always")
+def _pair(x, y, i, j, periodic, period):
+    """(dx, dy, dx*dx + dy*dy) of the pair vector r_j - r_i, minimum image in x when periodic."""
+    dx = x[j] - x[i]
+    if periodic:
+        if dx > 0.5 * period:
+            dx -= period
+        elif dx < -0.5 * period:
+            dx += period
+    dy = y[j] - y[i]
+    return dx, dy, dx * dx + dy * dy
+
+
 @njit_parallel
 def count_within(ptr, idx, x, y, periodic, period, r2_cut, counts):
     """Pass 1 of :func:`hctsweep.neighbors.subset`: per row of a candidate list (``ptr``
     uint64, ``idx`` uint32), the candidates j with ``|r_ij| < radius`` at the positions
     ``x``, ``y`` (minimum image in x when periodic; the same test as the cell list)."""
-    n = x.shape[0]
-    half = 0.5 * period
-    for i in prange(n):
-        xi = x[i]
-        yi = y[i]
+    for i in prange(x.shape[0]):
         cnt = 0
         for k in range(ptr[i], ptr[i + 1]):
-            j = idx[k]
-            dx = x[j] - xi
-            if periodic:
-                if dx > half:
-                    dx -= period
-                elif dx < -half:
-                    dx += period
-            dy = y[j] - yi
-            cnt += dx * dx + dy * dy < r2_cut
+            cnt += _pair(x, y, i, idx[k], periodic, period)[2] < r2_cut
         counts[i] = cnt
 
 
@@ -221,22 +223,11 @@ def fill_within(ptr, idx, x, y, periodic, period, r2_cut, out_ptr, out_idx, dx_o
     """Pass 2 of :func:`hctsweep.neighbors.subset`: write the kept candidates of row i, in
     the candidate list's order, from ``out_ptr[i]`` on (``idx``, ``dx``, ``dy``, ``r`` as
     :func:`fill_neighbors` writes them)."""
-    n = x.shape[0]
-    half = 0.5 * period
-    for i in prange(n):
-        xi = x[i]
-        yi = y[i]
+    for i in prange(x.shape[0]):
         o = out_ptr[i]
         for k in range(ptr[i], ptr[i + 1]):
             j = idx[k]
-            dx = x[j] - xi
-            if periodic:
-                if dx > half:
-                    dx -= period
-                elif dx < -half:
-                    dx += period
-            dy = y[j] - yi
-            r2 = dx * dx + dy * dy
+            dx, dy, r2 = _pair(x, y, i, j, periodic, period)
             if r2 < r2_cut:
                 out_idx[o] = j
                 dx_out[o] = dx
