@@ -78,7 +78,13 @@ BAD = [
     ({"geometry": {"spacing": 2e-6}}, "geometry.spacing: 2e-06 m leaves fewer than 8 particles across the gap"),
     ({"membrane": {"rest_length": 1e-6}}, "membrane.rest_length: 1e-06 m is far from"),
     ({"shape": {"area_ratio": 1.2}}, "shape.area_ratio: 1.2 is out of range; allowed: > 0 and <= 1"),
+    ({"numerics": {"cfl": 0.6}}, "numerics.guard_cfl: 0.5 d0 per step must exceed numerics.cfl = 0.6"),
+    ({"numerics": {"cfl": 0.4, "guard_cfl": 0.4}}, "numerics.guard_cfl: 0.4 d0 per step must exceed"),
 ]
+
+
+def test_a_guard_above_the_courant_number_is_accepted():
+    assert load_config(data={"numerics": {"cfl": 0.6, "guard_cfl": 1.0}}).numerics.guard_cfl == 1.0
 
 
 @pytest.mark.parametrize("data,message", BAD, ids=[m.split(":")[0] + f"-{i}" for i, (_, m) in enumerate(BAD)])
