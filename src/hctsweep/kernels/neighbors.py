@@ -192,7 +192,6 @@ def fill_neighbors(xs, ys, order, rank, cell_sorted, cell_start, ncx, ncy, reach
                     k += 1
 
 
-
 @njit(inline="always")
 def _pair(x, y, i, j, periodic, period):
     """(dx, dy, dx*dx + dy*dy) of the pair vector r_j - r_i, minimum image in x when periodic."""
