@@ -152,14 +152,19 @@ def block_sem(x: np.ndarray, min_blocks: int = 4) -> float:
     return best
 
 
-def time_mean(t_T0: np.ndarray, x: np.ndarray, start: float, end: float) -> tuple[float, float, int]:
-    """(mean, block-averaged SEM, samples) of ``x`` over ``start <= t/T0 <= end``."""
+def window_values(t_T0: np.ndarray, x: np.ndarray, start: float, end: float) -> np.ndarray:
+    """The finite records of ``x`` with ``start <= t/T0 <= end`` (1e-9 T0 slack at both ends)."""
     t_T0 = np.asarray(t_T0, float)
     x = np.asarray(x, float)
-    sel = (t_T0 >= start - 1e-9) & (t_T0 <= end + 1e-9) & np.isfinite(x)
-    if not sel.any():
+    return x[(t_T0 >= start - 1e-9) & (t_T0 <= end + 1e-9) & np.isfinite(x)]
+
+
+def time_mean(t_T0: np.ndarray, x: np.ndarray, start: float, end: float) -> tuple[float, float, int]:
+    """(mean, block-averaged SEM, samples) of ``x`` over ``start <= t/T0 <= end``."""
+    w = window_values(t_T0, x, start, end)
+    if not w.size:
         return float("nan"), float("nan"), 0
-    return float(x[sel].mean()), block_sem(x[sel]), int(sel.sum())
+    return float(w.mean()), block_sem(w), int(w.size)
 
 
 def transit_window(t: np.ndarray, u_rbc: np.ndarray, length: float, iterations: int = 20) -> tuple[float, float]:
@@ -192,4 +197,4 @@ def transit_window(t: np.ndarray, u_rbc: np.ndarray, length: float, iterations: 
     return lo, hi
 
 
-__all__ += ["membrane_lengths", "force_rms", "middle_mean", "block_sem", "time_mean", "transit_window"]
+__all__ += ["membrane_lengths", "force_rms", "middle_mean", "block_sem", "time_mean", "window_values", "transit_window"]

@@ -86,8 +86,7 @@ def run_summary(ds: xr.Dataset, t_start: float, t_end: float, window: str = "tim
         # swings (README, The numerical method (RBCs))
         cfg = json.loads(ds.attrs["config"])
         q0 = cfg["fluid"]["inlet_velocity"] * cfg["geometry"]["gap"]
-        sel = (t >= t_start - 1e-9) & (t <= t_end + 1e-9)
-        q = ds.flow_rate.values[sel] / q0
+        q = metrics.window_values(t, ds.flow_rate.values, t_start, t_end) / q0
         out["flow_rate_ratio"] = float(q.mean()) if q.size else float("nan")
         out["flow_rate_ratio_std"] = float(q.std()) if q.size else float("nan")
     return out
