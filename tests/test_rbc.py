@@ -380,3 +380,36 @@ def test_full_pressure_form_solves_for_the_pressure_itself(form):
         assert a.p[a.fluid].std() == pytest.approx(b.p[b.fluid].std(), rel=1e-3)
     else:
         assert diff > 0.1 * change
+
+
+def test_second_pressure_pass_in_the_periodic_scene_reduces_the_divergence_left():
+    """numerics.pressure_passes = 2 with the periodic scene's zero-mean projection: the
+    second solve works on the projected right-hand side, and the velocity it leaves has a
+    smaller divergence (at the positions where the step's PPE was assembled) than after
+    one pass."""
+    from hctsweep.solver import Simulation
+    from hctsweep.state import DUMMY
+
+    left = {}
+    for passes in (1, 2):
+        cfg = coarse(f"numerics.pressure_passes={passes}")
+        st, geo, _ = periodic_rbc_channel(cfg, 0.3, n_pitch=2)
+        sim = Simulation(cfg, st, geo, drive="flow_rate")
+        seen = []
+        div = sim._div
+
+        def spy(nl, u, v, mask):
+            out = div(nl, u, v, mask)
+            seen.append((nl, out))
+            return out
+
+        for _ in range(3):
+            sim.step()
+        sim._div = spy
+        sim.step()
+        nl2 = seen[0][0]  # the step's r* list (its first divergence is the PPE source)
+        s = sim.state
+        d = div(nl2, s.u, s.v, s.kind != DUMMY)  # the step's final velocities on that list
+        left[passes] = float(np.sqrt(np.mean(d[s.fluid] ** 2)))
+        assert np.isfinite(s.p).all() and sim.counters["extra_passes"] == (passes - 1) * 4
+    assert left[2] < 0.85 * left[1], left  # (measured: rms 415 and 318 s^-1)

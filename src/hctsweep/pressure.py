@@ -87,6 +87,7 @@ __all__ = [
     "assemble_ppe",
     "laplacian_coefficient",
     "csr_from_roles",
+    "divergence_rhs",
     "jacobi_cg",
     "jacobi_cg2",
 ]
@@ -152,6 +153,37 @@ def csr_from_roles(nl, role: np.ndarray, s: np.ndarray, re: float, scale: float,
     return A, rows, int(n_empty)
 
 
+def _solve_roles(kind, dirichlet) -> np.ndarray:
+    """Role of each particle in the PPE: 0 out of the solve (dummy), 1 unknown, 2 Dirichlet."""
+    kind = np.asarray(kind)
+    dirichlet = np.asarray(dirichlet, dtype=bool)
+    if dirichlet.shape != kind.shape:
+        raise ValueError("kind and dirichlet must have one entry per particle")
+    in_solve = kind != DUMMY
+    role = np.zeros(kind.shape[0], dtype=np.int8)
+    role[in_solve & ~dirichlet] = 1
+    role[in_solve & dirichlet] = 2
+    return role
+
+
+def divergence_rhs(kind, dirichlet, rho, dt, div_u, pin_mean=False) -> np.ndarray:
+    """Right-hand side of the PPE for a divergence source alone, ``rho/dt div_u``, on the
+    unknowns of :func:`assemble_ppe` with the same ``kind``, ``dirichlet`` and
+    ``pin_mean`` (so that the matrix of that call can be solved again without assembling
+    it: the second pass of ``numerics.pressure_passes``).  Equals the ``b`` that
+    ``assemble_ppe(..., div_u=div_u, alpha=0.0, source="mixed")`` returns."""
+    role = _solve_roles(kind, dirichlet)
+    rhs = (rho / dt) * np.asarray(div_u, dtype=np.float64)
+    cand = np.flatnonzero(role == 1)
+    if pin_mean:
+        if np.any(role == 2):
+            raise ValueError("pin_mean=True is for systems without Dirichlet particles")
+        b_all = -rhs[cand]
+        b_all -= b_all.mean()
+        return b_all[1:].copy()
+    return -rhs[cand]
+
+
 def assemble_ppe(nl, kind, dirichlet, re, n0, lam, rho, dt, n_star, div_u=None, alpha=0.0,
                  source="density", pin_mean=False, p_dirichlet=None, split=False):
     """Assemble the PPE ``A p = b`` (module docstring).  Returns ``(A, b, unknowns)``.
@@ -182,13 +214,9 @@ def assemble_ppe(nl, kind, dirichlet, re, n0, lam, rho, dt, n_star, div_u=None, 
         raise ValueError("split=True separates the density term of the mixed source; source is " + repr(source))
     kind = np.asarray(kind)
     n = kind.shape[0]
-    dirichlet = np.asarray(dirichlet, dtype=bool)
-    if dirichlet.shape != (n,) or np.asarray(n_star).shape != (n,):
+    if np.asarray(n_star).shape != (n,):
         raise ValueError("kind, dirichlet and n_star must all have one entry per particle")
-    in_solve = kind != DUMMY
-    role = np.zeros(n, dtype=np.int8)
-    role[in_solve & ~dirichlet] = 1
-    role[in_solve & dirichlet] = 2
+    role = _solve_roles(kind, dirichlet)
     # right-hand side on every would-be unknown: b = -lap(p) target
     n_star = np.asarray(n_star, dtype=np.float64)
     dens = (rho / dt**2) * (n_star - n0) / n0

@@ -515,6 +515,7 @@ def run_dataset(res: RunResult, cfg: Config) -> xr.Dataset:
         gradient=sim.gradient,
         divergence=sim.divergence,
         density_correction=sim.density_correction,
+        pressure_passes=int(sim.pressure_passes),
         inlet_pressure=sim.inlet_pressure or "none",
         **extra,
         attrs_units=json.dumps(dict(dp0_poiseuille="Pa", dp_final="Pa", steady_time="s (-1: not steady)",

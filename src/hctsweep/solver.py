@@ -23,7 +23,9 @@ here), readable as a recipe in :meth:`Simulation.step`:
    carried to r^{n+1} (channel-scale gradient, open channel only; the inflow buffer takes
    the linear continuation of the interior pressure; see ``Simulation._transport_pressure``);
    particle shifting of the interior plasma and inner fluid away from membranes
-   (``numerics.shift``, ``Simulation._shift``);
+   (``numerics.shift``, ``Simulation._shift``); with ``numerics.pressure_passes`` = 2
+   (experimental) the divergence left after the correction is solved for once more with
+   the same matrix and corrected before the particles move;
 7. open boundaries: zone changes, spawning and deletion (batched with hierarchy rebuilds).
 
 ``numerics.pressure = full`` (Koshizuka & Oka's own, non-incremental form) leaves the
@@ -86,7 +88,7 @@ from .errors import SimulationError
 from .kernels import mps as _mps
 from .kernels import corrected as _corr
 from .kernels import walls as _walls
-from .pressure import PressureSolver, SingularPPEError, assemble_ppe, laplacian_coefficient
+from .pressure import PressureSolver, SingularPPEError, assemble_ppe, divergence_rhs, laplacian_coefficient
 from .state import DUMMY, INNER, INTERIOR, INFLOW, MEMBRANE, OUTFLOW, WALL, State
 from .viscosity import (WALL_KINDS, ViscousSolver, assemble_viscous, explicit_viscous_acceleration, explicit_viscous_dt_limit,
                         viscous_boundary_rhs)
@@ -181,6 +183,17 @@ def resolve_inlet_pressure(name: str, inlet_profile: str) -> str:
     return "neumann" if inlet_profile == "uniform" else "continuation"
 
 
+#: open channel: the extra projection passes leave out the particles within this many d0
+#: of the outlet (x >= L - margin).  There the increments of a second pass pile up on the
+#: wall particles next to the Dirichlet outlet (paper resolution, Hct 0.49, step 116:
+#: 6 -> 10 Pa over the last 0.5 um of wall, +16 Pa on the fluid in the corner, where one
+#: pass has 0.8 -> 0 Pa), and when the particles past x = L join the Dirichlet buffer
+#: the corner particles take the jump (the displacement guard, 0.60 d0, at step 119).
+#: Without the last 12 d0 the same start runs 500 steps (t/T0 0.17) with the default
+#: guard; 40 d0 gives the same flow rates to within 5 % and the same particle loss.
+PASS_OUTLET_MARGIN = 12.0
+
+
 class Simulation:
     """Advance a particle state with the MPS method (module docstring)."""
 
@@ -238,6 +251,8 @@ class Simulation:
         self.density_correction = resolve_density_correction(num.density_correction, has_rbc, drive == "open",
                                                              cfg.fluid.inlet_profile)
         self.density_by_position = self.density_correction == "position"
+        #: numerics.pressure_passes: projections per step
+        self.pressure_passes = int(num.pressure_passes)
         #: the gradient in use (numerics.gradient; auto: corrected in the open channel, min when periodic)
         self.gradient = resolve_gradient(num.gradient, drive == "open", has_rbc)
         #: the divergence of the mixed PPE source in use (numerics.divergence, resolved)
@@ -736,6 +751,31 @@ class Simulation:
         un, vn = us.copy(), vs.copy()
         un[mobile] += cu[mobile]
         vn[mobile] += cv[mobile]
+        tp = time.perf_counter()
+        for _ in range(self.pressure_passes - 1):
+            # numerics.pressure_passes: the divergence the correction left (the approximate
+            # projection), solved for with the same matrix and corrected once more; the
+            # increment joins the pressure (at r*, as the first pass)
+            in_ppe = s.kind != DUMMY
+            div2 = self._div(nl2, un, vn, in_ppe)
+            if self.bounds is not None:  # not next to the outlet (see PASS_OUTLET_MARGIN)
+                div2[s.x >= self.geo.length - PASS_OUTLET_MARGIN * self.d0] = 0.0
+            b2 = divergence_rhs(kind_ppe, dirichlet, self.rho, dt, div2, pin_mean=periodic)
+            dp2, info2 = self.ppe.solve(A, b2, x0=None, rtol=max(cfg.numerics.pass_rtol, cfg.numerics.ppe_rtol))
+            d2a = self._scatter_ppe(dp2, unk, in_ppe)
+            d2a[dirichlet | inactive] = 0.0
+            if self.inlet_neumann:
+                d2a[fluid & (s.zone == INFLOW)] = 0.0
+            s.p += d2a
+            cu, cv = self._correction(nl2, d2a, solve_mask, dt)
+            un[mobile] += cu[mobile]
+            vn[mobile] += cv[mobile]
+            info = dict(info, iterations=info["iterations"] + info2["iterations"])
+            self.counters["extra_passes"] += 1
+        if self.pressure_passes > 1:  # (timed as the pressure solve)
+            tp = time.perf_counter() - tp
+            T["ppe_solve"] += tp
+            t7 += tp
         xs[mobile] += dt * (un[mobile] - us[mobile])
         ys[mobile] += dt * (vn[mobile] - vs[mobile])
         if dens_a is not None:

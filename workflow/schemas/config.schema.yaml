@@ -398,6 +398,27 @@ properties:
           where incremental is not, and the only form in which the explicit reference runs, but with implicit
           springs the RBC area is then held by the area term instead of an inner pressure jump: see README,
           Numerics)'
+      pressure_passes:
+        type: integer
+        minimum: 1
+        maximum: 4
+        default: 1
+        description: 'projections per step: with 2, after the first correction the PPE is solved again
+          (same matrix) for the divergence left in the corrected velocity, and the particles are corrected
+          once more (a defect correction of the approximate MPS projection, PISO''s second corrector;
+          not within 12 d0 of the open channel''s outlet). Experimental: in the open channel with RBCs
+          it stops the start-up surge and particle loss of one pass (paper resolution, Hct 0.49: 5 % of
+          the particles lost with 1, 1 % with 2), but Δp falls by 15 % and the run stops on the displacement
+          guard at the outlet at t/T0 2.0; see README, The open channel''s time-step limit [1]'
+      pass_rtol:
+        type: number
+        exclusiveMinimum: 0.0
+        exclusiveMaximum: 1.0
+        default: 0.01
+        description: 'relative residual tolerance of the extra projection passes'' pressure solves (numerics.pressure_passes
+          > 1; the divergence they remove is a small part of the first pass''s: at the paper''s resolution,
+          Hct 0.49, over the first 500 steps 1e-2 and 1e-6 give the same particle loss to 0.1 % and flow
+          rates within their step-to-step scatter, with 18.9 instead of 27.2 PPE iterations a step) [1]'
       density_correction:
         type: string
         enum:
