@@ -18,6 +18,21 @@ def run_cli(*args, cwd=None, check=False):
     return proc
 
 
+def record_calls(obj, name):
+    """Wrap the method ``obj.name`` so that every call appends ``(args, result)`` to the
+    returned list (the method itself still runs)."""
+    calls = []
+    method = getattr(obj, name)
+
+    def wrapper(*args):
+        out = method(*args)
+        calls.append((args, out))
+        return out
+
+    setattr(obj, name, wrapper)
+    return calls
+
+
 @pytest.fixture(scope="session")
 def root():
     return ROOT

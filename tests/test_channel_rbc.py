@@ -14,7 +14,7 @@ from hctsweep.scenes.rbc import pressure_jump, rest_shape
 from hctsweep.scenes.rbc_channel import open_rbc_channel
 from hctsweep.state import DUMMY, INNER, INTERIOR, MEMBRANE, PLASMA
 
-from conftest import run_cli
+from conftest import record_calls, run_cli
 
 COARSE = ["geometry.spacing=0.5e-6", "membrane.n_particles=38", "membrane.rest_length=0.5e-6",
           "membrane.k_l=1.0e-7", "membrane.k_b=2.5e-10"]
@@ -170,19 +170,11 @@ def test_position_correction_is_capped_per_step_in_the_open_channel(cap):
     # density part would move particles by more than a spacing (then the CFL guard at step 2);
     # numerics.density_max_shift scales the whole correction down to that displacement
     sim, geo = _channel_sim("numerics.density_correction=position", f"numerics.density_max_shift={cap}")
-    seen = []
-    correction = sim._correction
-
-    def spy(nl, phi, mask, dt):
-        out = correction(nl, phi, mask, dt)
-        seen.append((out, dt))
-        return out
-
-    sim._correction = spy
+    seen = record_calls(sim, "_correction")
     dt, limit = sim.choose_dt()
     sim.step(dt, limit)
     assert len(seen) == sim.pressure_passes + 1
-    (cu, cv), dt = seen[-1]  # the last call is the density part (scaled in place)
+    (_, _, _, dt), (cu, cv) = seen[-1]  # the last call is the density part (scaled in place)
     mobile = sim.state.fluid[: cu.shape[0]]
     big = dt * np.hypot(cu, cv)[mobile].max() / geo.d0
     if cap > 0:

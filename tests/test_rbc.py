@@ -22,7 +22,9 @@ from hctsweep.errors import SimulationError, UserError
 from hctsweep.kernels import coupling as kc
 from hctsweep.scenes.rbc import periodic_rbc_channel, rbc_pitch, segment_distance
 from hctsweep.solver import Simulation
-from hctsweep.state import INNER, MEMBRANE, PLASMA
+from hctsweep.state import DUMMY, INNER, MEMBRANE, PLASMA
+
+from conftest import record_calls
 
 SHAPE = Path(__file__).resolve().parents[1] / "results" / "shape" / "rbc_shape.nc"
 COARSE = ["geometry.spacing=0.5e-6", "membrane.n_particles=38", "membrane.rest_length=0.5e-6",
@@ -387,27 +389,17 @@ def test_second_pressure_pass_in_the_periodic_scene_reduces_the_divergence_left(
     second solve works on the projected right-hand side, and the velocity it leaves has a
     smaller divergence (at the positions where the step's PPE was assembled) than after
     one pass."""
-    from hctsweep.solver import Simulation
-    from hctsweep.state import DUMMY
-
     left = {}
     for passes in (1, 2):
         cfg = coarse(f"numerics.pressure_passes={passes}")
         st, geo, _ = periodic_rbc_channel(cfg, 0.3, n_pitch=2)
         sim = Simulation(cfg, st, geo, drive="flow_rate")
-        seen = []
-        div = sim._div
-
-        def spy(nl, u, v, mask):
-            out = div(nl, u, v, mask)
-            seen.append((nl, out))
-            return out
-
         for _ in range(3):
             sim.step()
-        sim._div = spy
+        div = sim._div
+        seen = record_calls(sim, "_div")
         sim.step()
-        nl2 = seen[0][0]  # the step's r* list (its first divergence is the PPE source)
+        nl2 = seen[0][0][0]  # the step's r* list (its first divergence is the PPE source)
         s = sim.state
         d = div(nl2, s.u, s.v, s.kind != DUMMY)  # the step's final velocities on that list
         left[passes] = float(np.sqrt(np.mean(d[s.fluid] ** 2)))
