@@ -408,7 +408,7 @@ properties:
           once more (a defect correction of the approximate MPS projection, PISO''s second corrector;
           not within 12 d0 of the open channel''s outlet). Experimental: in the open channel with RBCs
           it stops the start-up surge and particle loss of one pass (paper resolution, Hct 0.49: 5 % of
-          the particles lost with 1, 1 % with 2), but Δp falls by 15 % and the run stops on the displacement
+          the particles lost with 1, 1-2 % with 2), but Δp falls by 15 % and the run stops on the displacement
           guard at the outlet at t/T0 2.0; see README, The open channel''s time-step limit [1]'
       pass_rtol:
         type: number
