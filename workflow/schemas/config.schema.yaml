@@ -415,10 +415,10 @@ properties:
         exclusiveMinimum: 0.0
         exclusiveMaximum: 1.0
         default: 0.01
-        description: 'relative residual tolerance of the extra projection passes'' pressure solves (numerics.pressure_passes
-          > 1; the divergence they remove is a small part of the first pass''s: at the paper''s resolution,
-          Hct 0.49, over the first 500 steps 1e-2 and 1e-6 give the same particle loss to 0.1 % and flow
-          rates within their step-to-step scatter, with 18.9 instead of 27.2 PPE iterations a step) [1]'
+        description: relative residual tolerance of the extra projection passes' pressure solves (numerics.pressure_passes
+          > 1; at the paper's resolution, Hct 0.49, over the first 500 steps 1e-2 and 1e-6 give the same
+          particle loss to 0.1 % and flow rates within their step-to-step scatter, with 18.9 instead of
+          27.2 PPE iterations a step) [1]
       density_correction:
         type: string
         enum:
