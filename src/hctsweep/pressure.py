@@ -166,22 +166,31 @@ def _solve_roles(kind, dirichlet) -> np.ndarray:
     return role
 
 
+def _on_unknowns(values: np.ndarray, role: np.ndarray, pin_mean: bool) -> np.ndarray:
+    """``values`` on the PPE's unknowns (``role == 1``, before any pinning).  With
+    ``pin_mean`` (no Dirichlet particle) projected onto the range of the singular operator
+    (mean over the unknowns removed) and without the pinned first unknown (module docstring)."""
+    cand = np.flatnonzero(role == 1)
+    if not pin_mean:
+        return values[cand]
+    if np.any(role == 2):
+        raise ValueError("pin_mean=True is for systems without Dirichlet particles; "
+                         f"{int(np.count_nonzero(role == 2))} are marked")
+    if cand.size == 0:
+        raise ValueError("no pressure unknowns")
+    out = values[cand]
+    out -= out.mean()
+    return out[1:].copy()
+
+
 def divergence_rhs(kind, dirichlet, rho, dt, div_u, pin_mean=False) -> np.ndarray:
     """Right-hand side of the PPE for a divergence source alone, ``rho/dt div_u``, on the
     unknowns of :func:`assemble_ppe` with the same ``kind``, ``dirichlet`` and
     ``pin_mean`` (so that the matrix of that call can be solved again without assembling
     it: the second pass of ``numerics.pressure_passes``).  Equals the ``b`` that
     ``assemble_ppe(..., div_u=div_u, alpha=0.0, source="mixed")`` returns."""
-    role = _solve_roles(kind, dirichlet)
     rhs = (rho / dt) * np.asarray(div_u, dtype=np.float64)
-    cand = np.flatnonzero(role == 1)
-    if pin_mean:
-        if np.any(role == 2):
-            raise ValueError("pin_mean=True is for systems without Dirichlet particles")
-        b_all = -rhs[cand]
-        b_all -= b_all.mean()
-        return b_all[1:].copy()
-    return -rhs[cand]
+    return _on_unknowns(-rhs, _solve_roles(kind, dirichlet), pin_mean)
 
 
 def assemble_ppe(nl, kind, dirichlet, re, n0, lam, rho, dt, n_star, div_u=None, alpha=0.0,
@@ -226,21 +235,11 @@ def assemble_ppe(nl, kind, dirichlet, re, n0, lam, rho, dt, n_star, div_u=None, 
         if div_u is None:
             raise ValueError("source='mixed' needs div_u (MPS divergence of the predicted velocity)")
         rhs = (rho / dt) * np.asarray(div_u, dtype=np.float64) - alpha * dens
-    pinned = -1
+    # b on the unknowns (pin_mean: projected, the pinned first unknown dropped)
+    b = _on_unknowns(-rhs, role, pin_mean)
+    b_density = _on_unknowns(alpha * dens, role, pin_mean) if split else None
     if pin_mean:
-        if np.any(role == 2):
-            raise ValueError("pin_mean=True is for systems without Dirichlet particles; "
-                             f"{int(np.count_nonzero(role == 2))} are marked")
-        cand = np.flatnonzero(role == 1)
-        if cand.size == 0:
-            raise ValueError("no pressure unknowns")
-        b_all = -rhs[cand]
-        b_all -= b_all.mean()  # projection onto the range of the singular operator
-        if split:
-            bd_all = alpha * dens[cand]
-            bd_all -= bd_all.mean()
-        pinned = int(cand[0])
-        role[pinned] = 2
+        role[np.flatnonzero(role == 1)[0]] = 2  # the pinned unknown acts as a Dirichlet one
     coef = laplacian_coefficient(n0, lam)
     ones = np.ones(n)
     A, unknowns, n_empty = csr_from_roles(nl, role, ones, re, coef, 0.0)
@@ -248,12 +247,6 @@ def assemble_ppe(nl, kind, dirichlet, re, n0, lam, rho, dt, n_star, div_u=None, 
         raise SingularPPEError(f"number-density collapse: {n_empty} pressure unknown(s) have no neighbour within "
                                f"re = {re:g} m that takes part in the solve (a particle cut off from the fluid): "
                                "the PPE is singular")
-    if pin_mean:
-        b = b_all[1:].copy()
-        b_density = bd_all[1:].copy() if split else None
-    else:
-        b = -rhs[unknowns]
-        b_density = alpha * dens[unknowns] if split else None
     if p_dirichlet is not None and not pin_mean and np.any(role == 2):
         vals = np.where(role == 2, np.asarray(p_dirichlet, dtype=np.float64), 0.0)
         bd = np.empty(unknowns.shape[0])

@@ -752,11 +752,11 @@ class Simulation:
         un[mobile] += cu[mobile]
         vn[mobile] += cv[mobile]
         tp = time.perf_counter()
+        in_ppe = s.kind != DUMMY  # (the first pass's divergence mask)
         for _ in range(self.pressure_passes - 1):
             # numerics.pressure_passes: the divergence the correction left (the approximate
             # projection), solved for with the same matrix and corrected once more; the
             # increment joins the pressure (at r*, as the first pass)
-            in_ppe = s.kind != DUMMY
             div2 = self._div(nl2, un, vn, in_ppe)
             if self.bounds is not None:  # not next to the outlet (see PASS_OUTLET_MARGIN)
                 div2[s.x >= self.geo.length - PASS_OUTLET_MARGIN * self.d0] = 0.0
