@@ -13,6 +13,7 @@ geometry:  # Channel between parallel plates (paper Sec. 2.2, Fig. 3).
   rbc_clearance: 0.6  # RBC scenes, rbc_carving = clearance: removal distance from a membrane segment, in units of d0 [d0]
   rbc_packing_iterations: 100  # RBC scenes: smoothing iterations of the carved lattice near the membranes (0: none) [1]
   rbc_pitches: 1  # periodic RBC scene: number of RBC pitches d_RBC in the periodic channel (one RBC each; the channel is rbc_pitches * d_RBC long) [1]
+  rbc_removal_fade: 4.5e-6  # channel scene: an RBC's stretch and bending springs fade out linearly over this distance before its foremost membrane particle reaches the removal line 5L/6, so that the spring force does not vanish at once when it is turned into plasma (the area term stays; its strain and bending guards are off while it fades); 0: off (the springs vanish at the line). Must stay downstream of the middle part (< L/6) [m]
   rbc_arrangement: single-file  # periodic RBC scene: single-file (the paper: long axis across the flow, centroids on the centre line) or random (per RBC a random rotation and y/x offset that keep it one spacing from the plates and inside its pitch; geometry.seed)
   jitter: 0.0  # random initial displacement of the lattice fluid particles, uniform in +-jitter*d0 per coordinate (0: none; stress tests) [d0]
   seed: 0  # seed of the random arrangement and jitter [1]

@@ -8,7 +8,7 @@ import xarray as xr
 
 from hctsweep import mps, neighbors
 from hctsweep.config import load_config
-from hctsweep.errors import UserError
+from hctsweep.errors import SimulationError, UserError
 from hctsweep.scenes.channel import open_channel
 from hctsweep.scenes.rbc import pressure_jump, rest_shape
 from hctsweep.scenes.rbc_channel import open_rbc_channel
@@ -123,6 +123,62 @@ def test_membrane_coupling_follows_an_rbc_leaving_and_one_entering_at_the_same_s
     _, _, area, drift = sim.membrane.measures(st)
     assert np.allclose(sim.membrane.area0, flow.area_reference())
     assert np.abs(drift).max() < 1e-12  # every ring against its own reference
+
+
+def test_springs_fade_out_before_the_removal_line():
+    from hctsweep.config import ConfigError
+    from hctsweep.solver import Simulation
+
+    cfg = coarse("membrane.k_area=0")
+    st, geo, info, flow = open_rbc_channel(cfg, 0.3)
+    assert flow.fade == cfg.geometry.rbc_removal_fade == pytest.approx(0.5 * cfg.geometry.gap)
+    sim = Simulation(cfg, st, geo, drive="open", rbc_flow=flow)
+    # the first RBC's front half-way into the fade zone, the last one's just past it
+    for r, depth in ((0, 0.5), (st.n_rbc - 1, 1.25)):
+        front = st.x[st.rings.idx[st.rings.ptr[r]:st.rings.ptr[r + 1]]].max()
+        _shift_ring(st, r, flow.x_out - depth * flow.fade - front)
+    scale = flow.stiffness_scale(st)
+    assert scale[0] == pytest.approx(0.5) and scale[-1] == 1.0 and np.all(scale[1:] == 1.0)
+    sim.membrane.scale = None
+    ax1, ay1, _ = sim.membrane.accelerations(st)
+    sim.fade_springs()
+    assert sim.membrane.scale is not None and sim.membrane.scale[0] == pytest.approx(0.5)
+    ax, ay, _ = sim.membrane.accelerations(st)
+    first = st.rbc == 0
+    assert np.abs(ax1[first]).max() > 0
+    assert np.allclose(ax[first], 0.5 * ax1[first]) and np.allclose(ay[first], 0.5 * ay1[first])
+    assert np.array_equal(ax[~first], ax1[~first]) and np.array_equal(ay[~first], ay1[~first])
+    # ... and the stiffness of the coupled solve (A = I here)
+    import scipy.sparse as sparse
+    unk = np.arange(st.n)
+    r0 = np.zeros(st.n)
+    bands = []
+    for sc in (None, sim.membrane.scale.copy()):
+        sim.membrane.scale = sc
+        sim.membrane.accelerations(st)
+        sim.membrane.solve_coupled(sparse.identity(st.n, format="csr"), unk, r0, r0, 2e-6, r0, r0)
+        bands.append(sim.membrane._band.copy())
+    rows = np.zeros(bands[0].shape[0], bool)
+    rows[:st.rings.ptr[1]] = True
+    assert np.abs(bands[0][rows]).max() > 0
+    assert np.allclose(bands[1][rows], 0.5 * bands[0][rows]) and np.array_equal(bands[1][~rows], bands[0][~rows])
+    # a strain beyond the guard: ignored on the fading RBC, caught on a full one
+    for r, trips in ((0, False), (1, True)):
+        ring = st.rings.idx[st.rings.ptr[r]:st.rings.ptr[r + 1]]
+        x0 = st.x[ring].copy()
+        cx = x0.mean()
+        st.x[ring] = cx + (x0 - cx) * (1.0 + 2.0 * cfg.numerics.guard_strain)
+        sim.membrane.area0[r] = sim.membrane.measures(st)[2][r]  # (not the area guard)
+        if trips:
+            with pytest.raises(SimulationError, match="membrane strain"):
+                sim.check_guards(1e-9)
+        else:
+            sim.check_guards(1e-9)
+        st.x[ring] = x0
+    # off, and out of the middle part only
+    assert open_rbc_channel(coarse("geometry.rbc_removal_fade=0"), 0.3)[3].stiffness_scale(st) is None
+    with pytest.raises(ConfigError, match="rbc_removal_fade"):
+        coarse("geometry.rbc_removal_fade=15e-6")
 
 
 def test_channel_run_short_window(tmp_path):

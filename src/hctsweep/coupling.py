@@ -47,6 +47,11 @@ Guards (every step, :meth:`MembraneCoupling.check`): segment strain ``|l/l0 - 1|
 turning angle ``|theta|`` and ring area drift ``|s/s_initial - 1|`` against
 ``numerics.guard_strain``, ``guard_bend_angle``, ``guard_area_drift``.
 
+Stiffness scale (:attr:`MembraneCoupling.scale`, set by the solver from the channel scene's
+:meth:`~hctsweep.scenes.rbc_channel.RBCFlow.stiffness_scale`): a per-ring factor in [0, 1]
+on the stretch and bending springs (forces and the stiffness of the coupled solve and the
+correction filter; not the area term); the strain and bending guards skip rings below 1.
+
 Periodic channels: membrane coordinates are unwrapped along each ring (minimum image
 from node to node) before any membrane computation.  RBC id (``State.rbc``) = ring index.
 
@@ -113,6 +118,7 @@ class MembraneCoupling:
         self.area0 = self._areas(xm, ym)
         self.last_info = {}
         self._gvec = np.zeros((xm.shape[0], 2))
+        self.scale = None  # per-ring factor of the stretch and bending springs (None: 1)
 
     @classmethod
     def for_state(cls, cfg, state, geo):
@@ -132,13 +138,27 @@ class MembraneCoupling:
         _km.ring_areas(xm, ym, self._local_idx, self._local_ptr, out)
         return out
 
+    def _node_scale(self):
+        """:attr:`scale` per membrane node in ring order, or None."""
+        if self.scale is None:
+            return None
+        if self.scale.shape != (self.rings.n_rings,):
+            raise SimulationError(f"membrane stiffness scale has {self.scale.shape[0]} entries for "
+                                  f"{self.rings.n_rings} RBCs")
+        return np.repeat(self.scale, np.diff(self._local_ptr))
+
     # ------------------------------------------------------------------- forces
     def accelerations(self, s):
-        """``F_i/m_i`` (m/s²) of Eq. 7 per particle (zero off the membranes), and E (N·m)."""
+        """``F_i/m_i`` (m/s²) of Eq. 7 per particle (zero off the membranes), and E (N·m;
+        the springs' energy without :attr:`scale`)."""
         xm, ym = self.unwrapped(s)
         fxm, fym = np.zeros(xm.shape[0]), np.zeros(xm.shape[0])
         e = _km.stretch_forces(xm, ym, self._local_idx, self._local_ptr, self.l0, self.k_l, fxm, fym)
         e += _km.bending_forces(xm, ym, self._local_idx, self._local_ptr, self.k_b, fxm, fym)
+        node = self._node_scale()
+        if node is not None:
+            fxm *= node
+            fym *= node
         if self.k_area > 0.0:
             e += _kc.area_penalty_rank1(xm, ym, self._local_ptr, self.area0, self.k_area, fxm, fym, self._gvec)
         ax, ay = np.zeros(s.n), np.zeros(s.n)
@@ -196,6 +216,9 @@ class MembraneCoupling:
         band = np.empty((mrow.shape[0], _kc.BAND_OFFSETS, 2, 2))
         _kc.gauss_newton_band(self._xm, self._ym, self._local_ptr, self.l0, self.k_l, self.k_b, dt * dt / self.mass,
                               band)
+        node = self._node_scale()
+        if node is not None:  # (a ring's band rows hold only its own nodes' springs)
+            band *= node[:, None, None, None]
         ptr, ind, data = _csr_views(A)
         chol = np.empty((2 * mrow.shape[0], _kc.HALF_BAND + 1))
         row_pos = np.full(A.shape[0], -1, dtype=np.int64)
@@ -273,6 +296,10 @@ class MembraneCoupling:
     def check(self, s, where: str) -> None:
         """Raise :class:`SimulationError` naming the check, RBC and particle if a guard trips."""
         strain, angle, _, drift = self.measures(s)
+        node = self._node_scale()
+        if node is not None:  # fading rings: their springs are going, the area guard stays
+            strain[node < 1.0] = 0.0
+            angle[node < 1.0] = 0.0
         ring_of = np.repeat(np.arange(self.rings.n_rings), np.diff(self.rings.ptr))
         a = int(np.argmax(np.abs(strain)))
         if not abs(strain[a]) <= self.guard_strain:

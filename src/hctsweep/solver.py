@@ -566,6 +566,7 @@ class Simulation:
         t0 = time.perf_counter()
         if s.step == 0 or self._force_rebuild:
             self.check_finite()
+        self.fade_springs()
         if s.step == 0 and self.membrane is not None and cfg.numerics.initial_pressure == "equilibrium" \
                 and not s.p.any():
             self.equilibrium_pressure()
@@ -825,6 +826,12 @@ class Simulation:
         T["rest"] += time.perf_counter() - t7
         return StepInfo(dt, limit, info["iterations"], visc_it, self.g)
 
+    def fade_springs(self) -> None:
+        """Set the membrane's per-ring spring factor from the channel scene's removal fade
+        (:meth:`hctsweep.scenes.rbc_channel.RBCFlow.stiffness_scale`; None elsewhere)."""
+        if self.rbc_flow is not None and self.membrane is not None:
+            self.membrane.scale = self.rbc_flow.stiffness_scale(self.state)
+
     def relaxation_weight(self, dt: float) -> float:
         """Weight alpha of the density error in the mixed PPE source at this step:
         ``min(1, dt / mps.relaxation_time)`` when the density part moves the particles and a
@@ -874,6 +881,7 @@ class Simulation:
         where = f"step {s.step}, t = {s.t:.6g} s"
         self.check_finite()
         if self.membrane is not None:  # strain, bending angle, area drift (coupling.py)
+            self.fade_springs()  # (positions moved, rings may have changed)
             self.membrane.check(s, where)
         speed = np.sqrt(s.u[fl] ** 2 + s.v[fl] ** 2)
         i = int(np.argmax(speed)) if speed.size else 0

@@ -67,6 +67,15 @@ properties:
         default: 1
         description: 'periodic RBC scene: number of RBC pitches d_RBC in the periodic channel (one RBC
           each; the channel is rbc_pitches * d_RBC long) [1]'
+      rbc_removal_fade:
+        type: number
+        minimum: 0.0
+        default: 4.5e-06
+        description: 'channel scene: an RBC''s stretch and bending springs fade out linearly over this
+          distance before its foremost membrane particle reaches the removal line 5L/6, so that the spring
+          force does not vanish at once when it is turned into plasma (the area term stays; its strain
+          and bending guards are off while it fades); 0: off (the springs vanish at the line). Must stay
+          downstream of the middle part (< L/6) [m]'
       rbc_arrangement:
         type: string
         enum:

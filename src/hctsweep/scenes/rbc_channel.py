@@ -21,6 +21,12 @@ During the run (:class:`RBCFlow`, called by the solver after each step):
   past the middle part) is turned into plasma: membrane and inner particles change kind and
   take the surrounding plasma's pressure; no particle is deleted, so no hole is left (the
   carving kept the lattice's particle count); the outlet then removes them as plasma.
+  Before that, over the last ``geometry.rbc_removal_fade`` (default D/2) upstream of the
+  line, the RBC's stretch and bending springs fade out linearly in the position of its
+  foremost particle (:meth:`RBCFlow.stiffness_scale`), so that the spring force does not
+  vanish in one step: the pressure gradient it balanced stays in the incremental
+  predictor and kicks the fluid at the line (measured: README, "The open channel's time-step
+  limit").
 
 RBCs keep a persistent id (``RBCFlow.ids``, one per ring, in ring order) for the run
 dataset; a ring's area reference (area guard, area term) is its area at insertion.
@@ -75,6 +81,7 @@ class RBCFlow:
     removed: int = 0
     delayed: int = 0  # steps at which an insertion was due but the inlet was not clear
     _waiting: bool = False
+    fade: float = 0.0  # the springs fade out over this distance before x_out (m); 0: off
 
     def update(self, cfg: Config, st: State, geo: ChannelGeometry) -> bool:
         """Remove RBCs past the outlet line and insert the one due; True if the rings changed."""
@@ -101,6 +108,18 @@ class RBCFlow:
                 self._waiting = False
                 changed = True
         return changed
+
+    def stiffness_scale(self, st: State) -> np.ndarray | None:
+        """Per ring, in ring order, the factor of its stretch and bending springs:
+        ``clip((x_out - x_front) / fade, 0, 1)`` with ``x_front`` its foremost membrane
+        particle; None when the fade is off or no ring is inside it."""
+        if self.fade <= 0.0 or st.rings is None or not st.n_rbc:
+            return None
+        ring_of = np.repeat(np.arange(st.n_rbc), np.diff(st.rings.ptr))
+        xmax = np.full(st.n_rbc, -np.inf)
+        np.maximum.at(xmax, ring_of, st.x[st.rings.idx])
+        scale = np.clip((self.x_out - xmax) / self.fade, 0.0, 1.0)
+        return scale if (scale < 1.0).any() else None
 
     def _remove(self, st: State, rings, d0: float) -> None:
         old = st.rings
@@ -184,7 +203,7 @@ def open_rbc_channel(cfg: Config, hct: float, *, shape_path=None, shape=None):
     jump = pressure_jump(cfg, xs, ys)
     flow = RBCFlow(xs=xs, ys=ys, d_rbc=d_rbc, interval=d_rbc / cfg.fluid.inlet_velocity, x_in=x_in,
                    x_clear=x_in + float(xs.max()) + 3.0 * d0, x_out=x_out, gap=D, jump=jump,
-                   next_time=d_rbc / cfg.fluid.inlet_velocity)
+                   next_time=d_rbc / cfg.fluid.inlet_velocity, fade=g.rbc_removal_fade)
     cut = carve_rbcs(cfg, st, geo, [flow._polygon(c) for c in centres], jump=jump)
     flow.add_rings(st, len(centres))
     flow.inserted = 0
