@@ -178,7 +178,7 @@ def test_springs_fade_out_before_the_removal_line():
     # off, and out of the middle part only
     assert open_rbc_channel(coarse("geometry.rbc_removal_fade=0"), 0.3)[3].stiffness_scale(st) is None
     with pytest.raises(ConfigError, match="rbc_removal_fade"):
-        coarse("geometry.rbc_removal_fade=15e-6")
+        open_rbc_channel(coarse("geometry.rbc_removal_fade=16e-6"), 0.3)
 
 
 def test_channel_run_short_window(tmp_path):

@@ -74,7 +74,7 @@ class Geometry:
     rbc_clearance: float = param(0.6, "d0", "RBC scenes, rbc_carving = clearance: lattice particles closer than this to a membrane segment are removed, in units of d0", gt=0.0, lt=1.5)
     rbc_packing_iterations: int = param(100, "1", "RBC scenes: smoothing iterations of the carved lattice near the membranes (0: none)", ge=0)
     rbc_pitches: int = param(1, "1", "periodic RBC scene: number of RBC pitches d_RBC in the periodic channel (one RBC each; the channel is rbc_pitches * d_RBC long)", ge=1, le=64)
-    rbc_removal_fade: float = param(4.5e-6, "m", "channel scene: an RBC's stretch and bending springs fade out linearly over this distance before its foremost membrane particle reaches the removal line 5L/6, so that the spring force does not vanish at once when it is turned into plasma (the area term stays; its strain and bending guards are off while it fades); 0: off (the springs vanish at the line). Must stay downstream of the middle part (< L/6)", ge=0.0)
+    rbc_removal_fade: float = param(4.5e-6, "m", "channel scene: an RBC's stretch and bending springs fade out linearly over this distance before its foremost membrane particle reaches the removal line 5L/6, so that the spring force does not vanish at once when it is turned into plasma (the area term stays; its strain and bending guards are off while it fades); 0: off (the springs vanish at the line). The channel scene refuses a fade that reaches into the middle part (>= L/6)", ge=0.0)
     rbc_arrangement: str = param("single-file", "", "periodic RBC scene: single-file (the paper: long axis across the flow, centroids on the centre line) or random (per RBC a random rotation and y/x offset that keep it one spacing from the plates and inside its pitch; geometry.seed)",
                                  choices=("single-file", "random"))
     jitter: float = param(0.0, "d0", "random initial displacement of the lattice fluid particles, uniform in +-jitter*d0 per coordinate (0: none; stress tests)", ge=0.0, le=0.45)
@@ -394,10 +394,6 @@ def _cross_checks(cfg: Config) -> None:
                           f"{g.gap:g} m; allowed: <= {g.gap / 8:g}")
     if g.gap >= g.length:
         raise ConfigError(f"geometry.gap: {g.gap:g} m must be smaller than geometry.length {g.length:g} m")
-    if g.rbc_removal_fade >= g.length / 6.0:
-        raise ConfigError(f"geometry.rbc_removal_fade: {g.rbc_removal_fade:g} m reaches into the middle part "
-                          f"(the removal line is at 5L/6, the middle part ends at 2L/3); allowed: < L/6 = "
-                          f"{g.length / 6.0:g} m")
     n = cfg.numerics
     if n.guard_cfl <= n.cfl:
         raise ConfigError(f"numerics.guard_cfl: {n.guard_cfl:g} d0 per step must exceed numerics.cfl = {n.cfl:g}, "

@@ -74,8 +74,8 @@ properties:
         description: 'channel scene: an RBC''s stretch and bending springs fade out linearly over this
           distance before its foremost membrane particle reaches the removal line 5L/6, so that the spring
           force does not vanish at once when it is turned into plasma (the area term stays; its strain
-          and bending guards are off while it fades); 0: off (the springs vanish at the line). Must stay
-          downstream of the middle part (< L/6) [m]'
+          and bending guards are off while it fades); 0: off (the springs vanish at the line). The channel
+          scene refuses a fade that reaches into the middle part (>= L/6) [m]'
       rbc_arrangement:
         type: string
         enum:

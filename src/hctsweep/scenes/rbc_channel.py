@@ -41,7 +41,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..config import Config
+from ..config import Config, ConfigError
 from ..errors import UserError
 from ..membrane import Rings, polygon_area
 from ..state import INNER, MEMBRANE, PLASMA, State
@@ -193,6 +193,10 @@ def open_rbc_channel(cfg: Config, hct: float, *, shape_path=None, shape=None):
     d0 = geo.d0
     x_in = 2.0 * d0 - float(xs.min())  # the RBC's upstream edge 2 d0 inside x = 0
     x_out = REMOVAL_LINE * L
+    if g.rbc_removal_fade >= x_out - 2.0 * L / 3.0:
+        raise ConfigError(f"geometry.rbc_removal_fade: {g.rbc_removal_fade:g} m reaches into the middle part "
+                          f"(the removal line is at 5L/6, the middle part ends at 2L/3); allowed: < L/6 = "
+                          f"{x_out - 2.0 * L / 3.0:g} m")
     centres = []
     xc = x_in
     while xc + float(xs.max()) < x_out - d0:
