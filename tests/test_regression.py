@@ -18,8 +18,8 @@ up to x2.2 (a standard error from a few blocks of a short window is itself uncer
 tens of per cent), hence the factor 3 for the errors and 2 sem_ref for the values.
 Rounding moves it more than that: OpenBLAS's AVX-512 kernels instead of its Haswell ones
 move eps_M_mean by -4.6 % / -3.2 % and F_pressure by +4.7 % / +5.7 % at Hct 0.10 / 0.49
-(2026-12-21; the reference is from Haswell kernels, and the workflow runs of the tests are
-pinned to them on x86-64 with AVX2: ``test_workflow.OPENBLAS_CORE``). So this test
+(2026-12-21; the Haswell kernels reproduce the reference exactly, and the workflow runs of
+the tests are pinned to them on x86-64 with AVX2: ``test_workflow.OPENBLAS_CORE``). So this test
 detects changes of the code, not the quick summary's uncertainty, which is the larger.
 
 Regenerate the reference after an intended change (and say why in the commit):

@@ -21,9 +21,10 @@ def _has_avx2() -> bool:
 #: Haswell and SkylakeX (AVX-512) kernels of the same OpenBLAS give eps_M_mean 0.1739 /
 #: 0.1659 at Hct 0.10 (-4.6 %), dp_ratio 1.183 / 1.198 (+1.2 %), 811 / 826 steps
 #: (2026-12-21, `OPENBLAS_CORETYPE=... hctsweep run periodic --config config/quick.yaml
-#: --hct 0.1`): rounding in BLAS (residual norms, the AMG's coarsest-level pinv) changes
-#: solver iterates at the tolerance, and the short one-RBC window amplifies it. The
-#: regression reference was made with Haswell kernels, so CI machines with AVX-512 use them too.
+#: --hct 0.1`): BLAS rounding (in residual norms or the AMG's coarsest-level pinv; which
+#: is not isolated) changes the solver iterates at their tolerance, and the short one-RBC
+#: window amplifies it. The Haswell kernels reproduce the regression reference exactly, so
+#: CI machines with AVX-512 use them too.
 OPENBLAS_CORE = "Haswell" if _has_avx2() else None
 
 
