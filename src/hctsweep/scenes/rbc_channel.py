@@ -60,6 +60,14 @@ __all__ = ["RBCFlow", "open_rbc_channel", "REMOVAL_LINE"]
 REMOVAL_LINE = 5.0 / 6.0
 
 
+def _fronts(st: State) -> np.ndarray:
+    """x of each ring's foremost membrane particle (m), in ring order."""
+    ring_of = np.repeat(np.arange(st.n_rbc), np.diff(st.rings.ptr))
+    xmax = np.full(st.n_rbc, -np.inf)
+    np.maximum.at(xmax, ring_of, st.x[st.rings.idx])
+    return xmax
+
+
 @dataclass
 class RBCFlow:
     """RBC inflow and outflow of the open channel (module docstring); pickled with checkpoints."""
@@ -87,10 +95,7 @@ class RBCFlow:
         """Remove RBCs past the outlet line and insert the one due; True if the rings changed."""
         changed = False
         if st.rings is not None and st.n_rbc:
-            ring_of = np.repeat(np.arange(st.n_rbc), np.diff(st.rings.ptr))
-            xmax = np.full(st.n_rbc, -np.inf)
-            np.maximum.at(xmax, ring_of, st.x[st.rings.idx])
-            gone = np.flatnonzero(xmax >= self.x_out)
+            gone = np.flatnonzero(_fronts(st) >= self.x_out)
             if gone.size:
                 self._remove(st, gone, geo.d0)
                 changed = True
@@ -115,10 +120,7 @@ class RBCFlow:
         particle; None when the fade is off or no ring is inside it."""
         if self.fade <= 0.0 or st.rings is None or not st.n_rbc:
             return None
-        ring_of = np.repeat(np.arange(st.n_rbc), np.diff(st.rings.ptr))
-        xmax = np.full(st.n_rbc, -np.inf)
-        np.maximum.at(xmax, ring_of, st.x[st.rings.idx])
-        scale = np.clip((self.x_out - xmax) / self.fade, 0.0, 1.0)
+        scale = np.clip((self.x_out - _fronts(st)) / self.fade, 0.0, 1.0)
         return scale if (scale < 1.0).any() else None
 
     def _remove(self, st: State, rings, d0: float) -> None:
