@@ -56,7 +56,6 @@ def corr_wrap(nl, phi, mask, dt_):
 sim._div, sim._correction = div_wrap, corr_wrap
 s = sim.state
 for k in range(N):
-    cap.clear()
     sim.step(*sim.choose_dt())
 ratios, rms = [], []
 for k in range(K):
@@ -65,7 +64,7 @@ for k in range(K):
     fl = s.fluid.copy()
     if "cu" not in cap or cap["u"].shape[0] != s.n:
         continue
-    mob = cap["mask"] & (s.zone == INTERIOR) if cap["mask"].dtype == bool else (s.zone == INTERIOR)
+    mob = cap["mask"] & (s.zone == INTERIOR)  # (the particles the correction moves)
     u2, v2 = cap["u"].copy(), cap["v"].copy()
     u2[mob] += cap["cu"][mob]
     v2[mob] += cap["cv"][mob]
