@@ -34,6 +34,12 @@ COARSE = ["geometry.spacing=5e-7", "membrane.n_particles=38", "membrane.rest_len
           "membrane.k_b=2.5e-10"]
 
 
+def fixed_dt_overrides(dt: float, tau: float) -> list[str]:
+    """Config overrides that fix the step at ``dt`` and hold the density-relaxation time
+    ``tau`` (``mps.relaxation_time``; ``mps.relaxation = dt / tau`` for the velocity form)."""
+    return [f"numerics.dt_max={dt}", f"mps.relaxation={min(dt / tau, 1.0):.6g}", f"mps.relaxation_time={tau:.6g}"]
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--resolution", choices=("coarse", "paper"), default="coarse")
@@ -54,8 +60,7 @@ def main():
         raise SystemExit("dt_convergence: a relaxation time tau > 0 is needed (--relaxation-time)")
     for dt in args.dt:
         alpha = min(dt / tau, 1.0)
-        cfg = load_config(overrides=base + args.set + [f"numerics.dt_max={dt}", f"mps.relaxation={alpha:.6g}",
-                                                       f"mps.relaxation_time={tau:.6g}"])
+        cfg = load_config(overrides=base + args.set + fixed_dt_overrides(dt, tau))
         ds = run_dataset(run_scene(cfg, "periodic", hct=args.hct), cfg)
         m = run_summary(ds, cfg.analysis.t_start, cfg.analysis.t_end, cfg.analysis.window)
         a = ds.attrs

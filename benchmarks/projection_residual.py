@@ -24,16 +24,14 @@ from hctsweep.config import load_config  # noqa: E402
 from hctsweep.run import _build_rbc_periodic  # noqa: E402
 from hctsweep.state import INTERIOR  # noqa: E402
 
+from dt_convergence import COARSE, fixed_dt_overrides  # noqa: E402  (this script's directory)
+
 if len(sys.argv) != 5 or sys.argv[1] not in ("coarse", "paper"):
     raise SystemExit(__doc__)
 
 res, dt, N, K = sys.argv[1], float(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
-COARSE = ["geometry.spacing=5e-7", "membrane.n_particles=38", "membrane.rest_length=5e-7", "membrane.k_l=1e-7",
-          "membrane.k_b=2.5e-10"]
-tau = 12.5e-6
-ov = (COARSE if res == "coarse" else []) + [f"numerics.dt_max={dt}", "numerics.cfl=1.0", "numerics.guard_cfl=1.5",
-                                            f"mps.relaxation={min(dt / tau, 1):.6g}", f"mps.relaxation_time={tau}"]
-cfg = load_config(overrides=ov)
+ov = (COARSE if res == "coarse" else []) + ["numerics.cfl=1.0", "numerics.guard_cfl=1.5"]
+cfg = load_config(overrides=ov + fixed_dt_overrides(dt, 12.5e-6))
 sim, _ = _build_rbc_periodic(cfg, 0.49)
 cap = {}
 orig_div, orig_corr = sim._div, sim._correction

@@ -298,8 +298,9 @@ class MembraneCoupling:
         strain, angle, _, drift = self.measures(s)
         node = self._node_scale()
         if node is not None:  # fading rings: their springs are going, the area guard stays
-            strain[node < 1.0] = 0.0
-            angle[node < 1.0] = 0.0
+            fading = node < 1.0
+            strain[fading] = 0.0
+            angle[fading] = 0.0
         ring_of = np.repeat(np.arange(self.rings.n_rings), np.diff(self.rings.ptr))
         a = int(np.argmax(np.abs(strain)))
         if not abs(strain[a]) <= self.guard_strain:
