@@ -45,7 +45,7 @@ shape:  # Relaxation of the swollen circle to the biconcave rest shape (Appendix
   seed_perturbation: 0.001  # relative amplitude of the n=2 mode added to the circle to break its symmetry [1]
 
 sweep:  # The hematocrit sweep (Sec. 2.2).
-  hct: [0.10, 0.20, 0.30, 0.40, 0.49]  # hematocrit values Hct = s0 / (D d_RBC) [1]
+  hct: [0.10, 0.20, 0.30, 0.40, 0.49]  # discharge hematocrits H_D (RBC area flux / total flux), 0 < H_D < 1 [1]
   grid: {}  # more sweep axes: 'section.key': [values, ...] (e.g. membrane.k_b: [2.5e-10, 5.0e-10]); every combination runs with every Hct under readable paths, and sweep.nc gains one dimension per key
 
 analysis:  # Time window of the averages (Sec. 3) and measurement regions (DESIGN.md Sec. 2).
@@ -55,6 +55,7 @@ analysis:  # Time window of the averages (Sec. 3) and measurement regions (DESIG
   steady_window: 0.05  # steady-scene stop test: window over which Δp and flux means are compared, in units of T0 [T0]
   steady_tol: 2.0e-3  # steady when the means over the last two windows differ by less than this (relative) [1]
   slab_width: 2.0  # width of the slabs at x = L/3 and 2L/3 over which pressure is averaged, in units of d0 [d0]
+  hd_tolerance: 5.0e-3  # periodic RBC scene: largest |H_D - requested H_D| of the box-hematocrit search [1]
 
 mps:  # MPS operators (Koshizuka-Oka; Eqs. 5-6).
   re_density: 2.1  # kernel radius for number density and gradient, in units of d0 [d0]

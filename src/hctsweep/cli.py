@@ -103,7 +103,7 @@ def cmd_run(args) -> int:
     if args.resume and ckpt is None:
         ckpt = args.out + ".ckpt"
     ds = run_and_write(cfg, args.scene, args.out, t_end=args.t_end, hct=args.hct, shape_path=args.shape,
-                       checkpoint=ckpt, resume=args.resume)
+                       checkpoint=ckpt, resume=args.resume, box_hct=args.box_hct)
     a = ds.attrs
     if "hct" in a:
         from .summary import run_summary
@@ -117,7 +117,9 @@ def cmd_run(args) -> int:
         else:
             print(f"{args.scene}: Hct {a['hct']:g}, {a['n_rbc']} RBC(s), {a['steps']} steps, {a['wall_time']:.1f} s; "
                   f"over t/T0 in [{m['window_start']:.3g}, {m['window_end']:.3g}] ({cfg.analysis.window} window, "
-                  f"{m['samples']} records): eps_M = {m['eps_M_mean']:.4f} +- {m['eps_M_mean_sem']:.4f}, "
+                  f"{m['samples']} records): H_D = {m['hct_discharge']:.4f} +- {m['hct_discharge_sem']:.4f}, "
+                  f"H_T = {m['hct_tube']:.4f}, u_RBC/u_mean = {m['u_rbc_ratio']:.4f}, "
+                  f"eps_M = {m['eps_M_mean']:.4f} +- {m['eps_M_mean_sem']:.4f}, "
                   f"dp = {m['dp_mean']:.4g} Pa, F total/pressure/viscous = "
                   f"{m['F_total']:.4g}/{m['F_pressure']:.4g}/{m['F_viscous']:.4g}, "
                   + (f"flow rate Q/(u0 D) = {m['flow_rate_ratio']:.3f} (sd {m['flow_rate_ratio_std']:.3f}), "
@@ -314,7 +316,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--t-end", type=float, default=None, metavar="T",
                    help="stop at this time in units of T0 (default: analysis.t_end; steady scenes stop earlier)")
     s.add_argument("--hct", type=float, default=None, metavar="H",
-                   help="RBC scenes: hematocrit s0/(D d_RBC) (the workflow runs one per sweep.hct value)")
+                   help="RBC scenes: discharge hematocrit H_D (RBC area flux / total flux; the workflow runs one per "
+                        "sweep.hct value). channel: the inflow's; periodic: the box hematocrit that delivers it is "
+                        "searched for, one run per iterate (analysis.hd_tolerance)")
+    s.add_argument("--box-hct", type=float, default=None, metavar="H",
+                   help="periodic scene, in place of --hct: one run of the box at tube hematocrit s0/(D d_RBC) = H, "
+                        "without the search")
     s.add_argument("--checkpoint", default=None, metavar="FILE",
                    help="write a checkpoint every output.checkpoint_interval T0 to FILE (removed when the run "
                         "completes; on a guard failure the failed state goes to FILE.failed)")

@@ -126,7 +126,7 @@ class Sweep:
     """The hematocrit sweep (Sec. 2.2)."""
 
     hct: tuple = param((0.10, 0.20, 0.30, 0.40, 0.49), "1",
-                       "hematocrit values Hct = s0 / (D d_RBC)", gt=0.0, lt=1.0, min_items=1)
+                       "discharge hematocrits H_D of the sweep (docs/method.md#hematocrit)", gt=0.0, lt=1.0, min_items=1)
     grid: tuple = param(None, "", "more sweep axes: a mapping 'section.key' -> list of values (e.g. membrane.k_b: [2.5e-10, 5.0e-10]); the workflow runs every combination with every Hct, under readable paths (results/runs/<scene>/k_b=2.5e-10/hct0.10.nc), and sweep.nc gains one dimension per key",
                         grid=True)
 
@@ -142,6 +142,7 @@ class Analysis:
     steady_window: float = param(0.05, "T0", "steady-scene stop test: window over which Δp and flux means are compared, in units of T0", gt=0.0)
     steady_tol: float = param(2.0e-3, "1", "steady when the means over the last two windows differ by less than this (relative)", gt=0.0, lt=1.0)
     slab_width: float = param(2.0, "d0", "width of the slabs at x = L/3 and 2L/3 over which pressure is averaged, in units of d0", gt=0.0)
+    hd_tolerance: float = param(5.0e-3, "1", "periodic RBC scene: largest |H_D - requested H_D| of the box-hematocrit search (docs/method.md#hematocrit)", gt=0.0, lt=0.1)
 
 
 @dataclass(frozen=True)

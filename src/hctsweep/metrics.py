@@ -198,3 +198,87 @@ def transit_window(t: np.ndarray, u_rbc: np.ndarray, length: float, iterations: 
 
 
 __all__ += ["membrane_lengths", "force_rms", "middle_mean", "block_sem", "time_mean", "window_values", "transit_window"]
+
+
+# ----------------------------------------------------------------------------- hematocrits
+def clipped_area(x: np.ndarray, y: np.ndarray, lo: float, hi: float) -> float:
+    """Area (m²) of the closed polygon (``x``, ``y``; either orientation) inside the strip
+    ``lo <= x <= hi``: Sutherland–Hodgman clipping against the two lines, then the shoelace
+    formula.  A polygon wholly inside or outside the strip costs no clipping."""
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    if x.max() <= lo or x.min() >= hi:
+        return 0.0
+    if x.min() < lo:
+        x, y = _clip_vertical(x, y, lo, keep_right=True)
+    if x.size and x.max() > hi:
+        x, y = _clip_vertical(x, y, hi, keep_right=False)
+    if x.size < 3:
+        return 0.0
+    return abs(0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)))
+
+
+def _clip_vertical(x, y, c, keep_right):
+    """The part of a closed polygon on one side of the line x = c (Sutherland–Hodgman)."""
+    inside = x >= c if keep_right else x <= c
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    inn = np.roll(inside, -1)
+    ox, oy = [], []
+    for k in range(x.size):
+        if inside[k]:
+            ox.append(x[k])
+            oy.append(y[k])
+        if inside[k] != inn[k]:  # the edge k -> k+1 crosses the line
+            f = (c - x[k]) / (xn[k] - x[k])
+            ox.append(c)
+            oy.append(y[k] + f * (yn[k] - y[k]))
+    return np.asarray(ox), np.asarray(oy)
+
+
+def hematocrit_record(s: State, xm: np.ndarray, ym: np.ndarray, u_rbc: np.ndarray, x_lo: float, x_hi: float,
+                      gap: float, clip: bool = True) -> tuple[float, float, float]:
+    """One record of the hematocrit measures over the region ``x_lo <= x <= x_hi``
+    (docs/method.md#hematocrit), per unit depth:
+
+    - ``area``: RBC area inside the region, sum over rings of the membrane polygon clipped
+      to the region (m²); the tube hematocrit is ``area / (gap (x_hi - x_lo))``;
+    - ``rbc_flux``: RBC area flux through the region's cross-sections, averaged over them:
+      ``sum_r A_r u_r / (x_hi - x_lo)`` with ``A_r`` the clipped area and ``u_r`` the mean
+      axial velocity of ring r's particles (m² s⁻¹);
+    - ``total_flux``: total flux through the same cross-sections, ``gap`` times the mean
+      axial velocity of the fluid particles (plasma, inner fluid, membrane) inside the
+      region (m² s⁻¹); a mean over particles, so a particle deficit does not bias it.
+
+    The discharge hematocrit is ``<rbc_flux> / <total_flux>`` over a window.  ``xm``,
+    ``ym``: (ring, node) unwrapped membrane coordinates; ``u_rbc``: (ring,) velocities;
+    ``clip = False`` takes each ring's whole area (the periodic box is one region).
+    """
+    length = x_hi - x_lo
+    if clip:
+        areas = np.array([clipped_area(xm[r], ym[r], x_lo, x_hi) for r in range(xm.shape[0])])
+    else:
+        areas = np.array([abs(0.5 * float(np.sum(xm[r] * np.roll(ym[r], -1) - np.roll(xm[r], -1) * ym[r])))
+                          for r in range(xm.shape[0])])
+    fl = _fluid_interior(s) & (s.x >= x_lo) & (s.x <= x_hi)
+    if not fl.any():
+        raise ValueError(f"hematocrit: no fluid particle in x = {x_lo:g} ... {x_hi:g} m")
+    total = gap * float(s.u[fl].mean())
+    rbc_flux = float(np.dot(areas, np.asarray(u_rbc, float))) / length if areas.size else 0.0
+    return float(areas.sum()), rbc_flux, total
+
+
+def ratio_of_means(num: np.ndarray, den: np.ndarray) -> tuple[float, float]:
+    """(mean(num) / mean(den), its standard error): the ratio estimator of two correlated
+    series, its error by the delta method with block averaging (:func:`block_sem` of
+    ``num - R den``, over ``mean(den)``)."""
+    num = np.asarray(num, float)
+    den = np.asarray(den, float)
+    ok = np.isfinite(num) & np.isfinite(den)
+    num, den = num[ok], den[ok]
+    if not num.size or not den.mean() != 0:
+        return float("nan"), float("nan")
+    r = float(num.mean() / den.mean())
+    return r, block_sem(num - r * den) / abs(float(den.mean()))
+
+
+__all__ += ["clipped_area", "hematocrit_record", "ratio_of_means"]

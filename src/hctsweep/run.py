@@ -166,6 +166,12 @@ RBC_VARS = {
     "F_pressure_rbc": (("rbc",), "1", "Eq. 8 RMS over the membrane of the pressure force per unit length, times l0**2 / k_l"),
     "F_viscous_rbc": (("rbc",), "1", "Eq. 8 RMS over the membrane of the viscous force per unit length, times l0**2 / k_l"),
     "F_total_rbc": (("rbc",), "1", "Eq. 8 RMS over the membrane of the total fluid force per unit length, times l0**2 / k_l"),
+    "rbc_area_middle": ((), "m2", "RBC area inside the middle part (membrane polygons clipped to it; periodic: the "
+                                  "whole box), per unit depth"),
+    "rbc_flux": ((), "m2 s-1", "RBC area flux through the middle part's cross-sections, mean over them (per unit "
+                               "depth; periodic: the whole box)"),
+    "total_flux": ((), "m2 s-1", "total flux through the middle part's cross-sections: D times the mean axial velocity "
+                                 "of its fluid particles (periodic: the whole box)"),
     "u_profile_plasma": (("y",), "m s-1", "mean axial velocity of plasma per row (periodic: whole channel; else the D x D square at the centre)"),
     "u_profile_inner": (("y",), "m s-1", "mean axial velocity of RBC inner fluid per row (same region; 0 where a row has none)"),
 }
@@ -178,8 +184,12 @@ def _measure_rbc(sim: Simulation, res: RunResult) -> None:
     s, geo, cfg = sim.state, sim.geo, sim.cfg
     period = (geo.x_max - geo.x_min) if geo.periodic else 0.0
     rings = s.rings
+    h_lo, h_hi = hct_region(geo)
     if rings is None or rings.n_rings == 0:  # an open channel between two RBCs
-        for k, v in _empty_rbc_record(sim).items():
+        rec = _empty_rbc_record(sim)
+        rec["total_flux"] = np.asarray(metrics.hematocrit_record(s, np.zeros((0, 1)), np.zeros((0, 1)), np.zeros(0),
+                                                                 h_lo, h_hi, geo.gap)[2])
+        for k, v in rec.items():
             res.rbc.setdefault(k, []).append(v)
         return
     nr, nn = rings.n_rings, int(rings.ptr[1] - rings.ptr[0])
@@ -197,6 +207,8 @@ def _measure_rbc(sim: Simulation, res: RunResult) -> None:
     rec["F_pressure_rbc"] = scale * metrics.force_rms(rec["fp_x"], rec["fp_y"], xm, ym)
     rec["F_viscous_rbc"] = scale * metrics.force_rms(rec["fv_x"], rec["fv_y"], xm, ym)
     rec["F_total_rbc"] = scale * metrics.force_rms(rec["fp_x"] + rec["fv_x"], rec["fp_y"] + rec["fv_y"], xm, ym)
+    area, flux, total = metrics.hematocrit_record(s, xm, ym, m["u"], h_lo, h_hi, geo.gap, clip=not geo.periodic)
+    rec.update(rbc_area_middle=np.asarray(area), rbc_flux=np.asarray(flux), total_flux=np.asarray(total))
     if geo.periodic:
         rec["rbc_in_middle"] = np.ones(nr, np.int8)
         x_lo, x_hi = -np.inf, np.inf
@@ -212,6 +224,14 @@ def _measure_rbc(sim: Simulation, res: RunResult) -> None:
         rec[name] = np.divide(tot, cnt, out=np.zeros(ny), where=cnt > 0)
     for k, v in rec.items():
         res.rbc.setdefault(k, []).append(np.asarray(v))
+
+
+def hct_region(geo) -> tuple[float, float]:
+    """x-range (m) over which a run measures its hematocrits: the middle part [L/3, 2L/3] of
+    the open channel, the whole box of a periodic one (every cross-section alike)."""
+    if geo.periodic:
+        return float(geo.x_min), float(geo.x_max)
+    return geo.length / 3.0, 2.0 * geo.length / 3.0
 
 
 def _empty_rbc_record(sim: Simulation) -> dict:
@@ -560,6 +580,10 @@ def _add_rbc_vars(ds: xr.Dataset, res: RunResult, cfg: Config) -> None:
         ds[f"F_{part}"] = ("time", metrics.middle_mean(ds[f"F_{part}_rbc"].values, ds.rbc_in_middle.values),
                            dict(units="1", long_name=f"Eq. 8 {part} fluid force F l0**2/k_l, mean over the RBCs "
                                                      "in the middle part", **none))
+    h_lo, h_hi = hct_region(res.sim.geo)
+    ds["hct_tube"] = ("time", ds.rbc_area_middle.values / (res.sim.geo.gap * (h_hi - h_lo)),
+                      dict(units="1", long_name="tube hematocrit H_T: RBC area fraction of the middle part (periodic: "
+                                                "the whole box)"))
     ds["rbc"] = ("rbc", np.arange(ds.sizes["rbc"]), dict(units="1", long_name="RBC index"))
     ds["node"] = ("node", np.arange(ds.sizes["node"]), dict(units="1", long_name="membrane node (ring order, CCW)"))
 
@@ -576,16 +600,35 @@ def _rbc_attrs(ds: xr.Dataset, res: RunResult, cfg: Config) -> dict:
         drift = area / area[first, np.arange(area.shape[1])][None, :] - 1.0
         extra = dict(rbc_inserted=int(flow.inserted), rbc_left=int(flow.removed), rbc_insertion_delays=int(flow.delayed),
                      rbc_interval=float(flow.interval))
-    return dict(hct=info.hct, d_rbc=info.d_rbc, n_rbc=int(ds.sizes["rbc"]), h0=info.h0, rbc_area0=info.area0,
+    h_lo, h_hi = hct_region(res.sim.geo)
+    return dict(hct=info.hct, d_rbc=info.d_rbc, hct_region_start=h_lo, hct_region_end=h_hi, n_rbc=int(ds.sizes["rbc"]), h0=info.h0, rbc_area0=info.area0,
                 max_area_drift=float(np.nanmax(np.abs(drift))) if np.isfinite(drift).any() else 0.0,
                 k_l=cfg.membrane.k_l, l0=cfg.membrane.rest_length, **extra)
 
 
 def run_and_write(cfg: Config, scene: str, out, *, t_end: float | None = None, hct: float | None = None,
-                  shape_path=None, checkpoint=None, resume: bool = False) -> xr.Dataset:
-    """Run, write the dataset atomically, then remove the (now superseded) checkpoint."""
-    res = run_scene(cfg, scene, t_end=t_end, hct=hct, shape_path=shape_path, checkpoint=checkpoint, resume=resume)
-    ds = run_dataset(res, cfg)
+                  shape_path=None, checkpoint=None, resume: bool = False, box_hct: float | None = None) -> xr.Dataset:
+    """Run, write the dataset atomically, then remove the (now superseded) checkpoint.
+
+    ``hct`` is the discharge hematocrit H_D in every RBC scene: the ``periodic`` scene finds
+    the box that delivers it (:func:`hctsweep.discharge.run_at_discharge`); ``box_hct``
+    instead runs the periodic box at that tube hematocrit, without the search."""
+    if box_hct is not None:
+        if scene != "periodic" or hct is not None:
+            raise UserError("--box-hct applies to the periodic scene, in place of --hct")
+        res = run_scene(cfg, scene, t_end=t_end, hct=box_hct, shape_path=shape_path, checkpoint=checkpoint,
+                        resume=resume)
+        ds = run_dataset(res, cfg)
+        ds.attrs.update(hct_box=float(box_hct), hct_meaning="box")
+    elif scene == "periodic" and hct is not None:
+        from .discharge import run_at_discharge
+
+        ds = run_at_discharge(cfg, hct, t_end=t_end, shape_path=shape_path, checkpoint=checkpoint, resume=resume)
+    else:
+        res = run_scene(cfg, scene, t_end=t_end, hct=hct, shape_path=shape_path, checkpoint=checkpoint, resume=resume)
+        ds = run_dataset(res, cfg)
+        if "hct" in ds.attrs:
+            ds.attrs.update(hct_meaning="discharge")
     write_netcdf(ds, out)
     if checkpoint is not None:
         Path(checkpoint).unlink(missing_ok=True)

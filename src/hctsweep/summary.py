@@ -32,7 +32,7 @@ import xarray as xr
 
 from . import metrics
 from .errors import UserError
-from .pries import relative_viscosity
+from .pries import relative_viscosity, tube_discharge_ratio
 
 __all__ = ["METRICS", "PAPER_DP_RATIO", "run_summary", "sweep_dataset", "combine_sweeps", "comparison_table",
            "write_table", "scene_comparison", "write_scene_comparison"]
@@ -79,6 +79,7 @@ def run_summary(ds: xr.Dataset, t_start: float, t_end: float, window: str = "tim
         mean, sem, n = metrics.time_mean(t, ds[var].values, t_start, t_end)
         out[name], out[name + "_sem"] = mean, sem
         out["samples"] = n
+    out.update(hematocrit_summary(ds, t_start, t_end))
     if "flow_rate" in ds and "config" in ds.attrs:
         # the flow rate Q / (u0 D) over the window (metrics.flow_rate, the middle part),
         # mean and standard deviation of the records: the periodic scenes drive the mean
@@ -90,6 +91,34 @@ def run_summary(ds: xr.Dataset, t_start: float, t_end: float, window: str = "tim
         out["flow_rate_ratio"] = float(q.mean()) if q.size else float("nan")
         out["flow_rate_ratio_std"] = float(q.std()) if q.size else float("nan")
     return out
+
+
+#: hematocrit measures of a run (run_summary): name -> (units, long_name); each with a _sem twin
+HCT_METRICS = {
+    "hct_tube": ("1", "tube hematocrit H_T: time-mean RBC area fraction of the middle part (periodic: the box)"),
+    "hct_discharge": ("1", "discharge hematocrit H_D: time-mean RBC area flux over time-mean total flux through the "
+                           "middle part's cross-sections"),
+    "u_rbc_ratio": ("1", "u_RBC / u_mean = H_D / H_T: mean RBC velocity over the mean flow velocity"),
+}
+
+
+def hematocrit_summary(ds: xr.Dataset, t_start: float, t_end: float) -> dict:
+    """H_T, H_D and u_RBC/ū of an RBC run over t/T0 in [t_start, t_end], with standard
+    errors (docs/method.md#hematocrit): H_T the time mean of ``hct_tube``; H_D the ratio of
+    the time means of ``rbc_flux`` and ``total_flux`` (:func:`metrics.ratio_of_means`);
+    u_RBC/ū = H_D / H_T, its error from both (taken as independent)."""
+    missing = [v for v in ("hct_tube", "rbc_flux", "total_flux") if v not in ds]
+    if missing:
+        raise UserError(f"run dataset has no {', '.join(missing)}: it was made by an older hctsweep (before the "
+                        "hematocrit measures); rerun it")
+    t = ds.t_T0.values
+    ht, ht_sem, _ = metrics.time_mean(t, ds.hct_tube.values, t_start, t_end)
+    w = (t >= t_start - 1e-9) & (t <= t_end + 1e-9)
+    hd, hd_sem = metrics.ratio_of_means(ds.rbc_flux.values[w], ds.total_flux.values[w])
+    ratio = hd / ht if ht > 0 else float("nan")
+    ratio_sem = abs(ratio) * float(np.hypot(hd_sem / hd, ht_sem / ht)) if hd > 0 and ht > 0 else float("nan")
+    return dict(hct_tube=ht, hct_tube_sem=ht_sem, hct_discharge=hd, hct_discharge_sem=hd_sem,
+                u_rbc_ratio=ratio, u_rbc_ratio_sem=ratio_sem)
 
 
 def _plasma_dp0(plasma: xr.Dataset) -> float:
@@ -149,14 +178,22 @@ def sweep_dataset(run_paths, plasma_path, t_start: float, t_end: float, window: 
                                        dict(units="1", long_name="standard deviation of the flow rate over u0 D "
                                                                  "across the window's records (the open channel's "
                                                                  "flow-rate swings, which Δp follows)"))
+    for name, (units, long_name) in HCT_METRICS.items():
+        data[name] = ("hct", np.array([r[name] for r in rows]), dict(units=units, long_name=long_name))
+        data[name + "_sem"] = ("hct", np.array([r[name + "_sem"] for r in rows]),
+                               dict(units=units, long_name=f"standard error of {name}"))
     data["dp_ratio"] = ("hct", data["dp_mean"][1] / dp0,
                         dict(units="1", long_name="time-mean pressure drop over the plasma run's (Δp)0"))
     data["dp_ratio_sem"] = ("hct", data["dp_mean_sem"][1] / dp0,
                             dict(units="1", long_name="standard error of dp_ratio (from dp_mean_sem)"))
     gap_um = rows[0]["gap"] * 1e6
-    data["pries"] = ("hct", np.array([relative_viscosity(gap_um, h) for h in hct]),
+    hd = data["hct_discharge"][1]
+    data["pries"] = ("hct", np.array([relative_viscosity(gap_um, h) for h in hd]),
                      dict(units="1", long_name=f"Pries et al. (1992) in-vitro relative apparent viscosity at "
-                                               f"D = {gap_um:g} um and H = Hct"))
+                                               f"D = {gap_um:g} um and H = the run's measured H_D"))
+    data["fahraeus_pries1990"] = ("hct", np.asarray(tube_discharge_ratio(gap_um, hd), float),
+                                  dict(units="1", long_name=f"Pries et al. (1990) in-vitro H_T/H_D at D = {gap_um:g} "
+                                                            "um and the run's measured H_D"))
     data["wall_time"] = ("hct", np.array([r["wall_time"] for r in rows]), dict(units="s", long_name="run wall time"))
     data["steps"] = ("hct", np.array([r["steps"] for r in rows], np.int64), dict(units="1", long_name="time steps"))
     data["max_area_drift"] = ("hct", np.array([r["max_area_drift"] for r in rows]),
@@ -165,7 +202,8 @@ def sweep_dataset(run_paths, plasma_path, t_start: float, t_end: float, window: 
         data[k] = ("hct", np.array([r[k] for r in rows]), dict(units="T0", long_name=f"{what} of the averaging "
                                                                                      "window, t/T0"))
     data["n_rbc"] = ("hct", np.array([r["n_rbc"] for r in rows], np.int64), dict(units="1", long_name="RBCs"))
-    ds = xr.Dataset(data, coords=dict(hct=("hct", hct, dict(units="1", long_name="hematocrit s0 / (D d_RBC)"))))
+    ds = xr.Dataset(data, coords=dict(hct=("hct", hct, dict(units="1", long_name="requested discharge hematocrit "
+                                                                                "(the sweep coordinate)"))))
     ds.attrs = dict(title="hctsweep sweep summary", dp0=dp0, dp0_units="Pa", window=window,
                     t_start=t_start, t_end=t_end, window_units="T0", scene=",".join(sorted({r["scene"] for r in rows})),
                     samples_per_run=json.dumps([r["samples"] for r in rows]), run_config=run_config)
@@ -221,6 +259,8 @@ def comparison_table(sweep: xr.Dataset) -> pd.DataFrame:
     """Δp/Δp0 vs Pries vs the paper per Hct, with relative differences."""
     df = pd.DataFrame({
         "hct": sweep.hct.values,
+        "hct_discharge": sweep.hct_discharge.values,
+        "hct_tube": sweep.hct_tube.values,
         "dp_ratio": sweep.dp_ratio.values,
         "dp_ratio_sem": sweep.dp_ratio_sem.values,
         "pries": sweep.pries.values,
@@ -261,14 +301,18 @@ def write_table(sweep: xr.Dataset, csv_path, md_path) -> str:
         df.to_csv(tmp, index=False, float_format="%.6g")
     pct = lambda v: "" if not np.isfinite(v) else f"{v * 100:+.1f} %"  # noqa: E731
     num = lambda v, f="{:.3f}": "" if not np.isfinite(v) else f.format(v)  # noqa: E731
-    lines = ["| Hct | Δp/Δp0 (ours) | ± SEM | Pries 1992 | paper | ours vs Pries | ours vs paper | ε̄_M | F_total |",
-             "|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    lines = ["| Hct | H_D | H_T | Δp/Δp0 (ours) | ± SEM | Pries 1992 at H_D | paper | ours vs Pries | ours vs paper "
+             "| ε̄_M | F_total |",
+             "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in df.itertuples():
-        lines.append(f"| {r.hct:.2f} | {num(r.dp_ratio)} | {num(r.dp_ratio_sem)} | {num(r.pries)} | {num(r.paper, '{:.2f}')} "
+        lines.append(f"| {r.hct:.2f} | {num(r.hct_discharge)} | {num(r.hct_tube)} | {num(r.dp_ratio)} "
+                     f"| {num(r.dp_ratio_sem)} | {num(r.pries)} | {num(r.paper, '{:.2f}')} "
                      f"| {pct(r.diff_vs_pries)} | {pct(r.diff_vs_paper)} | {num(r.eps_M_mean, '{:.4f}')} "
                      f"| {num(r.F_total, '{:.4g}')} |")
     er = eps_ratio(sweep)
-    lines += ["", f"ε̄_M(0.49) / ε̄_M(0.10) = {num(er)} (paper: 0.63, i.e. 37 % smaller); "
+    lines += ["", "Hct: the requested discharge hematocrit (the sweep coordinate); H_D, H_T: measured over the "
+                  "window (docs/method.md#hematocrit); Pries at the measured H_D; the paper's points at its Hct.",
+              "", f"ε̄_M(0.49) / ε̄_M(0.10) = {num(er)} (paper: 0.63, i.e. 37 % smaller); "
                   f"(Δp)0 = {sweep.attrs['dp0']:.4g} Pa; scene {sweep.attrs['scene']}; " + _window_text(sweep)]
     text = "\n".join(lines) + "\n"
     with atomic_path(md_path) as tmp:
@@ -277,7 +321,7 @@ def write_table(sweep: xr.Dataset, csv_path, md_path) -> str:
 
 
 #: metrics of the periodic-vs-channel comparison (sweep variables)
-SCENE_METRICS = ("eps_M_mean", "F_pressure", "F_viscous", "F_total", "dp_ratio")
+SCENE_METRICS = ("eps_M_mean", "F_pressure", "F_viscous", "F_total", "dp_ratio", "hct_discharge", "hct_tube")
 
 
 def scene_comparison(fast: xr.Dataset, reference: xr.Dataset) -> pd.DataFrame:

@@ -249,7 +249,7 @@ properties:
         - 0.3
         - 0.4
         - 0.49
-        description: hematocrit values Hct = s0 / (D d_RBC) [1]
+        description: discharge hematocrits H_D of the sweep (docs/method.md#hematocrit) [1]
         minItems: 1
       grid:
         type:
@@ -307,6 +307,13 @@ properties:
         default: 2.0
         description: width of the slabs at x = L/3 and 2L/3 over which pressure is averaged, in units
           of d0 [d0]
+      hd_tolerance:
+        type: number
+        exclusiveMinimum: 0.0
+        exclusiveMaximum: 0.1
+        default: 0.005
+        description: 'periodic RBC scene: largest |H_D - requested H_D| of the box-hematocrit search (docs/method.md#hematocrit)
+          [1]'
   mps:
     type: object
     description: MPS operators (Koshizuka-Oka; Eqs. 5-6).
