@@ -40,13 +40,14 @@ from test_workflow import snakemake
 
 REFERENCE = "quick_sweep_reference.csv"
 RTOL = 0.01
-COMPARED = ("eps_M_mean", "F_pressure", "F_viscous", "F_total", "dp_mean", "dp_ratio", "pries")
+COMPARED = ("eps_M_mean", "F_pressure", "F_viscous", "F_total", "dp_mean", "dp_ratio", "hct_discharge", "hct_tube",
+            "u_rbc_ratio", "pries", "fahraeus_pries1990")
 SEM_FACTOR = 3.0
-SEMS = tuple(v + "_sem" for v in COMPARED if v != "pries")
+SEMS = tuple(v + "_sem" for v in COMPARED if v not in ("pries", "fahraeus_pries1990"))
 #: the other summary variables: name -> (relative tolerance, absolute tolerance)
 OTHERS = {"window_start": (0.01, 0.0), "window_end": (0.01, 0.0), "steps": (0.02, 0.0), "max_area_drift": (0.0, 1e-4),
           "n_rbc": (0.0, 0.0), "flow_rate_ratio": (0.01, 0.0), "flow_rate_ratio_std": (0.0, 0.01)}
-FIGURES = ("fig07_eps_vs_hct", "fig09_force_vs_hct", "fig12_dp_vs_hct", "fig06_eps_time", "fig11_dp_time",
+FIGURES = ("fig07_eps_vs_hct", "fig09_force_vs_hct", "fig12_dp_vs_hct", "fig_fahraeus", "fig06_eps_time", "fig11_dp_time",
            "fig10_profiles", "fig04_05_rbc_shapes", "fig08_force_vectors", "shape_relaxation", "plasma_verification")
 
 

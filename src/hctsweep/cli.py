@@ -27,7 +27,8 @@ PLOTS = {
     "plasma": "plasma verification (plasma run)",
     "eps": "Fig. 7, eps_M vs Hct (sweep)",
     "force": "Fig. 9, fluid force vs Hct (sweep)",
-    "dp": "Fig. 12, dp/dp0 vs Hct with Pries (sweep)",
+    "dp": "Fig. 12, dp/dp0 vs the measured H_D with Pries (sweep)",
+    "fahraeus": "H_T/H_D vs H_D with the Pries 1990 relation (sweep)",
     "eps-time": "Fig. 6, eps_M(t) (RBC runs, --sweep)",
     "dp-time": "Fig. 11, dp(t)/dp0 (RBC runs, --sweep)",
     "profiles": "Fig. 10, velocity profiles (RBC runs, --sweep)",
@@ -221,7 +222,7 @@ def cmd_plot(args) -> int:
     from . import plots
 
     one = {"shape": plots.plot_shape_relaxation, "plasma": plots.plot_plasma, "eps": plots.plot_eps_vs_hct,
-           "force": plots.plot_force_vs_hct, "dp": plots.plot_dp_vs_hct}
+           "force": plots.plot_force_vs_hct, "dp": plots.plot_dp_vs_hct, "fahraeus": plots.plot_fahraeus}
     if args.what in one:
         if len(args.inputs) != 1:
             raise UserError(f"plot {args.what}: give exactly one dataset")

@@ -113,14 +113,48 @@ def _window(ax, sweep_or_run):
         ax.axvspan(a["t_start"], a["t_end"], color="0.92", zorder=0, label="averaging window")
 
 
+HD_LABEL = "discharge hematocrit $H_D$ (measured) [-]"
+
+
+def _gap_um(sweep: xr.Dataset) -> float:
+    """The plate gap D in µm of a sweep dataset (from its run config)."""
+    return float(json.loads(sweep.attrs["run_config"])["geometry"]["gap"]) * UM
+
+
+def plot_fahraeus(sweep_nc, out) -> None:
+    """H_T/H_D against H_D (measured per run) with the Pries et al. (1990) in-vitro relation."""
+    from .pries import tube_discharge_ratio
+
+    with xr.open_dataset(sweep_nc) as s:
+        hd, hd_se = s.hct_discharge.values, s.hct_discharge_sem.values
+        ht, ht_se = s.hct_tube.values, s.hct_tube_sem.values
+        a = s.attrs
+        gap_um = _gap_um(s)
+    q = ht / hd
+    q_se = q * np.hypot(hd_se / hd, ht_se / ht)
+    hh = np.linspace(0.01, 0.6, 119)
+    fig, ax = plt.subplots(figsize=(5, 3.8))
+    ax.plot(hh, tube_discharge_ratio(gap_um, hh), ":", color="k",
+            label=f"Pries et al. 1990 (in vitro tube, D = {gap_um:g} µm)")
+    ax.errorbar(hd, q, xerr=hd_se, yerr=q_se, marker="o", capsize=3, label=f"hctsweep ({a.get('scene', '')})")
+    ax.axhline(1.0, color="0.6", lw=0.8)
+    ax.set_xlabel(HD_LABEL)
+    ax.set_ylabel(r"$H_T/H_D$ [-]")
+    ax.set_title("Fåhræus effect: tube over discharge hematocrit", fontsize=9)
+    ax.set_ylim(0, 1.1)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    _save(fig, out)
+
+
 def plot_eps_vs_hct(sweep_nc, out) -> None:
     """Fig. 7: mean deformation index ε̄_M against Hct (error bars: block-averaged SEM)."""
     with xr.open_dataset(sweep_nc) as s:
-        h, e, se = s.hct.values, s.eps_M_mean.values, s.eps_M_mean_sem.values
+        h, e, se = s.hct_discharge.values, s.eps_M_mean.values, s.eps_M_mean_sem.values
         a = s.attrs
     fig, ax = plt.subplots(figsize=(5, 3.8))
     ax.errorbar(h, e, yerr=se, marker="o", capsize=3, label="hctsweep")
-    ax.set_xlabel("Hct [-]")
+    ax.set_xlabel(HD_LABEL)
     ax.set_ylabel(r"mean deformation index $\bar\varepsilon_M$ [-]")
     ax.set_title(f"Fig. 7: RBC deformation vs Hct (t/T0 in [{a['t_start']:g}, {a['t_end']:g}])", fontsize=9)
     ax.set_ylim(bottom=0)
@@ -132,13 +166,13 @@ def plot_eps_vs_hct(sweep_nc, out) -> None:
 def plot_force_vs_hct(sweep_nc, out) -> None:
     """Fig. 9: RMS fluid force on the membrane (pressure, viscous, total), F l0²/k_l, vs Hct."""
     with xr.open_dataset(sweep_nc) as s:
-        h = s.hct.values
+        h = s.hct_discharge.values
         parts = {k: (s[f"F_{k}"].values, s[f"F_{k}_sem"].values) for k in ("total", "pressure", "viscous")}
         a = s.attrs
     fig, ax = plt.subplots(figsize=(5, 3.8))
     for (k, (v, se)), m in zip(parts.items(), ("o", "s", "^")):
         ax.errorbar(h, v, yerr=se, marker=m, capsize=3, label=k)
-    ax.set_xlabel("Hct [-]")
+    ax.set_xlabel(HD_LABEL)
     ax.set_ylabel(r"fluid force $F\,l_0^2/k_l$ [-] (Eq. 8 RMS)")
     ax.set_title(f"Fig. 9: fluid force on the membrane vs Hct (t/T0 in [{a['t_start']:g}, {a['t_end']:g}])",
                  fontsize=9)
@@ -155,21 +189,22 @@ def plot_dp_vs_hct(sweep_nc, out) -> None:
     from .summary import PAPER_DP_RATIO
 
     with xr.open_dataset(sweep_nc) as s:
-        h, r, se = s.hct.values, s.dp_ratio.values, s.dp_ratio_sem.values
+        h, hse = s.hct_discharge.values, s.hct_discharge_sem.values
+        r, se = s.dp_ratio.values, s.dp_ratio_sem.values
         a = s.attrs
-        gap_um = float(s.pries.attrs["long_name"].split("D = ")[1].split(" um")[0])
-    hh = np.linspace(0.0, 0.55, 111)
+        gap_um = _gap_um(s)
+    hh = np.linspace(0.0, 0.6, 121)
     fig, ax = plt.subplots(figsize=(5, 3.8))
     ax.plot(hh, [relative_viscosity(gap_um, x) for x in hh], ":", color="k",
             label=f"Pries et al. 1992 (in vitro, D = {gap_um:g} µm)")
-    ax.errorbar(h, r, yerr=se, marker="o", capsize=3, label="hctsweep")
+    ax.errorbar(h, r, xerr=hse, yerr=se, marker="o", capsize=3, label="hctsweep (at its measured H_D)")
     ax.plot(list(PAPER_DP_RATIO), list(PAPER_DP_RATIO.values()), "x", color="C3", ms=8,
-            label="Tsubota et al. 2006 (reported)")
-    ax.set_xlabel("Hct [-]")
+            label="Tsubota et al. 2006 (reported, at its inflow Hct)")
+    ax.set_xlabel(HD_LABEL)
     ax.set_ylabel(r"pressure drop $\overline{\Delta p}/(\Delta p)_0$ [-]")
-    ax.set_title(f"Fig. 12: apparent pressure drop vs Hct ((Δp)0 = {a['dp0']:.4g} Pa)", fontsize=9)
+    ax.set_title(f"Fig. 12: apparent pressure drop vs H_D ((Δp)0 = {a['dp0']:.4g} Pa)", fontsize=9)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper left")
     _save(fig, out)
 
 
@@ -271,7 +306,7 @@ def plot_rbc_snapshots(run_ncs, out, t_T0=1.0) -> None:
     _save(fig, out)
 
 
-__all__ += ["plot_eps_vs_hct", "plot_force_vs_hct", "plot_dp_vs_hct", "plot_time_series", "plot_profiles",
+__all__ += ["plot_fahraeus", "plot_eps_vs_hct", "plot_force_vs_hct", "plot_dp_vs_hct", "plot_time_series", "plot_profiles",
             "plot_rbc_snapshots"]
 
 

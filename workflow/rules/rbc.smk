@@ -18,6 +18,7 @@ FIGURES = {
     "eps": "fig07_eps_vs_hct.png",
     "force": "fig09_force_vs_hct.png",
     "dp": "fig12_dp_vs_hct.png",
+    "fahraeus": "fig_fahraeus.png",
     "eps-time": "fig06_eps_time.png",
     "dp-time": "fig11_dp_time.png",
     "profiles": "fig10_profiles.png",
@@ -133,7 +134,7 @@ rule figure:
         report(f"{RESULTS}/figures/{{sub}}{{name}}.png", caption="../report/figure.rst", category="Figures"),
     params:
         what=lambda w: FIGURE_OF[w.name],
-        inputs=lambda w, input: (str(input.sweep) if FIGURE_OF[w.name] in ("eps", "force", "dp")
+        inputs=lambda w, input: (str(input.sweep) if FIGURE_OF[w.name] in ("eps", "force", "dp", "fahraeus")
                                  else " ".join(input.runs) + f" --sweep {input.sweep}"),
         version=VERSION,
     wildcard_constraints:
