@@ -9,12 +9,12 @@ geometry:  # Channel between parallel plates (paper Sec. 2.2, Fig. 3).
   spacing: 2.5e-7  # initial particle spacing d0 [m]
   wall_layers: 1  # wall particle layers that take part in the pressure solve [1]
   dummy_layers: 3  # dummy particle layers behind the wall (number density only) [1]
-  rbc_carving: area  # RBC scenes: which lattice particles the membranes displace: area (nearest to a membrane, inside and outside separately, until the counts match the RBC and channel areas) or clearance (closer than rbc_clearance)
+  rbc_carving: area  # RBC scenes: which lattice particles the membranes displace: area (the nearest ones, until the counts match the RBC and channel areas) or clearance (those closer than rbc_clearance); docs/method.md#periodic-scene
   rbc_clearance: 0.6  # RBC scenes, rbc_carving = clearance: removal distance from a membrane segment, in units of d0 [d0]
   rbc_packing_iterations: 100  # RBC scenes: smoothing iterations of the carved lattice near the membranes (0: none) [1]
   rbc_pitches: 1  # periodic RBC scene: number of RBC pitches d_RBC in the periodic channel (one RBC each; the channel is rbc_pitches * d_RBC long) [1]
-  rbc_removal_fade: 4.5e-6  # channel scene: an RBC's stretch and bending springs fade out linearly over this distance before its foremost membrane particle reaches the removal line 5L/6, so that the spring force does not vanish at once when it is turned into plasma (the area term stays; its strain and bending guards are off while it fades); 0: off (the springs vanish at the line). The channel scene refuses a fade that reaches into the middle part (>= L/6) [m]
-  rbc_arrangement: single-file  # periodic RBC scene: single-file (the paper: long axis across the flow, centroids on the centre line) or random (per RBC a random rotation and y/x offset that keep it one spacing from the plates and inside its pitch; geometry.seed)
+  rbc_removal_fade: 4.5e-6  # channel scene: distance before the removal line 5L/6 over which a leaving RBC's stretch and bending springs fade out linearly (0: off; must not reach into the middle part); docs/decisions.md#rbc-removal-fade [m]
+  rbc_arrangement: single-file  # periodic RBC scene: single-file (the paper: long axis across the flow, on the centre line) or random (random rotation and offset per RBC, geometry.seed)
   jitter: 0.0  # random initial displacement of the lattice fluid particles, uniform in +-jitter*d0 per coordinate (0: none; stress tests) [d0]
   seed: 0  # seed of the random arrangement and jitter [1]
 
@@ -22,7 +22,7 @@ fluid:  # Plasma and RBC inner fluid (Sec. 2.2).
   density: 1.0e+3  # density rho of plasma and inner fluid [kg m-3]
   viscosity: 1.0e-3  # dynamic viscosity mu of plasma [Pa s]
   inner_viscosity_ratio: 1.0  # inner-fluid viscosity / plasma viscosity (paper gives no value) [1]
-  inlet_profile: poiseuille  # inlet velocity profile of the open channel: poiseuille (same flux, the developed flow; the default) or uniform (the paper's; runs with numerics.inlet_pressure and density_correction on auto: at d0 = 0.5 um, and at 0.25 um with numerics.cfl = 0.1 (at 0.2 the inlet corner stops it at t/T0 0.37), see README)
+  inlet_profile: poiseuille  # inlet velocity profile of the open channel: poiseuille (developed flow, same flux) or uniform (the paper's); docs/decisions.md#inlet-profile
   inlet_velocity: 1.1e-2  # uniform inlet velocity u0 (also the mean velocity of the periodic scene) [m s-1]
 
 membrane:  # RBC membrane spring network (Eqs. 1-4, Appendix).
@@ -31,7 +31,7 @@ membrane:  # RBC membrane spring network (Eqs. 1-4, Appendix).
   rest_length: 2.5e-7  # rest length l0 of the stretch springs (Eq. 1) [m]
   k_l: 5.0e-8  # stretch/compression spring constant k_l (Eq. 1) [N m]
   k_b: 5.0e-10  # bending spring constant k_b (Eq. 2) [N m]
-  k_area: 1.0e-5  # flow scenes: area penalty k_a/2 ((s - s_ref)/s_ref)**2 per RBC (Eq. 11 form, s_ref the initial area) -- not in the paper's Eq. 4; 0: off (the paper's model) [N m]
+  k_area: 1.0e-5  # flow scenes: area penalty k_a/2 ((s - s_ref)/s_ref)**2 per RBC, s_ref the initial area; not in the paper (0: off); docs/decisions.md#k-area [N m]
 
 shape:  # Relaxation of the swollen circle to the biconcave rest shape (Appendix, Eqs. 9-11).
   method: dynamics  # dynamics: damped motion Eq. 9 (paper); minimize: L-BFGS on E + Gamma_s (same equilibrium, faster)
@@ -46,49 +46,49 @@ shape:  # Relaxation of the swollen circle to the biconcave rest shape (Appendix
 
 sweep:  # The hematocrit sweep (Sec. 2.2).
   hct: [0.10, 0.20, 0.30, 0.40, 0.49]  # hematocrit values Hct = s0 / (D d_RBC) [1]
-  grid: {}  # more sweep axes: 'section.key': [values, ...] (e.g. membrane.k_b: [2.5e-10, 5.0e-10]); every combination runs with every Hct under readable paths, and sweep.nc gains one dimension per key
+  grid: {}  # more sweep axes: 'section.key': [values, ...]; every combination runs with every Hct, and sweep.nc gains one dimension per key
 
-analysis:  # Time window of the averages (Sec. 3) and measurement regions (DESIGN.md Sec. 2).
+analysis:  # Time window of the averages (Sec. 3) and measurement regions (docs/method.md#middle-part).
   t_start: 1.0  # start of the averaging window, in units of T0 = L/u0 [T0]
   t_end: 3.0  # end of the simulated time and of the averaging window, in units of T0 [T0]
-  window: transit  # averaging window of the periodic RBC scene: transit (the RBC ages at which an RBC of the paper's open channel is inside its middle part, L/(3 u_RBC) to 2L/(3 u_RBC); the run stops just after it) or time (t/T0 in [t_start, t_end], the long-time state of the periodic channel)
+  window: transit  # averaging window of the periodic RBC scene: transit (the RBC ages of the paper's middle part; the run stops after it) or time (t/T0 in [t_start, t_end]); docs/method.md#averaging-window
   steady_window: 0.05  # steady-scene stop test: window over which Δp and flux means are compared, in units of T0 [T0]
   steady_tol: 2.0e-3  # steady when the means over the last two windows differ by less than this (relative) [1]
   slab_width: 2.0  # width of the slabs at x = L/3 and 2L/3 over which pressure is averaged, in units of d0 [d0]
 
 mps:  # MPS operators (Koshizuka-Oka; Eqs. 5-6).
   re_density: 2.1  # kernel radius for number density and gradient, in units of d0 [d0]
-  re_laplacian: 3.1  # kernel radius of the viscous Laplacian, in units of d0 (3.1: measured Poiseuille flux error 0.7 % at d0 = 0.25 um, 2.1: 1.6 %) [d0]
+  re_laplacian: 3.1  # kernel radius of the viscous Laplacian, in units of d0; docs/decisions.md#re-laplacian [d0]
   re_pressure: 2.1  # kernel radius of the Laplacian of the pressure Poisson equation, in units of d0 [d0]
-  relaxation: 0.01  # weight alpha of the number-density error in the mixed source term of the pressure Poisson equation (numerics.ppe_source = mixed); with numerics.density_correction = position only when relaxation_time = 0 [1]
-  relaxation_time: 1.25e-5  # density_correction = position: relaxation time tau of the number-density error, alpha = min(1, dt/tau) at every step (0: the fixed alpha above); the velocity form (plasma runs under auto) uses relaxation [s]
+  relaxation: 0.01  # weight alpha of the number-density error in the mixed PPE source (velocity form; position form only with mps.relaxation_time = 0) [1]
+  relaxation_time: 1.25e-5  # density_correction = position: relaxation time tau of the number-density error, alpha = min(1, dt/tau) (0: the fixed mps.relaxation); docs/decisions.md#relaxation-time [s]
 
 numerics:  # Solver and time-step choices (named, so the benchmark can sweep them).
   ppe_solver: amg  # pressure Poisson solver: amg (pyamg Ruge-Stueben AMG as the preconditioner of CG), cg (Jacobi-CG), direct (sparse LU)
-  ppe_source: mixed  # source term of the pressure Poisson equation: density (Koshizuka-Oka, (n* - n0)/n0) or mixed (velocity divergence plus alpha x density error)
-  gradient: auto  # pressure gradient of Eq. 5: auto (corrected in the open channel without RBCs, min in every RBC scene and periodic ones; the default), corrected (renormalised by the inverse moment matrix, exact for linear fields; blows up with RBCs), difference (p_j - p_i) or min (p_j - min p, the usual stability variant)
-  divergence: auto  # velocity divergence of the mixed PPE source: auto (corrected in the open channel or with the corrected gradient, plain otherwise), corrected (renormalised; removes the open channel's flow-rate swings with the min gradient) or plain
-  pressure: incremental  # pressure of the projection: incremental (predictor with grad p^n, the PPE solves for the increment; the default) or full (Koshizuka-Oka: the PPE solves for p^{n+1}; dt-converged in eps and dp and the only form the explicit reference runs in, but with implicit springs the area term, not an inner pressure jump, holds the RBC: README, Numerics)
-  pressure_passes: 1  # projections per step: with 2 the PPE is solved again (same matrix) for the divergence the first correction left, and the particles are corrected once more (PISO's second corrector; not within 12 d0 of the outlet). Experimental: in the open channel with RBCs it stops the start-up particle loss of one pass (paper resolution, Hct 0.49: 5 % lost with 1, 1-2 % with 2), but Δp falls by 15 % and the run stops on the displacement guard at the outlet at t/T0 2.0; see README [1]
-  pass_rtol: 1.0e-2  # relative residual tolerance of the extra projection passes' pressure solves (pressure_passes > 1): at the paper's resolution, Hct 0.49, over the first 500 steps 1e-2 and 1e-6 give the same particle loss to 0.1 % and flow rates within their step-to-step scatter, with 18.9 instead of 27.2 PPE iterations a step [1]
-  density_correction: auto  # where the density-error term of the mixed PPE source acts: auto (position in the periodic RBC scene and in the open plasma channel with the uniform inlet, velocity in the other plasma runs and in the open channel with RBCs; the default), position (a second solve with the same matrix: moves the particles only, kept out of p and u; dt-converged where velocity is not, README, Numerics) or velocity (in p, where it grows as 1/dt, and in the velocities; in effect the default until 2026-12-16)
-  inlet_pressure: auto  # open channel: the pressure step at the inflow buffer: auto (neumann with the uniform inlet, continuation with the Poiseuille one), continuation (the buffer solved for like the walls, the interior pressure continued into it) or neumann (the buffer out of the solve: zero flux of the increment at x = 0)
-  density_max_shift: 0.1  # density_correction = position: largest displacement of the density part per step; a larger one scales the whole correction down for that step (0: no limit) [d0]
+  ppe_source: mixed  # source of the pressure Poisson equation: density ((n* - n0)/n0, Koshizuka-Oka) or mixed (velocity divergence plus alpha x density error)
+  gradient: auto  # pressure gradient (Eq. 5): auto (corrected in the open channel without RBCs, min otherwise), corrected (renormalised), difference or min; docs/decisions.md#gradient
+  divergence: auto  # velocity divergence of the mixed PPE source: auto (corrected in the open channel or with the corrected gradient, plain otherwise), corrected or plain
+  pressure: incremental  # projection: incremental (the PPE solves for the increment of p) or full (Koshizuka-Oka: for p^{n+1}); docs/decisions.md#pressure
+  pressure_passes: 1  # projections per step (2: experimental second corrector, not within 12 d0 of the outlet); docs/decisions.md#pressure-passes [1]
+  pass_rtol: 1.0e-2  # relative residual tolerance of the extra projection passes' pressure solves (pressure_passes > 1) [1]
+  density_correction: auto  # where the PPE's density-error term acts: auto (position in the periodic RBC scene and the uniform-inlet plasma channel, velocity elsewhere), position (moves particles only) or velocity; docs/decisions.md#density-correction
+  inlet_pressure: auto  # open channel: pressure step at the inflow buffer: auto (neumann with the uniform inlet, continuation otherwise), continuation or neumann (zero flux of the increment at x = 0); docs/method.md#open-channel
+  density_max_shift: 0.1  # density_correction = position: largest displacement of the density part per step; a larger one scales the part down (0: no limit) [d0]
   density_rtol: 1.0e-6  # density_correction = position: relative residual tolerance of the density part's solve [1]
-  shift: 0.1  # particle shifting of the interior plasma and inner fluid: dr = -shift * C * d0^2 grad n / n0 per step, C = max|u| dt / d0, at most 0.2 d0 (0: off; keeps particles from pairing in shear) [1]
-  ppe_rtol: 1.0e-6  # relative residual tolerance of the pressure solve (of the increment: 1e-6 and 1e-8 give the same Δp to 4 digits) [1]
-  amg_kind: rs  # ppe_solver = amg: hierarchy of pyamg: rs (Ruge-Stueben, forward/backward Gauss-Seidel, coarsest level <= 100 unknowns; the default), rs-symmetric (pyamg's defaults: symmetric Gauss-Seidel, coarsest <= 10) or sa (smoothed aggregation)
-  amg_reuse: 10  # steps an AMG hierarchy is reused before it is rebuilt [1]
+  shift: 0.1  # particle shifting: dr = -shift * C * d0^2 grad n / n0 per step, C = max|u| dt / d0, at most 0.2 d0 (0: off); docs/method.md#particle-shifting [1]
+  ppe_rtol: 1.0e-6  # relative residual tolerance of the pressure solve; docs/decisions.md#ppe-rtol [1]
+  amg_kind: rs  # ppe_solver = amg: pyamg hierarchy: rs (Ruge-Stueben, forward/backward Gauss-Seidel), rs-symmetric (pyamg's defaults) or sa (smoothed aggregation); docs/decisions.md#amg
+  amg_reuse: 10  # steps an AMG hierarchy is reused before it is rebuilt; docs/decisions.md#amg-reuse [1]
   viscosity: implicit  # viscous term: explicit (paper) or implicit (SPD solve)
-  visc_rtol: 1.0e-8  # relative residual tolerance of the implicit viscous (and coupled viscous-spring) solve (1e-6 takes 30 % fewer coupled iterations but trips the CFL guard in the coarse open channel at Hct 0.49, README) [1]
-  cfl: 0.2  # Courant number: dt <= cfl * d0 / max|u| [1]
+  visc_rtol: 1.0e-8  # relative residual tolerance of the implicit viscous (coupled viscous-spring) solve; docs/decisions.md#visc-rtol [1]
+  cfl: 0.2  # Courant number: dt <= cfl * d0 / max|u|; docs/decisions.md#cfl [1]
   dt_max: 1.0e-5  # upper bound on the time step [s]
   visc_safety: 0.5  # explicit viscosity limit: dt <= visc_safety * d0**2 / nu_max [1]
-  integrator: implicit  # membrane springs (Eq. 7 external force): explicit (paper; dt limited by the springs) or implicit (backward-Euler springs folded into the implicit viscous solve; needs viscosity = implicit)
-  initial_pressure: equilibrium  # RBC scenes: pressure at t = 0: zero, or equilibrium (solve lap p = rho div(F/m) once, the pressure jump that balances the membrane forces at rest)
+  integrator: implicit  # membrane springs: explicit (the paper; dt limited by the springs) or implicit (backward Euler in the viscous solve; needs viscosity = implicit); docs/method.md#rbc-coupling
+  initial_pressure: equilibrium  # RBC scenes: pressure at t = 0: zero or equilibrium (the jump that balances the membrane forces at rest); docs/decisions.md#initial-pressure
   initial_pressure_iterations: 10  # initial_pressure = equilibrium: defect-correction passes of the pressure solve [1]
-  membrane_correction: filtered  # implicit integrator: pressure-correction velocity of membrane particles: plain (as any fluid particle) or filtered (through (I + theta dt**2/m K)^-1, theta = membrane_filter_scale: the springs' resistance)
-  membrane_filter_scale: 1.0e-3  # membrane_correction = filtered: scale theta of the stiffness in the filter, (I + theta dt**2/m K)^-1 (1: the backward-Euler step's own stiffness; smaller passes more of the pressure correction to the membrane's smooth modes while still damping its stretch zig-zag; 1e-3 chosen against the paper's scheme at the paper's resolution, README) [1]
+  membrane_correction: filtered  # implicit integrator: pressure correction of membrane particles: plain (as fluid) or filtered (through (I + theta dt**2/m K)^-1); docs/method.md#rbc-coupling
+  membrane_filter_scale: 1.0e-3  # membrane_correction = filtered: scale theta of the stiffness in the filter (1: the backward-Euler stiffness); docs/decisions.md#membrane-filter-scale [1]
   spring_safety: 0.5  # explicit springs: dt <= spring_safety * l0 * sqrt(m / (k_l + k_b)), m = rho d0**2 (the symplectic-Euler bound of the zig-zag mode) [1]
   guard_strain: 0.2  # guard: stop when a membrane segment's strain |l/l0 - 1| exceeds this [1]
   guard_bend_angle: 1.5  # guard: stop when a membrane turning angle |theta| exceeds this [rad]
@@ -100,9 +100,9 @@ output:  # What a run writes, and how often.
   output_interval: 0.01  # interval of the time series written to the run dataset, in units of T0 [T0]
   snapshot_interval: 0.5  # interval of full particle snapshots, in units of T0 (0: none) [T0]
   log_interval: 10.0  # wall-clock seconds between progress lines in the log [s]
-  align_steps: auto  # shorten the last steps before an output time so that records fall on it: on, off (record at the first step past it) or auto (off in the channel scene, where the shortened steps bias the recorded state: flow rate 0.80 instead of 1.02 u0 D, dp 74 instead of 96 Pa at Hct 0.49, d0 0.5 um; on elsewhere)
+  align_steps: auto  # shorten the last step before an output time to land on it: on, off (record at the first step past it) or auto (off in the channel scene); docs/decisions.md#align-steps
   checkpoint_interval: 0.25  # interval of run checkpoints (with --checkpoint; --resume continues from the last), in units of T0 (0: none) [T0]
 
 workflow:  # Choices of the Snakemake workflow (which scenes its rules run).
-  plasma_scene: plasma-periodic  # scene of the plasma run: plasma-periodic (periodic, fixed flow rate; the validated default) or plasma (the paper's open channel, stable with the Poiseuille inlet profile; it resolves numerics.gradient = auto to corrected, so hctsweep summarize refuses it as (Δp)0 for the periodic RBC runs)
-  rbc_scene: periodic  # scene of the RBC runs: periodic (RBCs in a periodic channel of geometry.rbc_pitches pitches, fixed flow rate; the fast path, agreeing with the channel at Hct 0.10 only: README) or channel (the paper's open channel with a new RBC every d_RBC/u0; config/channel.yaml)
+  plasma_scene: plasma-periodic  # scene of the plasma run that gives (Δp)0: plasma-periodic or plasma (the open channel); docs/decisions.md#plasma-scene
+  rbc_scene: periodic  # scene of the RBC runs: periodic (the fast path) or channel (the paper's open channel, config/channel.yaml); docs/decisions.md#rbc-scene

@@ -69,13 +69,13 @@ class Geometry:
     spacing: float = param(0.25e-6, "m", "initial particle spacing d0", gt=0.0)
     wall_layers: int = param(1, "1", "wall particle layers that take part in the pressure solve", ge=1, le=3)
     dummy_layers: int = param(3, "1", "dummy particle layers behind the wall (number density only)", ge=1, le=6)
-    rbc_carving: str = param("area", "", "RBC scenes: which lattice particles the membranes displace: area (the ones nearest to a membrane, inside and outside separately, until the particle counts match the RBC area and the channel area) or clearance (those closer than rbc_clearance to a membrane segment)",
+    rbc_carving: str = param("area", "", "RBC scenes: which lattice particles the membranes displace: area (the nearest ones, until the counts match the RBC and channel areas) or clearance (those closer than rbc_clearance); docs/method.md#periodic-scene",
                              choices=("area", "clearance"))
     rbc_clearance: float = param(0.6, "d0", "RBC scenes, rbc_carving = clearance: lattice particles closer than this to a membrane segment are removed, in units of d0", gt=0.0, lt=1.5)
     rbc_packing_iterations: int = param(100, "1", "RBC scenes: smoothing iterations of the carved lattice near the membranes (0: none)", ge=0)
     rbc_pitches: int = param(1, "1", "periodic RBC scene: number of RBC pitches d_RBC in the periodic channel (one RBC each; the channel is rbc_pitches * d_RBC long)", ge=1, le=64)
-    rbc_removal_fade: float = param(4.5e-6, "m", "channel scene: an RBC's stretch and bending springs fade out linearly over this distance before its foremost membrane particle reaches the removal line 5L/6, so that the spring force does not vanish at once when it is turned into plasma (the area term stays; its strain and bending guards are off while it fades); 0: off (the springs vanish at the line). The channel scene refuses a fade that reaches into the middle part (>= L/6)", ge=0.0)
-    rbc_arrangement: str = param("single-file", "", "periodic RBC scene: single-file (the paper: long axis across the flow, centroids on the centre line) or random (per RBC a random rotation and y/x offset that keep it one spacing from the plates and inside its pitch; geometry.seed)",
+    rbc_removal_fade: float = param(4.5e-6, "m", "channel scene: distance before the removal line 5L/6 over which a leaving RBC's stretch and bending springs fade out linearly (0: off; must not reach into the middle part); docs/decisions.md#rbc-removal-fade", ge=0.0)
+    rbc_arrangement: str = param("single-file", "", "periodic RBC scene: single-file (the paper: long axis across the flow, on the centre line) or random (random rotation and offset per RBC, geometry.seed)",
                                  choices=("single-file", "random"))
     jitter: float = param(0.0, "d0", "random initial displacement of the lattice fluid particles, uniform in +-jitter*d0 per coordinate (0: none; stress tests)", ge=0.0, le=0.45)
     seed: int = param(0, "1", "seed of the random arrangement and jitter", ge=0)
@@ -88,7 +88,7 @@ class Fluid:
     density: float = param(1.0e3, "kg m-3", "density rho of plasma and inner fluid", gt=0.0)
     viscosity: float = param(1.0e-3, "Pa s", "dynamic viscosity mu of plasma", gt=0.0)
     inner_viscosity_ratio: float = param(1.0, "1", "inner-fluid viscosity / plasma viscosity (paper gives no value)", gt=0.0)
-    inlet_profile: str = param("poiseuille", "", "inlet velocity profile of the open channel: poiseuille (same flux, the developed flow; the default) or uniform (the paper's; with numerics.inlet_pressure and density_correction on auto it runs in the plasma channel, at d0 = 0.25 um with numerics.cfl = 0.1 (at 0.2 the inlet corner stops it at t/T0 0.37); see README)",
+    inlet_profile: str = param("poiseuille", "", "inlet velocity profile of the open channel: poiseuille (developed flow, same flux) or uniform (the paper's); docs/decisions.md#inlet-profile",
                                choices=("uniform", "poiseuille"))
     inlet_velocity: float = param(1.1e-2, "m s-1", "uniform inlet velocity u0 (also the mean velocity of the periodic scene)", gt=0.0)
 
@@ -102,7 +102,7 @@ class Membrane:
     rest_length: float = param(0.25e-6, "m", "rest length l0 of the stretch springs (Eq. 1)", gt=0.0)
     k_l: float = param(5.0e-8, "N m", "stretch/compression spring constant k_l (Eq. 1)", gt=0.0)
     k_b: float = param(5.0e-10, "N m", "bending spring constant k_b (Eq. 2)", gt=0.0)
-    k_area: float = param(1.0e-5, "N m", "flow scenes: area penalty k_a/2 ((s - s_ref)/s_ref)**2 per RBC (Eq. 11 form, s_ref the initial area), added to E of Eq. 3 -- not in the paper's Eq. 4; 0: off (the paper's model)", ge=0.0)
+    k_area: float = param(1.0e-5, "N m", "flow scenes: area penalty k_a/2 ((s - s_ref)/s_ref)**2 per RBC, s_ref the initial area; not in the paper (0: off); docs/decisions.md#k-area", ge=0.0)
 
 
 @dataclass(frozen=True)
@@ -127,17 +127,17 @@ class Sweep:
 
     hct: tuple = param((0.10, 0.20, 0.30, 0.40, 0.49), "1",
                        "hematocrit values Hct = s0 / (D d_RBC)", gt=0.0, lt=1.0, min_items=1)
-    grid: tuple = param(None, "", "more sweep axes: a mapping 'section.key' -> list of values (e.g. membrane.k_b: [2.5e-10, 5.0e-10]); the workflow runs every combination with every Hct, under readable paths (results/runs/<scene>/k_b=2.5e-10/hct0.10.nc), and sweep.nc gains one dimension per key",
+    grid: tuple = param(None, "", "more sweep axes: 'section.key': [values, ...]; every combination runs with every Hct, and sweep.nc gains one dimension per key",
                         grid=True)
 
 
 @dataclass(frozen=True)
 class Analysis:
-    """Time window of the averages (Sec. 3) and measurement regions (DESIGN.md Sec. 2)."""
+    """Time window of the averages (Sec. 3) and measurement regions (docs/method.md#middle-part)."""
 
     t_start: float = param(1.0, "T0", "start of the averaging window, in units of T0 = L/u0", ge=0.0)
     t_end: float = param(3.0, "T0", "end of the simulated time and of the averaging window, in units of T0", gt=0.0)
-    window: str = param("transit", "", "averaging window of the periodic RBC scene: transit (the RBC ages at which an RBC of the paper's open channel is inside its middle part, from L/(3 u_RBC) to 2L/(3 u_RBC) with u_RBC the mean RBC velocity over that window; the run stops just after it) or time (t/T0 in [t_start, t_end], the long-time state of the periodic channel)",
+    window: str = param("transit", "", "averaging window of the periodic RBC scene: transit (the RBC ages of the paper's middle part; the run stops after it) or time (t/T0 in [t_start, t_end]); docs/method.md#averaging-window",
                         choices=("transit", "time"))
     steady_window: float = param(0.05, "T0", "steady-scene stop test: window over which Δp and flux means are compared, in units of T0", gt=0.0)
     steady_tol: float = param(2.0e-3, "1", "steady when the means over the last two windows differ by less than this (relative)", gt=0.0, lt=1.0)
@@ -151,8 +151,8 @@ class MPS:
     re_density: float = param(2.1, "d0", "kernel radius for number density and gradient, in units of d0", gt=1.0, le=5.0)
     re_laplacian: float = param(3.1, "d0", "kernel radius of the viscous Laplacian, in units of d0", gt=1.0, le=5.0)
     re_pressure: float = param(2.1, "d0", "kernel radius of the Laplacian of the pressure Poisson equation, in units of d0", gt=1.0, le=5.0)
-    relaxation: float = param(0.01, "1", "weight alpha of the number-density error in the mixed source term of the pressure Poisson equation (numerics.ppe_source = mixed); with numerics.density_correction = position it is used only when mps.relaxation_time = 0", ge=0.0, le=1.0)
-    relaxation_time: float = param(1.25e-5, "s", "numerics.density_correction = position: relaxation time tau of the number-density error, alpha = min(1, dt / tau) at every step, so that the correction acts on one physical time scale whatever dt is (0: the fixed weight mps.relaxation, tau = dt / alpha); the velocity form always uses mps.relaxation. 12.5 us is the tau of the reference comparison (alpha 0.2 at dt 2.5 us); see README, Performance and accuracy", ge=0.0)
+    relaxation: float = param(0.01, "1", "weight alpha of the number-density error in the mixed PPE source (velocity form; position form only with mps.relaxation_time = 0)", ge=0.0, le=1.0)
+    relaxation_time: float = param(1.25e-5, "s", "density_correction = position: relaxation time tau of the number-density error, alpha = min(1, dt/tau) (0: the fixed mps.relaxation); docs/decisions.md#relaxation-time", ge=0.0)
 
 
 @dataclass(frozen=True)
@@ -161,40 +161,40 @@ class Numerics:
 
     ppe_solver: str = param("amg", "", "pressure Poisson solver: amg (pyamg Ruge-Stueben AMG as the preconditioner of CG), cg (Jacobi-CG), direct (sparse LU)",
                             choices=("amg", "cg", "direct"))
-    ppe_source: str = param("mixed", "", "source term of the pressure Poisson equation: density (Koshizuka-Oka, (n* - n0)/n0) or mixed (velocity divergence plus alpha x density error)",
+    ppe_source: str = param("mixed", "", "source of the pressure Poisson equation: density ((n* - n0)/n0, Koshizuka-Oka) or mixed (velocity divergence plus alpha x density error)",
                             choices=("density", "mixed"))
-    gradient: str = param("auto", "", "pressure gradient of Eq. 5: auto (corrected in the open channel without RBCs, min in every RBC scene and in periodic ones; the default), corrected (difference form renormalised by the inverse moment matrix, exact for linear fields, the min variant within re of RBC membranes; with RBCs it blows up after ~0.1 T0 at Hct 0.10), difference (p_j - p_i) or min (p_j - min p, the usual stability variant; stable with RBCs to t/T0 = 3)",
+    gradient: str = param("auto", "", "pressure gradient (Eq. 5): auto (corrected in the open channel without RBCs, min otherwise), corrected (renormalised), difference or min; docs/decisions.md#gradient",
                           choices=("auto", "corrected", "difference", "min"))
-    divergence: str = param("auto", "", "velocity divergence of the mixed PPE source: auto (corrected in the open channel or with the corrected gradient, plain otherwise; the default), corrected (renormalised like the corrected gradient; removes the flow-rate swings of the open channel: with the min gradient at d0 = 0.5 um the flow-rate std falls from 8 % to 1.2 %) or plain (Eq. 5 form)",
+    divergence: str = param("auto", "", "velocity divergence of the mixed PPE source: auto (corrected in the open channel or with the corrected gradient, plain otherwise), corrected or plain",
                             choices=("auto", "corrected", "plain"))
-    pressure: str = param("incremental", "", "pressure of the projection: incremental (the predictor carries grad p^n, the PPE solves for dp = p^{n+1} - p^n; the default) or full (Koshizuka-Oka: predictor without pressure, the PPE solves for p^{n+1}, the correction applies grad p^{n+1}; dt-converged in eps and dp where incremental is not, and the only form in which the explicit reference runs, but with implicit springs the RBC area is then held by the area term instead of an inner pressure jump: see README, Numerics)",
+    pressure: str = param("incremental", "", "projection: incremental (the PPE solves for the increment of p) or full (Koshizuka-Oka: for p^{n+1}); docs/decisions.md#pressure",
                           choices=("incremental", "full"))
-    pressure_passes: int = param(1, "1", "projections per step: with 2, after the first correction the PPE is solved again (same matrix) for the divergence left in the corrected velocity, and the particles are corrected once more (a defect correction of the approximate MPS projection, PISO's second corrector; not within 12 d0 of the open channel's outlet). Experimental: in the open channel with RBCs it stops the start-up surge and particle loss of one pass (paper resolution, Hct 0.49: 5 % of the particles lost with 1, 1-2 % with 2), but Δp falls by 15 % and the run stops on the displacement guard at the outlet at t/T0 2.0; see README, The open channel's time-step limit", ge=1, le=4)
-    pass_rtol: float = param(1.0e-2, "1", "relative residual tolerance of the extra projection passes' pressure solves (numerics.pressure_passes > 1; at the paper's resolution, Hct 0.49, over the first 500 steps 1e-2 and 1e-6 give the same particle loss to 0.1 % and flow rates within their step-to-step scatter, with 18.9 instead of 27.2 PPE iterations a step)", gt=0.0, lt=1.0)
-    density_correction: str = param("auto", "", "where the density-error term of the mixed PPE source acts: auto (position in the periodic RBC scene and in the open plasma channel with the uniform inlet, velocity in the other plasma runs and in the open channel with RBCs, where position trips the guards at Hct 0.49; the default), position (a second solve with the same matrix and AMG hierarchy: that part moves the particles, r += -dt^2/rho grad q, and is kept out of p and of the velocities: dt-converged in eps and u_RBC where velocity is not, see README, Numerics; +9 to +37 % per step measured in the periodic RBC scene, +22 % in the plasma channel) or velocity (one solve; that part is in the pressure p, which then carries a non-physical part that grows as 1/dt, and corrects the velocities: the usual MPS form and, in effect, the default until 2026-12-16)",
+    pressure_passes: int = param(1, "1", "projections per step (2: experimental second corrector, not within 12 d0 of the outlet); docs/decisions.md#pressure-passes", ge=1, le=4)
+    pass_rtol: float = param(1.0e-2, "1", "relative residual tolerance of the extra projection passes' pressure solves (pressure_passes > 1)", gt=0.0, lt=1.0)
+    density_correction: str = param("auto", "", "where the PPE's density-error term acts: auto (position in the periodic RBC scene and the uniform-inlet plasma channel, velocity elsewhere), position (moves particles only) or velocity; docs/decisions.md#density-correction",
                                     choices=("auto", "position", "velocity"))
-    inlet_pressure: str = param("auto", "", "open channel: how the pressure step treats the inflow buffer: auto (neumann with the uniform inlet profile, continuation with the Poiseuille one; the default), continuation (buffer particles are unknowns of the pressure solve like the walls and carry the linear continuation of the interior pressure; with the uniform inlet the flow rate then runs away within 0.04 T0) or neumann (the buffer is left out of the solve and of the increment's gradient, a zero-flux condition for the increment at x = 0 as a prescribed inflow velocity needs; a hierarchy rebuild whenever buffer particles enter the channel; see README, The numerical method (fluid))",
+    inlet_pressure: str = param("auto", "", "open channel: pressure step at the inflow buffer: auto (neumann with the uniform inlet, continuation otherwise), continuation or neumann (zero flux of the increment at x = 0); docs/method.md#open-channel",
                                 choices=("auto", "continuation", "neumann"))
-    density_max_shift: float = param(0.1, "d0", "density_correction = position: largest particle displacement of the density part per step, in units of d0; a larger one scales the whole correction down for that step (0: no limit). Binds in the open channel, first at start-up (coarse, Hct 0.49, alpha 0.49: uncapped, the first step moves particles by 1.6 d0 and the CFL guard stops the run at step 2), never in the periodic runs measured", ge=0.0)
+    density_max_shift: float = param(0.1, "d0", "density_correction = position: largest displacement of the density part per step; a larger one scales the part down (0: no limit)", ge=0.0)
     density_rtol: float = param(1.0e-6, "1", "density_correction = position: relative residual tolerance of the density part's solve", gt=0.0, lt=1.0)
-    shift: float = param(0.1, "1", "particle shifting of the interior plasma and inner fluid: dr = -shift * C * d0^2 grad n / n0 per step, C = max|u| dt / d0, at most 0.2 d0 (0: off; keeps particles from pairing in shear)", ge=0.0, le=2.0)
+    shift: float = param(0.1, "1", "particle shifting: dr = -shift * C * d0^2 grad n / n0 per step, C = max|u| dt / d0, at most 0.2 d0 (0: off); docs/method.md#particle-shifting", ge=0.0, le=2.0)
     ppe_rtol: float = param(1.0e-6, "1", "relative residual tolerance of the pressure solve (of the increment: 1e-6 and 1e-8 give the same Δp to 4 digits)", gt=0.0, lt=1.0)
-    amg_kind: str = param("rs", "", "ppe_solver = amg: hierarchy of pyamg: rs (Ruge-Stueben, forward/backward Gauss-Seidel, coarsest level <= 100 unknowns; the default, 8.5 ms per solve at d0 = 0.25 um), rs-symmetric (pyamg's defaults: symmetric Gauss-Seidel, coarsest <= 10; 12.8 ms) or sa (smoothed aggregation)",
+    amg_kind: str = param("rs", "", "ppe_solver = amg: pyamg hierarchy: rs (Ruge-Stueben, forward/backward Gauss-Seidel), rs-symmetric (pyamg's defaults) or sa (smoothed aggregation); docs/decisions.md#amg",
                           choices=("rs", "rs-symmetric", "sa"))
     amg_reuse: int = param(10, "1", "steps an AMG hierarchy is reused before it is rebuilt", ge=1)
     viscosity: str = param("implicit", "", "viscous term: explicit (paper) or implicit (SPD solve)", choices=("explicit", "implicit"))
-    visc_rtol: float = param(1.0e-8, "1", "relative residual tolerance of the implicit viscous (and coupled viscous-spring) solve (1e-6 takes 30 % fewer coupled iterations but trips the CFL guard in the coarse open channel at Hct 0.49, README)", gt=0.0, lt=1.0)
+    visc_rtol: float = param(1.0e-8, "1", "relative residual tolerance of the implicit viscous (coupled viscous-spring) solve; docs/decisions.md#visc-rtol", gt=0.0, lt=1.0)
     cfl: float = param(0.2, "1", "Courant number: dt <= cfl * d0 / max|u|", gt=0.0, le=1.0)
     dt_max: float = param(1.0e-5, "s", "upper bound on the time step", gt=0.0)
     visc_safety: float = param(0.5, "1", "explicit viscosity limit: dt <= visc_safety * d0**2 / nu_max", gt=0.0, le=1.0)
-    integrator: str = param("implicit", "", "membrane springs (Eq. 7 external force): explicit (paper; dt limited by the springs) or implicit (backward-Euler springs folded into the implicit viscous solve; needs viscosity = implicit)",
+    integrator: str = param("implicit", "", "membrane springs: explicit (the paper; dt limited by the springs) or implicit (backward Euler in the viscous solve; needs viscosity = implicit); docs/method.md#rbc-coupling",
                             choices=("explicit", "implicit"))
-    initial_pressure: str = param("equilibrium", "", "RBC scenes: pressure at t = 0: zero, or equilibrium (solve lap p = rho div(F/m) once, the pressure jump that balances the membrane forces at rest)",
+    initial_pressure: str = param("equilibrium", "", "RBC scenes: pressure at t = 0: zero or equilibrium (the jump that balances the membrane forces at rest); docs/decisions.md#initial-pressure",
                                   choices=("zero", "equilibrium"))
     initial_pressure_iterations: int = param(10, "1", "initial_pressure = equilibrium: defect-correction passes of the pressure solve", ge=1)
-    membrane_correction: str = param("filtered", "", "implicit integrator: pressure-correction velocity of membrane particles: plain (as any fluid particle) or filtered (through (I + theta dt**2/m K)^-1, theta = membrane_filter_scale: the springs' resistance)",
+    membrane_correction: str = param("filtered", "", "implicit integrator: pressure correction of membrane particles: plain (as fluid) or filtered (through (I + theta dt**2/m K)^-1); docs/method.md#rbc-coupling",
                                      choices=("plain", "filtered"))
-    membrane_filter_scale: float = param(1.0e-3, "1", "membrane_correction = filtered: scale theta of the stiffness in the filter, (I + theta dt**2/m K)^-1 (1: the backward-Euler step's own stiffness; smaller passes more of the pressure correction to the membrane's smooth modes while still damping its stretch zig-zag; 1e-3 chosen against the paper's scheme at the paper's resolution, README)",
+    membrane_filter_scale: float = param(1.0e-3, "1", "membrane_correction = filtered: scale theta of the stiffness in the filter (1: the backward-Euler stiffness); docs/decisions.md#membrane-filter-scale",
                                          gt=0.0, le=1.0)
     spring_safety: float = param(0.5, "1", "explicit springs: dt <= spring_safety * l0 * sqrt(m / (k_l + k_b)), m = rho d0**2 (the symplectic-Euler bound of the zig-zag mode)", gt=0.0, le=1.0)
     guard_strain: float = param(0.2, "1", "guard: stop when a membrane segment's strain |l/l0 - 1| exceeds this", gt=0.0)
@@ -211,7 +211,7 @@ class Output:
     output_interval: float = param(0.01, "T0", "interval of the time series written to the run dataset, in units of T0", gt=0.0)
     snapshot_interval: float = param(0.5, "T0", "interval of full particle snapshots, in units of T0 (0: none)", ge=0.0)
     log_interval: float = param(10.0, "s", "wall-clock seconds between progress lines in the log", gt=0.0)
-    align_steps: str = param("auto", "", "shorten the last steps before an output time so that records fall on it: on, off (record at the first step past it), or auto (off in the channel scene, on elsewhere: with RBCs in the open channel the shortened steps bias the recorded state, measured at d0 = 0.5 um, Hct 0.49: flow rate 0.80 instead of 1.02 u0 D and dp 74 instead of 96 Pa; no bias in the plasma channel or the periodic scene)",
+    align_steps: str = param("auto", "", "shorten the last step before an output time to land on it: on, off (record at the first step past it) or auto (off in the channel scene); docs/decisions.md#align-steps",
                              choices=("auto", "on", "off"))
     checkpoint_interval: float = param(0.25, "T0", "interval of run checkpoints (with --checkpoint; --resume continues from the last), in units of T0 (0: none)", ge=0.0)
 
@@ -220,9 +220,9 @@ class Output:
 class Workflow:
     """Choices of the Snakemake workflow (which scenes its rules run)."""
 
-    plasma_scene: str = param("plasma-periodic", "", "scene of the plasma run: plasma-periodic (periodic, fixed flow rate; the validated default) or plasma (the paper's open channel, stable with the Poiseuille inlet profile; it resolves numerics.gradient = auto to corrected, so hctsweep summarize refuses it as (Δp)0 for the periodic RBC runs)",
+    plasma_scene: str = param("plasma-periodic", "", "scene of the plasma run that gives (Δp)0: plasma-periodic or plasma (the open channel); docs/decisions.md#plasma-scene",
                               choices=("plasma", "plasma-periodic"))
-    rbc_scene: str = param("periodic", "", "scene of the RBC runs: periodic (RBCs in a periodic channel of geometry.rbc_pitches pitches, fixed flow rate; the fast path, agreeing with the channel at Hct 0.10 only: README) or channel (the paper's open channel: a new RBC enters every d_RBC/u0, RBCs leaving are turned into plasma; its (Delta p)0 comes from the open-channel plasma run with the channel's numerics)",
+    rbc_scene: str = param("periodic", "", "scene of the RBC runs: periodic (the fast path) or channel (the paper's open channel, config/channel.yaml); docs/decisions.md#rbc-scene",
                            choices=("periodic", "channel"))
 
 

@@ -44,9 +44,9 @@ properties:
         - area
         - clearance
         default: area
-        description: 'RBC scenes: which lattice particles the membranes displace: area (the ones nearest
-          to a membrane, inside and outside separately, until the particle counts match the RBC area and
-          the channel area) or clearance (those closer than rbc_clearance to a membrane segment)'
+        description: 'RBC scenes: which lattice particles the membranes displace: area (the nearest ones,
+          until the counts match the RBC and channel areas) or clearance (those closer than rbc_clearance);
+          docs/method.md#periodic-scene'
       rbc_clearance:
         type: number
         exclusiveMinimum: 0.0
@@ -71,20 +71,17 @@ properties:
         type: number
         minimum: 0.0
         default: 4.5e-06
-        description: 'channel scene: an RBC''s stretch and bending springs fade out linearly over this
-          distance before its foremost membrane particle reaches the removal line 5L/6, so that the spring
-          force does not vanish at once when it is turned into plasma (the area term stays; its strain
-          and bending guards are off while it fades); 0: off (the springs vanish at the line). The channel
-          scene refuses a fade that reaches into the middle part (>= L/6) [m]'
+        description: 'channel scene: distance before the removal line 5L/6 over which a leaving RBC''s
+          stretch and bending springs fade out linearly (0: off; must not reach into the middle part);
+          docs/decisions.md#rbc-removal-fade [m]'
       rbc_arrangement:
         type: string
         enum:
         - single-file
         - random
         default: single-file
-        description: 'periodic RBC scene: single-file (the paper: long axis across the flow, centroids
-          on the centre line) or random (per RBC a random rotation and y/x offset that keep it one spacing
-          from the plates and inside its pitch; geometry.seed)'
+        description: 'periodic RBC scene: single-file (the paper: long axis across the flow, on the centre
+          line) or random (random rotation and offset per RBC, geometry.seed)'
       jitter:
         type: number
         minimum: 0.0
@@ -124,10 +121,8 @@ properties:
         - uniform
         - poiseuille
         default: poiseuille
-        description: 'inlet velocity profile of the open channel: poiseuille (same flux, the developed
-          flow; the default) or uniform (the paper''s; with numerics.inlet_pressure and density_correction
-          on auto it runs in the plasma channel, at d0 = 0.25 um with numerics.cfl = 0.1 (at 0.2 the inlet
-          corner stops it at t/T0 0.37); see README)'
+        description: 'inlet velocity profile of the open channel: poiseuille (developed flow, same flux)
+          or uniform (the paper''s); docs/decisions.md#inlet-profile'
       inlet_velocity:
         type: number
         exclusiveMinimum: 0.0
@@ -168,9 +163,8 @@ properties:
         type: number
         minimum: 0.0
         default: 1.0e-05
-        description: 'flow scenes: area penalty k_a/2 ((s - s_ref)/s_ref)**2 per RBC (Eq. 11 form, s_ref
-          the initial area), added to E of Eq. 3 -- not in the paper''s Eq. 4; 0: off (the paper''s model)
-          [N m]'
+        description: 'flow scenes: area penalty k_a/2 ((s - s_ref)/s_ref)**2 per RBC, s_ref the initial
+          area; not in the paper (0: off); docs/decisions.md#k-area [N m]'
   shape:
     type: object
     description: Relaxation of the swollen circle to the biconcave rest shape (Appendix, Eqs. 9-11).
@@ -259,12 +253,11 @@ properties:
           type: array
           minItems: 1
         default: {}
-        description: 'more sweep axes: a mapping ''section.key'' -> list of values (e.g. membrane.k_b:
-          [2.5e-10, 5.0e-10]); the workflow runs every combination with every Hct, under readable paths
-          (results/runs/<scene>/k_b=2.5e-10/hct0.10.nc), and sweep.nc gains one dimension per key'
+        description: 'more sweep axes: ''section.key'': [values, ...]; every combination runs with every
+          Hct, and sweep.nc gains one dimension per key'
   analysis:
     type: object
-    description: Time window of the averages (Sec. 3) and measurement regions (DESIGN.md Sec. 2).
+    description: Time window of the averages (Sec. 3) and measurement regions (docs/method.md#middle-part).
     additionalProperties: false
     default: {}
     properties:
@@ -284,10 +277,8 @@ properties:
         - transit
         - time
         default: transit
-        description: 'averaging window of the periodic RBC scene: transit (the RBC ages at which an RBC
-          of the paper''s open channel is inside its middle part, from L/(3 u_RBC) to 2L/(3 u_RBC) with
-          u_RBC the mean RBC velocity over that window; the run stops just after it) or time (t/T0 in
-          [t_start, t_end], the long-time state of the periodic channel)'
+        description: 'averaging window of the periodic RBC scene: transit (the RBC ages of the paper''s
+          middle part; the run stops after it) or time (t/T0 in [t_start, t_end]); docs/method.md#averaging-window'
       steady_window:
         type: number
         exclusiveMinimum: 0.0
@@ -336,18 +327,14 @@ properties:
         minimum: 0.0
         maximum: 1.0
         default: 0.01
-        description: weight alpha of the number-density error in the mixed source term of the pressure
-          Poisson equation (numerics.ppe_source = mixed); with numerics.density_correction = position
-          it is used only when mps.relaxation_time = 0 [1]
+        description: weight alpha of the number-density error in the mixed PPE source (velocity form;
+          position form only with mps.relaxation_time = 0) [1]
       relaxation_time:
         type: number
         minimum: 0.0
         default: 1.25e-05
-        description: 'numerics.density_correction = position: relaxation time tau of the number-density
-          error, alpha = min(1, dt / tau) at every step, so that the correction acts on one physical time
-          scale whatever dt is (0: the fixed weight mps.relaxation, tau = dt / alpha); the velocity form
-          always uses mps.relaxation. 12.5 us is the tau of the reference comparison (alpha 0.2 at dt
-          2.5 us); see README, Performance and accuracy [s]'
+        description: 'density_correction = position: relaxation time tau of the number-density error,
+          alpha = min(1, dt/tau) (0: the fixed mps.relaxation); docs/decisions.md#relaxation-time [s]'
   numerics:
     type: object
     description: Solver and time-step choices (named, so the benchmark can sweep them).
@@ -369,8 +356,8 @@ properties:
         - density
         - mixed
         default: mixed
-        description: 'source term of the pressure Poisson equation: density (Koshizuka-Oka, (n* - n0)/n0)
-          or mixed (velocity divergence plus alpha x density error)'
+        description: 'source of the pressure Poisson equation: density ((n* - n0)/n0, Koshizuka-Oka) or
+          mixed (velocity divergence plus alpha x density error)'
       gradient:
         type: string
         enum:
@@ -379,11 +366,8 @@ properties:
         - difference
         - min
         default: auto
-        description: 'pressure gradient of Eq. 5: auto (corrected in the open channel without RBCs, min
-          in every RBC scene and in periodic ones; the default), corrected (difference form renormalised
-          by the inverse moment matrix, exact for linear fields, the min variant within re of RBC membranes;
-          with RBCs it blows up after ~0.1 T0 at Hct 0.10), difference (p_j - p_i) or min (p_j - min p,
-          the usual stability variant; stable with RBCs to t/T0 = 3)'
+        description: 'pressure gradient (Eq. 5): auto (corrected in the open channel without RBCs, min
+          otherwise), corrected (renormalised), difference or min; docs/decisions.md#gradient'
       divergence:
         type: string
         enum:
@@ -392,42 +376,29 @@ properties:
         - plain
         default: auto
         description: 'velocity divergence of the mixed PPE source: auto (corrected in the open channel
-          or with the corrected gradient, plain otherwise; the default), corrected (renormalised like
-          the corrected gradient; removes the flow-rate swings of the open channel: with the min gradient
-          at d0 = 0.5 um the flow-rate std falls from 8 % to 1.2 %) or plain (Eq. 5 form)'
+          or with the corrected gradient, plain otherwise), corrected or plain'
       pressure:
         type: string
         enum:
         - incremental
         - full
         default: incremental
-        description: 'pressure of the projection: incremental (the predictor carries grad p^n, the PPE
-          solves for dp = p^{n+1} - p^n; the default) or full (Koshizuka-Oka: predictor without pressure,
-          the PPE solves for p^{n+1}, the correction applies grad p^{n+1}; dt-converged in eps and dp
-          where incremental is not, and the only form in which the explicit reference runs, but with implicit
-          springs the RBC area is then held by the area term instead of an inner pressure jump: see README,
-          Numerics)'
+        description: 'projection: incremental (the PPE solves for the increment of p) or full (Koshizuka-Oka:
+          for p^{n+1}); docs/decisions.md#pressure'
       pressure_passes:
         type: integer
         minimum: 1
         maximum: 4
         default: 1
-        description: 'projections per step: with 2, after the first correction the PPE is solved again
-          (same matrix) for the divergence left in the corrected velocity, and the particles are corrected
-          once more (a defect correction of the approximate MPS projection, PISO''s second corrector;
-          not within 12 d0 of the open channel''s outlet). Experimental: in the open channel with RBCs
-          it stops the start-up surge and particle loss of one pass (paper resolution, Hct 0.49: 5 % of
-          the particles lost with 1, 1-2 % with 2), but Δp falls by 15 % and the run stops on the displacement
-          guard at the outlet at t/T0 2.0; see README, The open channel''s time-step limit [1]'
+        description: 'projections per step (2: experimental second corrector, not within 12 d0 of the
+          outlet); docs/decisions.md#pressure-passes [1]'
       pass_rtol:
         type: number
         exclusiveMinimum: 0.0
         exclusiveMaximum: 1.0
         default: 0.01
-        description: relative residual tolerance of the extra projection passes' pressure solves (numerics.pressure_passes
-          > 1; at the paper's resolution, Hct 0.49, over the first 500 steps 1e-2 and 1e-6 give the same
-          particle loss to 0.1 % and flow rates within their step-to-step scatter, with 18.9 instead of
-          27.2 PPE iterations a step) [1]
+        description: relative residual tolerance of the extra projection passes' pressure solves (pressure_passes
+          > 1) [1]
       density_correction:
         type: string
         enum:
@@ -435,15 +406,9 @@ properties:
         - position
         - velocity
         default: auto
-        description: 'where the density-error term of the mixed PPE source acts: auto (position in the
-          periodic RBC scene and in the open plasma channel with the uniform inlet, velocity in the other
-          plasma runs and in the open channel with RBCs, where position trips the guards at Hct 0.49;
-          the default), position (a second solve with the same matrix and AMG hierarchy: that part moves
-          the particles, r += -dt^2/rho grad q, and is kept out of p and of the velocities: dt-converged
-          in eps and u_RBC where velocity is not, see README, Numerics; +9 to +37 % per step measured
-          in the periodic RBC scene, +22 % in the plasma channel) or velocity (one solve; that part is
-          in the pressure p, which then carries a non-physical part that grows as 1/dt, and corrects the
-          velocities: the usual MPS form and, in effect, the default until 2026-12-16)'
+        description: 'where the PPE''s density-error term acts: auto (position in the periodic RBC scene
+          and the uniform-inlet plasma channel, velocity elsewhere), position (moves particles only) or
+          velocity; docs/decisions.md#density-correction'
       inlet_pressure:
         type: string
         enum:
@@ -451,22 +416,15 @@ properties:
         - continuation
         - neumann
         default: auto
-        description: 'open channel: how the pressure step treats the inflow buffer: auto (neumann with
-          the uniform inlet profile, continuation with the Poiseuille one; the default), continuation
-          (buffer particles are unknowns of the pressure solve like the walls and carry the linear continuation
-          of the interior pressure; with the uniform inlet the flow rate then runs away within 0.04 T0)
-          or neumann (the buffer is left out of the solve and of the increment''s gradient, a zero-flux
-          condition for the increment at x = 0 as a prescribed inflow velocity needs; a hierarchy rebuild
-          whenever buffer particles enter the channel; see README, The numerical method (fluid))'
+        description: 'open channel: pressure step at the inflow buffer: auto (neumann with the uniform
+          inlet, continuation otherwise), continuation or neumann (zero flux of the increment at x = 0);
+          docs/method.md#open-channel'
       density_max_shift:
         type: number
         minimum: 0.0
         default: 0.1
-        description: 'density_correction = position: largest particle displacement of the density part
-          per step, in units of d0; a larger one scales the whole correction down for that step (0: no
-          limit). Binds in the open channel, first at start-up (coarse, Hct 0.49, alpha 0.49: uncapped,
-          the first step moves particles by 1.6 d0 and the CFL guard stops the run at step 2), never in
-          the periodic runs measured [d0]'
+        description: 'density_correction = position: largest displacement of the density part per step;
+          a larger one scales the part down (0: no limit) [d0]'
       density_rtol:
         type: number
         exclusiveMinimum: 0.0
@@ -479,9 +437,8 @@ properties:
         minimum: 0.0
         maximum: 2.0
         default: 0.1
-        description: 'particle shifting of the interior plasma and inner fluid: dr = -shift * C * d0^2
-          grad n / n0 per step, C = max|u| dt / d0, at most 0.2 d0 (0: off; keeps particles from pairing
-          in shear) [1]'
+        description: 'particle shifting: dr = -shift * C * d0^2 grad n / n0 per step, C = max|u| dt /
+          d0, at most 0.2 d0 (0: off); docs/method.md#particle-shifting [1]'
       ppe_rtol:
         type: number
         exclusiveMinimum: 0.0
@@ -496,9 +453,8 @@ properties:
         - rs-symmetric
         - sa
         default: rs
-        description: 'ppe_solver = amg: hierarchy of pyamg: rs (Ruge-Stueben, forward/backward Gauss-Seidel,
-          coarsest level <= 100 unknowns; the default, 8.5 ms per solve at d0 = 0.25 um), rs-symmetric
-          (pyamg''s defaults: symmetric Gauss-Seidel, coarsest <= 10; 12.8 ms) or sa (smoothed aggregation)'
+        description: 'ppe_solver = amg: pyamg hierarchy: rs (Ruge-Stueben, forward/backward Gauss-Seidel),
+          rs-symmetric (pyamg''s defaults) or sa (smoothed aggregation); docs/decisions.md#amg'
       amg_reuse:
         type: integer
         minimum: 1
@@ -516,9 +472,8 @@ properties:
         exclusiveMinimum: 0.0
         exclusiveMaximum: 1.0
         default: 1.0e-08
-        description: relative residual tolerance of the implicit viscous (and coupled viscous-spring)
-          solve (1e-6 takes 30 % fewer coupled iterations but trips the CFL guard in the coarse open channel
-          at Hct 0.49, README) [1]
+        description: relative residual tolerance of the implicit viscous (coupled viscous-spring) solve;
+          docs/decisions.md#visc-rtol [1]
       cfl:
         type: number
         exclusiveMinimum: 0.0
@@ -542,17 +497,16 @@ properties:
         - explicit
         - implicit
         default: implicit
-        description: 'membrane springs (Eq. 7 external force): explicit (paper; dt limited by the springs)
-          or implicit (backward-Euler springs folded into the implicit viscous solve; needs viscosity
-          = implicit)'
+        description: 'membrane springs: explicit (the paper; dt limited by the springs) or implicit (backward
+          Euler in the viscous solve; needs viscosity = implicit); docs/method.md#rbc-coupling'
       initial_pressure:
         type: string
         enum:
         - zero
         - equilibrium
         default: equilibrium
-        description: 'RBC scenes: pressure at t = 0: zero, or equilibrium (solve lap p = rho div(F/m)
-          once, the pressure jump that balances the membrane forces at rest)'
+        description: 'RBC scenes: pressure at t = 0: zero or equilibrium (the jump that balances the membrane
+          forces at rest); docs/decisions.md#initial-pressure'
       initial_pressure_iterations:
         type: integer
         minimum: 1
@@ -564,18 +518,15 @@ properties:
         - plain
         - filtered
         default: filtered
-        description: 'implicit integrator: pressure-correction velocity of membrane particles: plain (as
-          any fluid particle) or filtered (through (I + theta dt**2/m K)^-1, theta = membrane_filter_scale:
-          the springs'' resistance)'
+        description: 'implicit integrator: pressure correction of membrane particles: plain (as fluid)
+          or filtered (through (I + theta dt**2/m K)^-1); docs/method.md#rbc-coupling'
       membrane_filter_scale:
         type: number
         exclusiveMinimum: 0.0
         maximum: 1.0
         default: 0.001
-        description: 'membrane_correction = filtered: scale theta of the stiffness in the filter, (I +
-          theta dt**2/m K)^-1 (1: the backward-Euler step''s own stiffness; smaller passes more of the
-          pressure correction to the membrane''s smooth modes while still damping its stretch zig-zag;
-          1e-3 chosen against the paper''s scheme at the paper''s resolution, README) [1]'
+        description: 'membrane_correction = filtered: scale theta of the stiffness in the filter (1: the
+          backward-Euler stiffness); docs/decisions.md#membrane-filter-scale [1]'
       spring_safety:
         type: number
         exclusiveMinimum: 0.0
@@ -642,11 +593,8 @@ properties:
         - 'on'
         - 'off'
         default: auto
-        description: 'shorten the last steps before an output time so that records fall on it: on, off
-          (record at the first step past it), or auto (off in the channel scene, on elsewhere: with RBCs
-          in the open channel the shortened steps bias the recorded state, measured at d0 = 0.5 um, Hct
-          0.49: flow rate 0.80 instead of 1.02 u0 D and dp 74 instead of 96 Pa; no bias in the plasma
-          channel or the periodic scene)'
+        description: 'shorten the last step before an output time to land on it: on, off (record at the
+          first step past it) or auto (off in the channel scene); docs/decisions.md#align-steps'
       checkpoint_interval:
         type: number
         minimum: 0.0
@@ -665,17 +613,13 @@ properties:
         - plasma
         - plasma-periodic
         default: plasma-periodic
-        description: 'scene of the plasma run: plasma-periodic (periodic, fixed flow rate; the validated
-          default) or plasma (the paper''s open channel, stable with the Poiseuille inlet profile; it
-          resolves numerics.gradient = auto to corrected, so hctsweep summarize refuses it as (Δp)0 for
-          the periodic RBC runs)'
+        description: 'scene of the plasma run that gives (Δp)0: plasma-periodic or plasma (the open channel);
+          docs/decisions.md#plasma-scene'
       rbc_scene:
         type: string
         enum:
         - periodic
         - channel
         default: periodic
-        description: 'scene of the RBC runs: periodic (RBCs in a periodic channel of geometry.rbc_pitches
-          pitches, fixed flow rate; the fast path, agreeing with the channel at Hct 0.10 only: README)
-          or channel (the paper''s open channel: a new RBC enters every d_RBC/u0, RBCs leaving are turned
-          into plasma; its (Delta p)0 comes from the open-channel plasma run with the channel''s numerics)'
+        description: 'scene of the RBC runs: periodic (the fast path) or channel (the paper''s open channel,
+          config/channel.yaml); docs/decisions.md#rbc-scene'
