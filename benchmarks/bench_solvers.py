@@ -1,4 +1,4 @@
-"""Benchmark: PPE and implicit-viscosity solvers on the paper's 10:1 channel (DESIGN.md Sec. 3, 6).
+"""Benchmark: PPE and implicit-viscosity solvers on the paper's 10:1 channel (docs/performance.md).
 
 Geometry: fluid lattice 360 x 36 at d0 = 0.25 um (L = 90 um, D = 9 um), one wall layer and
 three dummy layers on each plate, fluid positions jittered by +-0.05 d0, the last fluid

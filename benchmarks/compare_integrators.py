@@ -57,8 +57,8 @@ production integrator (``--dt-series``).  (These numbers are with
 ``position``, the default since, over ``--window 0.3`` against the 6.25e-9-s reference:
 Hct 0.245 eps +1.75 %, u_RBC +0.34 %, dp +1.01 %; Hct 0.49 +5.7 %, +0.74 %, +0.89 %; the
 reference moves by 2.3-3.7 % in eps, <= 0.5 % in u_RBC and 0.1-2.3 % in dp from 1.25e-8 s,
-and the production integrator's ``--dt-series`` converges in eps and u_RBC.  See README
-"The numerical method (RBCs)".
+and the production integrator's ``--dt-series`` converges in eps and u_RBC.  See
+docs/validation.md#reference-comparison.
 
 ``--stability`` measures the explicit limits instead (bisection on dt: stable = no guard
 tripped in the first ``--probe`` seconds of the same flow): springs explicit with

@@ -12,7 +12,7 @@ changes between successive dt.  (Measured 2026-12-16, coarse, Hct 0.49: dp fell 
 24 Pa between 2.5 and 0.3125 µs while F_pressure doubled per halving: not converged;
 with ``--set numerics.divergence=corrected`` 80.7 -> 64.5 Pa; adding ``--set
 numerics.pressure=full`` 104.5 / 97.2 / 97.6 / 101.0 Pa and eps_M 0.123 / 0.124 / 0.122 /
-0.118, but F_pressure 1.3e-6 instead of 1.9e-5: see README, Numerics.  These are with
+0.118, but F_pressure 1.3e-6 instead of 1.9e-5: see docs/decisions.md#pressure.  These are with
 ``numerics.density_correction = velocity``; with ``position``, the default since
 2026-12-16: dp 82.9 / 80.0 / 80.3 / 71.5 Pa, eps_M 0.116 / 0.106 / 0.109 / 0.118; all at
 ``--relaxation-time 2.5e-4``, the tau of the fixed alpha = 0.01 at 2.5 µs.)

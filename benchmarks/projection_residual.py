@@ -7,13 +7,13 @@ and the density-relaxation time tau = 12.5 us held: N steps, then over K steps t
 ||D(u* + c)|| / ||D u*|| on the fluid particles, with D the PPE source's divergence and c
 the velocity correction of the pressure increment (membrane filter included), and the rms
 increment. An exact projection gives 0 (one exists on these particles, but solving for it
-is unstable: README, "Why the 5-min target ...", 2026-12-22).  Measured 2026-12-21
+is unstable: docs/decisions.md#exact-projection).  Measured 2026-12-21
 (N = 0.5 ms / DT, K = 20): coarse 0.64 at 2.5 us and 0.87 at 0.625 us; paper resolution
 0.50 and 0.74; rms increment 0.084 / 0.071 Pa (coarse) and 0.057 / 0.042 Pa (paper).
 Plasma particles alone (rbc < 0, kind PLASMA, a variant of this script): 0.46 / 0.72 at
 the paper's resolution.  The correction removes about half of the source's divergence or
 less, and less at smaller steps, which fits the increments that do not shrink with dt and
-the dt-dependence of Delta p (README, "Why the 5-min target ...").  Wraps
+the dt-dependence of Delta p (docs/validation.md#time-step-convergence).  Wraps
 ``Simulation._div`` and ``Simulation._correction`` to see their arguments.
 """
 import os

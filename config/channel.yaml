@@ -5,7 +5,7 @@
 # figures) and logs/channel/; (Δp)0 comes from the open-channel plasma run with the same
 # numerics (the workflow pins numerics.gradient = min for both). The channel has no transit
 # window: the middle part selects the RBC ages, averages over t/T0 in [t_start, t_end].
-# Cost at the paper's resolution: see README "Periodic scene and the paper's channel".
+# Cost at the paper's resolution: docs/performance.md#open-channel.
 workflow:
   rbc_scene: channel
 analysis:

@@ -277,8 +277,8 @@ def test_second_pressure_pass_stops_the_start_up_surge():
     that drains through the Dirichlet outlet: in the first steps of the coarse Hct 0.49
     channel the flow rate through the middle part reaches ~4 u0 D and the channel loses
     ~2 % of its particles in 40 steps (measured: Q max 3.98, -1.98 %); the second pass
-    holds it to 1.50 and -0.80 % (paper resolution: README, "The open channel's time-step
-    limit")."""
+    holds it to 1.50 and -0.80 % (paper resolution:
+    docs/decisions.md#pressure-passes)."""
     seen = {}
     for passes in (1, 2):
         sim, geo = _channel_sim(f"numerics.pressure_passes={passes}")

@@ -1,6 +1,6 @@
 """Open boundaries of the channel: inflow buffer, outflow buffer, and their mass balance.
 
-Common particle-method practice (DESIGN.md §4; cf. the in/outflow buffers of SPHinXsys):
+Common particle-method practice (docs/method.md#open-channel; cf. the in/outflow buffers of SPHinXsys):
 
 - Inflow buffer, x < 0: particles move with the prescribed inlet velocity (u(y), 0); they
   are pressure unknowns (solved for like the walls) but their velocity is not corrected.

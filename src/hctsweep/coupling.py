@@ -258,8 +258,8 @@ class MembraneCoupling:
         paper's constants dt²/m K is ~3e5 for the zig-zag and still ~500 for the ring's
         longest stretch mode, k_l q² with q = 2 pi / perimeter), which the PPE assumed to
         move like fluid: against the paper's scheme at the paper's resolution, eps is
-        +9.7 % / -5.2 % off at Hct 0.49 / 0.245 (theta = 1e-3: +3.3 % / +2.5 %; README,
-        "The numerical method (RBCs)").  theta = 1e-3 is backward Euler over
+        +9.7 % / -5.2 % off at Hct 0.49 / 0.245 (theta = 1e-3: +3.3 % / +2.5 %;
+        docs/decisions.md#membrane-filter-scale).  theta = 1e-3 is backward Euler over
         sqrt(theta) dt = 79 ns: the zig-zag is still damped ~300-fold, the longest stretch
         mode by ~1.5.  ``cu``, ``cv`` per particle (m/s), changed in place on the membrane
         particles; uses the stiffness of the last :meth:`solve_coupled`.

@@ -1,6 +1,6 @@
 """Measurements on a particle state: pressure drop, flow rate, velocity profiles.
 
-Definitions (DESIGN.md §2): the middle part is x in [L/3, 2L/3]; the pressure drop is the
+Definitions (docs/method.md#middle-part): the middle part is x in [L/3, 2L/3]; the pressure drop is the
 mean pressure of fluid particles in a slab of width ``slab_width * d0`` at x = L/3 minus
 the same at x = 2L/3; the flow rate per unit depth is the volume average of u over the
 middle part times D; the profile u(y) is the mean u of the fluid particles in the middle

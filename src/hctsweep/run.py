@@ -19,7 +19,7 @@ Scenes handled here:
     the averages are over ``analysis.window``: ``transit``, the default, the RBC ages at which
     an RBC of the paper's open channel is in its middle part, L/(3 u_RBC) to 2L/(3 u_RBC),
     and the run stops just after it; ``time``, t/T0 in [t_start, t_end], the long-time
-    state; see README "Periodic scene and the paper's channel").  The channel is homogeneous
+    state; see docs/method.md#averaging-window).  The channel is homogeneous
     along x, so every RBC counts as "in the middle part" and Δp is the equivalent drop
     ρ g L/3 over the paper's L/3.  Per output time the dataset holds, per RBC, the membrane
     particle positions (unwrapped along the ring), the pressure and viscous force of the

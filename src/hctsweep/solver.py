@@ -31,7 +31,7 @@ here), readable as a recipe in :meth:`Simulation.step`:
 ``numerics.pressure = full`` (Koshizuka & Oka's own, non-incremental form) leaves the
 pressure out of the predictor (step 3), solves the same PPE for p^{n+1} itself (step 5, the
 previous pressure as the warm start) and corrects with grad p^{n+1} (step 6).  Why it is
-there (coarse, Hct 0.49, periodic, corrected divergence; README, Numerics): the incremental
+there (coarse, Hct 0.49, periodic, corrected divergence; docs/decisions.md#pressure): the incremental
 form's pressure increments do not shrink with dt (rms dp 0.048 Pa per step at 2.5 and at
 0.625 µs), so its pressure noise grows as dt falls (plasma std 3.5 -> 9 Pa) and dp drifts
 (81 -> 65 Pa over dt 2.5 -> 0.31 µs; 82 -> 24 Pa with the plain divergence), while the full
@@ -165,7 +165,7 @@ def resolve_density_correction(name: str, has_rbc: bool, open_channel: bool = Fa
     otherwise — in the other plasma runs and in the open channel with RBCs, where
     ``position`` trips the guards (coarse, Hct 0.49: the area guard at t/T0 = 0.22 with the
     fixed alpha, the CFL guard at 0.68 with tau = 12.5 us, after an RBC left at the outlet;
-    README, "The numerical method (RBCs)").  The uniform inlet needs ``position``: with
+    docs/decisions.md#density-correction).  The uniform inlet needs ``position``: with
     ``velocity`` (and the Neumann inlet) the flow rate runs away from t/T0 ~ 0.2 (coarse
     plasma channel: Q/Q0 1.02 -> 1.53 between t/T0 0.14 and 0.25, then the CFL guard)."""
     if name != "auto":
@@ -890,7 +890,7 @@ class Simulation:
             hint = ""
             if self.bounds is not None and self.bounds.profile == "uniform" and s.x[j] < self.geo.gap:
                 hint = ("; at the uniform inlet's corner: numerics.cfl = 0.1 runs at d0 = 0.25 um "
-                        "(README, The numerical method (fluid))")
+                        "(docs/decisions.md#inlet-profile)")
             raise SimulationError(f"{where}: CFL exceeded, particle {j} moved {speed[i] * dt / self.d0:.2f} d0 "
                                   f"in one step (|u| = {speed[i]:.3g} m/s at x = {s.x[j]:.4g}, y = {s.y[j]:.4g} m)"
                                   + hint)

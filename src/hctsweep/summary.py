@@ -1,6 +1,6 @@
 """From run datasets to the sweep: time means with standard errors, Δp/Δp0, Pries, the table.
 
-Per RBC run (DESIGN.md §2; paper Sec. 3), over t/T0 in [analysis.t_start, analysis.t_end]:
+Per RBC run (docs/method.md; paper Sec. 3), over t/T0 in [analysis.t_start, analysis.t_end]:
 
 - ``eps_M_mean``: the time mean of ε_M(t) (mean deformation index of the RBCs in the middle
   part; Fig. 7);
@@ -83,7 +83,7 @@ def run_summary(ds: xr.Dataset, t_start: float, t_end: float, window: str = "tim
         # the flow rate Q / (u0 D) over the window (metrics.flow_rate, the middle part),
         # mean and standard deviation of the records: the periodic scenes drive the mean
         # particle velocity to u0; in the open channel it is free, and Δp follows its
-        # swings (README, The numerical method (RBCs))
+        # swings (docs/stability.md#flow-rate-surge)
         cfg = json.loads(ds.attrs["config"])
         q0 = cfg["fluid"]["inlet_velocity"] * cfg["geometry"]["gap"]
         q = metrics.window_values(t, ds.flow_rate.values, t_start, t_end) / q0

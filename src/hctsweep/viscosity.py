@@ -31,7 +31,7 @@ Euler is stable while ``dt nu lambda_max <= 2`` with ``lambda_max`` the largest 
 symbol, ``8.824 * 2d/(n0 lambda)`` at k = (pi, 0.73 pi)/d0 (a little above the
 checkerboard's 8.8), i.e. ``nu dt/d0**2 <= 0.514``; measured on the jittered (+-0.05 d0)
 10:1 channel with walls: ``nu dt/d0**2 <= 0.494`` (largest eigenvalue by Lanczos,
-benchmark), matching DESIGN.md's 0.5.
+benchmark), close to the usual 0.5.
 
 Implicit scheme (backward Euler): ``(I - dt nu lap) u^{n+1} = u* (+ viscous_boundary_rhs
 when fixed neighbours move)`` for both components,

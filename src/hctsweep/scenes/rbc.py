@@ -1,6 +1,6 @@
 """RBC scenes: a periodic channel holding one RBC per pitch on the centre line (pure builder).
 
-Geometry (paper Sec. 2.2, Fig. 3; DESIGN.md §2): the pitch is d_RBC = s0 / (D Hct), with
+Geometry (paper Sec. 2.2, Fig. 3; docs/method.md#hematocrit): the pitch is d_RBC = s0 / (D Hct), with
 s0 the relaxed RBC area, and the periodic channel is ``n_pitch * d_RBC`` long.  RBC k has
 its area centroid at ((k + 1/2) d_RBC, D/2) and its long axis across the flow (along y,
 as in the rest-shape file).  Particles:

@@ -25,8 +25,8 @@ During the run (:class:`RBCFlow`, called by the solver after each step):
   line, the RBC's stretch and bending springs fade out linearly in the position of its
   foremost particle (:meth:`RBCFlow.stiffness_scale`), so that the spring force does not
   vanish in one step: the pressure gradient it balanced stays in the incremental
-  predictor and kicks the fluid at the line (measured: README, "The open channel's time-step
-  limit").
+  predictor and kicks the fluid at the line (measured:
+  docs/decisions.md#rbc-removal-fade).
 
 RBCs keep a persistent id (``RBCFlow.ids``, one per ring, in ring order) for the run
 dataset; a ring's area reference (area guard, area term) is its area at insertion.
