@@ -13,44 +13,14 @@ BENCH_VARIANTS = list(BENCH["variants"])
 BDIR = f"{RESULTS}/benchmark"
 
 
-def variant_config(name):
-    """The workflow config with a benchmark variant's overrides (validated)."""
-    if name not in BENCH["variants"]:
-        raise WorkflowError(f"{BENCH_FILE}: no variant {name!r}")
-    return combo_config(BENCH["variants"][name] or {})
 
-
-for _v in BENCH_VARIANTS:  # fail at parse time
+for _v in BENCH_VARIANTS:  # fail at parse time (variant_config and the other helpers: common.smk)
     variant_config(_v)
 if BENCH["reference"] not in BENCH["variants"]:
     raise WorkflowError(f"{BENCH_FILE}: reference {BENCH['reference']!r} is not a variant")
 
-
-def variant_scene(name):
-    """RBC scene of a variant: workflow.rbc_scene (periodic unless the variant sets channel)."""
-    return variant_config(name)["workflow"]["rbc_scene"]
-
-
-def variant_json(name, sections):
-    cfg = pin_channel_gradient(variant_config(name))  # a channel variant as the channel sweep
-    return json.dumps({s: cfg[s] for s in sections}, sort_keys=True)
-
-
-def variant_plasma_scene(name):
-    """(Δp)0 of a variant: the periodic plasma channel, or the open one for a channel variant."""
-    return "plasma" if variant_scene(name) == "channel" else "plasma-periodic"
-
-
-def _plasma_key(name):
-    return short_hash(variant_plasma_scene(name) + variant_json(name, PLASMA_SECTIONS))
-
-
 # one plasma run per distinct plasma scene and config (most variants only change the RBC runs)
 BENCH_PLASMA = {_plasma_key(v): (variant_plasma_scene(v), variant_json(v, PLASMA_SECTIONS)) for v in BENCH_VARIANTS}
-
-
-def bench_plasma_path(variant):
-    return f"{BDIR}/plasma/{_plasma_key(variant)}.nc"
 
 
 rule bench_rbc:
@@ -74,6 +44,8 @@ rule bench_rbc:
     resources:
         mem_mb=3000,
         runtime=60,
+    conda:
+        "../envs/hctsweep.yaml"
     shell:
         "OPENBLAS_NUM_THREADS=1 hctsweep run {params.scene} --hct {params.hct} --config-json {params.cfg:q} "
         "--threads {threads} --out {output.nc} > {log} 2>&1"
@@ -98,6 +70,8 @@ rule bench_plasma:
     resources:
         mem_mb=3000,
         runtime=30,
+    conda:
+        "../envs/hctsweep.yaml"
     shell:
         "OPENBLAS_NUM_THREADS=1 hctsweep run {params.scene} --config-json {params.cfg:q} --threads {threads} "
         "--out {output.nc} > {log} 2>&1"
@@ -122,6 +96,8 @@ rule bench_summarize:
     resources:
         mem_mb=1000,
         runtime=5,
+    conda:
+        "../envs/hctsweep.yaml"
     shell:
         "hctsweep summarize {input.runs} --plasma {input.plasma} --config-json {params.cfg:q} --out {output.nc} "
         "> {log} 2>&1"
@@ -140,6 +116,7 @@ rule benchmark_table:
         variants=" ".join(BENCH_VARIANTS),
         hct=" ".join(str(h) for h in BENCH_HCTS.values()),
         reference=BENCH["reference"],
+        dir=lambda w, output: os.path.dirname(output.nc),
         version=VERSION,
     log:
         f"{LOGS}/benchmark/table.log",
@@ -147,8 +124,10 @@ rule benchmark_table:
     resources:
         mem_mb=1000,
         runtime=5,
+    conda:
+        "../envs/hctsweep.yaml"
     shell:
-        "hctsweep benchmark-table --dir {BDIR} --variants {params.variants} --hct {params.hct} "
+        "hctsweep benchmark-table --dir {params.dir} --variants {params.variants} --hct {params.hct} "
         "--reference {params.reference} > {log} 2>&1"
 
 
@@ -176,6 +155,8 @@ rule bench_integrators:
     resources:
         mem_mb=2000,
         runtime=60,
+    conda:
+        "../envs/hctsweep.yaml"
     shell:
         "OPENBLAS_NUM_THREADS=1 NUMBA_NUM_THREADS={threads} python {input.script} --hct {wildcards.hct} "
         "--window 0.3 --reference-set numerics.pressure=full > {output.txt}.tmp 2> {log} && mv {output.txt}.tmp {output.txt}"
@@ -207,6 +188,8 @@ rule stress:
     resources:
         mem_mb=3000,
         runtime=120,
+    conda:
+        "../envs/hctsweep.yaml"
     shell:
         "OPENBLAS_NUM_THREADS=1 hctsweep stress --spec {input.spec} --config-json {params.cfg:q} --threads {threads} "
         "--out {output.nc} --csv {output.csv} --figure {output.figure} > {log} 2>&1"

@@ -1,5 +1,6 @@
 # Helpers shared by the rules: config validation and how a rule hands config to the CLI.
 import json
+import os
 
 from snakemake.utils import validate
 
@@ -63,9 +64,9 @@ COMBOS = [dict(zip(GRID, values)) for values in itertools.product(*GRID.values()
 
 
 def combo_sub(combo, sections):
-    """Path prefix of a combo for a rule reading ``sections``: 'k_b=5e-10/' or ''."""
+    """Path prefix of a combo, for the rules that read ``sections`` ('k_b=5e-10/' or '')."""
     parts = [f"{_label(k)}={_fmt(v)}" for k, v in combo.items() if k.split(".")[0] in sections]
-    return ",".join(parts) + "/" if parts else ""
+    return f"{','.join(parts)}/" if parts else ""
 
 
 def combo_of(sub, sections):
@@ -111,3 +112,62 @@ def short_hash(text):
 def config_hash(*sections, combo=None):
     """Short hash of the named config sections (names files that depend on them)."""
     return short_hash(config_json(*sections, combo=combo))
+
+
+# ---------------------------------------------------------------- helpers of the rule files
+# (kept here so that the rule files hold rules only; they read constants that the rule
+# files define, e.g. SHAPE_SECTIONS, when called)
+
+
+def shape_path(combo):
+    return f"{RESULTS}/shape/{combo_sub(combo, SHAPE_SECTIONS)}rbc_shape.nc"
+
+
+def plasma_path(combo):
+    return f"{RESULTS}/runs/{combo_sub(combo, PLASMA_SECTIONS)}plasma.nc"
+
+
+def hct_tag(h):
+    """Readable run name of a hematocrit: 0.1 -> 'hct0.10'."""
+    return f"hct{float(h):.2f}"
+
+
+def runs_of(sub):
+    return [f"{RESULTS}/runs/{RBC_SCENE}/{sub}{tag}.nc" for tag in HCTS]
+
+
+def summary_dir(combo):
+    return f"{RESULTS}/summary/{combo_sub(combo, RBC_SECTIONS)}"
+
+
+# the benchmark target (benchmark.smk; config/benchmark.yaml in BENCH)
+
+
+def variant_config(name):
+    """The workflow config with a benchmark variant's overrides (validated)."""
+    if name not in BENCH["variants"]:
+        raise WorkflowError(f"{BENCH_FILE}: no variant {name!r}")
+    return combo_config(BENCH["variants"][name] or {})
+
+
+def variant_scene(name):
+    """RBC scene of a variant: workflow.rbc_scene (periodic unless the variant sets channel)."""
+    return variant_config(name)["workflow"]["rbc_scene"]
+
+
+def variant_json(name, sections):
+    cfg = pin_channel_gradient(variant_config(name))  # a channel variant as the channel sweep
+    return json.dumps({s: cfg[s] for s in sections}, sort_keys=True)
+
+
+def variant_plasma_scene(name):
+    """(Δp)0 of a variant: the periodic plasma channel, or the open one for a channel variant."""
+    return "plasma" if variant_scene(name) == "channel" else "plasma-periodic"
+
+
+def _plasma_key(name):
+    return short_hash(variant_plasma_scene(name) + variant_json(name, PLASMA_SECTIONS))
+
+
+def bench_plasma_path(variant):
+    return f"{BDIR}/plasma/{_plasma_key(variant)}.nc"

@@ -14,15 +14,13 @@ rule warmup:
     resources:
         mem_mb=1000,
         runtime=10,
+    conda:
+        "../envs/hctsweep.yaml"
     shell:
         "hctsweep warmup --stamp {output} > {log} 2>&1"
 
 
 PLASMA_SECTIONS = ("geometry", "fluid", "mps", "numerics", "analysis", "output")
-
-
-def plasma_path(combo):
-    return f"{RESULTS}/runs/{combo_sub(combo, PLASMA_SECTIONS)}plasma.nc"
 
 
 rule plasma:
@@ -44,6 +42,8 @@ rule plasma:
     resources:
         mem_mb=2000,
         runtime=30,
+    conda:
+        "../envs/hctsweep.yaml"
     shell:
         "OPENBLAS_NUM_THREADS=1 hctsweep run {params.scene} --config-json {params.cfg:q} --threads {threads} "
         "--out {output.nc} > {log} 2>&1"
@@ -56,6 +56,8 @@ rule plot_plasma:
         f"{RESULTS}/figures/{{sub}}plasma_verification.png",
     wildcard_constraints:
         sub=SUB,
+    params:
+        version=VERSION,
     log:
         f"{LOGS}/{{sub}}plot_plasma.log",
     benchmark:
@@ -64,5 +66,7 @@ rule plot_plasma:
     resources:
         mem_mb=1000,
         runtime=5,
+    conda:
+        "../envs/hctsweep.yaml"
     shell:
         "hctsweep plot plasma {input.nc} --out {output} > {log} 2>&1"

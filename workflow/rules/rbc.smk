@@ -5,11 +5,6 @@
 # grid, results/summary/sweep.nc combines all combinations (one dimension per grid key).
 
 
-def hct_tag(h):
-    """Readable run name of a hematocrit: 0.1 -> 'hct0.10'."""
-    return f"hct{float(h):.2f}"
-
-
 RBC_SECTIONS = ("geometry", "fluid", "membrane", "shape", "mps", "numerics", "analysis", "output")
 RUN_SECTIONS = ("geometry", "fluid", "membrane", "mps", "numerics", "analysis", "output")  # what `run` reads
 HCTS = {hct_tag(h): float(h) for h in config["sweep"]["hct"]}
@@ -25,14 +20,6 @@ FIGURES = {
     "force-vectors": "fig08_force_vectors.png",
 }
 FIGURE_OF = {v[:-4]: k for k, v in FIGURES.items()}  # file stem -> `hctsweep plot` name
-
-
-def runs_of(sub):
-    return [f"{RESULTS}/runs/{RBC_SCENE}/{sub}{tag}.nc" for tag in HCTS]
-
-
-def summary_dir(combo):
-    return f"{RESULTS}/summary/{combo_sub(combo, RBC_SECTIONS)}"
 
 
 SUMMARIES = [summary_dir(c) + "sweep.nc" for c in COMBOS]
@@ -68,6 +55,8 @@ rule rbc:
     resources:
         mem_mb=2000,
         runtime=60,
+    conda:
+        "../envs/hctsweep.yaml"
     shell:
         "OPENBLAS_NUM_THREADS=1 hctsweep run {wildcards.scene} --hct {params.hct} --shape {input.shape} "
         "--config-json {params.cfg:q} --threads {threads} --checkpoint {params.ckpt} --resume "
@@ -97,6 +86,8 @@ rule summarize:
     resources:
         mem_mb=1000,
         runtime=5,
+    conda:
+        "../envs/hctsweep.yaml"
     shell:
         "hctsweep summarize {input.runs} --plasma {input.plasma} --config-json {params.cfg:q} --out {output.nc} "
         "--csv {output.csv} --table {params.stem} > {log} 2>&1"
@@ -121,6 +112,8 @@ if GRID:  # without a grid, summarize writes results/summary/sweep.nc itself
         resources:
             mem_mb=1000,
             runtime=5,
+        conda:
+            "../envs/hctsweep.yaml"
         shell:
             "hctsweep combine {input} --grid {params.grid:q} --out {output.nc} --csv {output.csv} > {log} 2>&1"
 
@@ -147,5 +140,7 @@ rule figure:
     resources:
         mem_mb=1000,
         runtime=5,
+    conda:
+        "../envs/hctsweep.yaml"
     shell:
         "hctsweep plot {params.what} {params.inputs} --out {output} > {log} 2>&1"

@@ -4,10 +4,6 @@
 SHAPE_SECTIONS = ("membrane", "shape")
 
 
-def shape_path(combo):
-    return f"{RESULTS}/shape/{combo_sub(combo, SHAPE_SECTIONS)}rbc_shape.nc"
-
-
 rule shape:
     output:
         nc=f"{RESULTS}/shape/{{sub}}rbc_shape.nc",
@@ -25,6 +21,8 @@ rule shape:
     resources:
         mem_mb=500,
         runtime=10,
+    conda:
+        "../envs/hctsweep.yaml"
     shell:
         "hctsweep shape --config-json {params.cfg:q} --threads {threads} "
         "--out {output.nc} --figure {output.figure} > {log} 2>&1"
