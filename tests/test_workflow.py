@@ -69,6 +69,28 @@ def test_every_rule_has_a_log(root):
                 assert "threads:" in body and "resources:" in body, f"{smk.name}: rule {m.group(2)}"
 
 
+def test_rules_call_only_the_cli_in_their_conda_environment(root):
+    import re
+
+    assert (root / "workflow" / "envs" / "hctsweep.yaml").is_file()
+    for smk in (root / "workflow" / "rules").glob("*.smk"):
+        text = smk.read_text()
+        for m in re.finditer(r"^( *)rule (\w+):\n(.*?)(?=^\1rule |^\S|\Z)", text, re.S | re.M):
+            body = m.group(3)
+            if "shell:" in body:
+                shell = body.split("shell:", 1)[1]
+                assert "hctsweep " in shell and "python" not in shell, f"{smk.name}: rule {m.group(2)}"
+                assert '"../envs/hctsweep.yaml"' in body, f"{smk.name}: rule {m.group(2)} has no conda:"
+                if "--threads" in shell:  # Snakemake's threads, explicitly
+                    assert "--threads {threads}" in shell, f"{smk.name}: rule {m.group(2)}"
+
+
+def test_lint_finds_nothing(root):
+    proc = snakemake("--lint", cwd=root)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 0 and "Lints for" not in out, out[-3000:]
+
+
 def test_cli_scene_names_match_the_registry():
     from hctsweep.cli import SCENE_NAMES
     from hctsweep.run import SCENES
@@ -113,6 +135,8 @@ def test_benchmark_and_stress_targets_dry_run(root):
             assert f"results/benchmark/runs/{v}/hct{h:.2f}.nc" in out
     assert "results/benchmark/benchmark.nc" in out
     assert "results/benchmark/integrators/hct0.245.txt" in out and "results/benchmark/integrators/hct0.49.txt" in out
+    assert "hctsweep compare-integrators --hct 0.49 --window 0.3 --reference-set numerics.pressure=full " \
+        "--threads 1" in out
     # a variant that sets workflow.rbc_scene = channel runs the open channel, and its (Δp)0
     # comes from the open plasma channel, both with the gradient pinned to min
     runs = [ln for ln in out.splitlines() if "hctsweep run " in ln]

@@ -280,6 +280,61 @@ def cmd_warmup(args) -> int:
     return 0
 
 
+def cmd_compare_integrators(args) -> int:
+    """Explicit (paper) vs implicit (production) integrators: hctsweep.integrator_comparison."""
+    import os
+
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy loads (as the former script)
+    _set_threads(args)
+    from .integrator_comparison import compare_integrators
+
+    compare_integrators(args)
+    return 0
+
+
+def _add_compare_integrators(sub) -> None:
+    s = sub.add_parser("compare-integrators", help="explicit (paper) vs implicit (production) membrane integrators",
+                       description="One RBC per pitch in a short periodic channel, from rest, run with the paper's "
+                                   "explicit scheme (the reference) and the production integrator over the same "
+                                   "window; prints eps, u_RBC, dp and the area drift at its end and over its last "
+                                   "tenth, their relative differences, dt, steps and wall times (stdout). "
+                                   "--stability, --solver-stats or --dt-series print another table instead.")
+    _add_threads(s)
+    s.add_argument("--resolution", choices=("coarse", "paper"), default="coarse",
+                   help="coarse: d0 = l0 = 0.5 um, 38 nodes, continuum-equivalent k_l, k_b (default); "
+                        "paper: d0 = 0.25 um, 76 nodes")
+    s.add_argument("--window", type=float, default=0.05, help="window in T0 (default 0.05)")
+    s.add_argument("--dt", type=float, default=2.5e-6, help="time step of the implicit integrator (s)")
+    s.add_argument("--hct", type=float, nargs="+", default=[0.245, 0.49], help="hematocrit values")
+    s.add_argument("--reference-dt", type=float, default=None,
+                   help="time step of the explicit reference (default: its own limit, spring_safety x bound)")
+    s.add_argument("--relaxation-time", type=float, default=12.5e-6,
+                   help="tau = dt/alpha of the PPE's density term, the same for both runs (s)")
+    s.add_argument("--drive", choices=("flow_rate", "body_force"), default="flow_rate",
+                   help="flow_rate: g set every step to hold u0 (noisy at the reference's small dt); "
+                        "body_force: g fixed at the plasma's Poiseuille value, compare the flux instead of dp")
+    s.add_argument("--stability", action="store_true",
+                   help="bisect the explicit dt limits instead (springs explicit; the paper's fully explicit scheme)")
+    s.add_argument("--probe", type=float, default=2e-5, help="--stability: probe time (s)")
+    s.add_argument("--bisect", type=int, default=4, help="--stability: bisection steps")
+    s.add_argument("--solver-stats", action="store_true",
+                   help="time the coupled viscous-spring solve at the paper's resolution instead")
+    s.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                   help="config override for both integrators, e.g. numerics.pressure=full (repeatable)")
+    s.add_argument("--dt-series", type=float, nargs="+", default=None, metavar="DT",
+                   help="run only the production integrator at each of these dt (its dt-convergence)")
+    s.add_argument("--pressure-stats", action="store_true",
+                   help="with --dt-series: also the per-step pressure increments, the plasma pressure's spread and "
+                        "the divergence left in the corrected velocity, over the last tenth of the window")
+    s.add_argument("--reference-set", action="append", default=[], metavar="KEY=VALUE",
+                   help="config override for the explicit reference only, e.g. numerics.pressure=full "
+                        "(Koshizuka-Oka's non-incremental form, the paper's scheme; repeatable)")
+    s.add_argument("--shape", default="results/shape/rbc_shape.nc", metavar="NC",
+                   help="--resolution paper: rest shape to start from if the file exists (default: the workflow's "
+                        "results/shape/rbc_shape.nc), else relaxed on the fly")
+    s.set_defaults(func=cmd_compare_integrators)
+
+
 # ------------------------------------------------------------------------------ parser
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
@@ -397,6 +452,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Compile every numba kernel once (cache=True) so parallel jobs start fast.")
     s.add_argument("--stamp", metavar="FILE", help="write a stamp file when done")
     s.set_defaults(func=cmd_warmup)
+    _add_compare_integrators(sub)
     return p
 
 

@@ -133,19 +133,21 @@ rule benchmark_table:
 
 # The integrator axis: the paper's explicit scheme (the reference, dt ~1e-8 s) against the
 # production integrator on a shared window, coarse d0 = 0.5 um (where the reference is
-# affordable: 6-11 min per Hct on one core); benchmarks/compare_integrators.py's table.
+# affordable: 6-11 min per Hct on one core); `hctsweep compare-integrators`'s table.
 BENCH_INTEGRATOR_HCTS = [0.245, 0.49]
 
 
 rule bench_integrators:
     input:
         warm=rules.warmup.output,
-        script="benchmarks/compare_integrators.py",
     output:
         txt=f"{BDIR}/integrators/hct{{hct}}.txt",
     wildcard_constraints:
         hct=r"[0-9]\.[0-9]+",
     params:
+        hct=lambda w: w.hct,
+        window=0.3,
+        reference_set="numerics.pressure=full",
         version=VERSION,
     log:
         f"{LOGS}/benchmark/integrators_hct{{hct}}.log",
@@ -158,8 +160,9 @@ rule bench_integrators:
     conda:
         "../envs/hctsweep.yaml"
     shell:
-        "OPENBLAS_NUM_THREADS=1 NUMBA_NUM_THREADS={threads} python {input.script} --hct {wildcards.hct} "
-        "--window 0.3 --reference-set numerics.pressure=full > {output.txt}.tmp 2> {log} && mv {output.txt}.tmp {output.txt}"
+        "OPENBLAS_NUM_THREADS=1 hctsweep compare-integrators --hct {params.hct} --window {params.window} "
+        "--reference-set {params.reference_set} --threads {threads} > {output.txt}.tmp 2> {log} "
+        "&& mv {output.txt}.tmp {output.txt}"
 
 
 rule benchmark:
