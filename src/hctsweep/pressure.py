@@ -305,6 +305,13 @@ class _Backend:
     def reset(self):
         pass
 
+    def export_state(self) -> dict:
+        """Arrays from which :meth:`import_state` restores what the next solves depend on."""
+        return {}
+
+    def import_state(self, d: dict) -> None:
+        pass
+
 
 class _JacobiCG(_Backend):
     def solve(self, A, b, x0, rtol):
@@ -396,20 +403,42 @@ class _AMGCG(_Backend):
         self.hier = None
         self.uses = 0
         self.shape = None
+        self.source = None  # the matrix the hierarchy was built from
+
+    def _setup(self, A):
+        self.ml = self._build(A)
+        if self.amg_kind in _NUMBA_CYCLE:
+            self.hier = _Hierarchy(self.ml, *_NUMBA_CYCLE[self.amg_kind])
+        else:
+            self.M = self.ml.aspreconditioner(cycle="V")
+        self.uses = 0
+        self.shape = A.shape
+        self.source = A
+
+    def export_state(self) -> dict:
+        """The hierarchy's age and the matrix it was built from (CSR arrays; no hierarchy: none)."""
+        if self.ml is None:
+            return {"uses": np.array(0, np.int64)}
+        A = sp.csr_matrix(self.source)
+        return {"uses": np.array(self.uses, np.int64), "indptr": A.indptr, "indices": A.indices, "data": A.data,
+                "shape": np.array(A.shape, np.int64)}
+
+    def import_state(self, d: dict) -> None:
+        """Rebuild the hierarchy from the stored matrix (the setup is deterministic: the same
+        hierarchy as the one exported) and give it the stored age."""
+        self.reset()
+        if "data" in d:
+            shape = tuple(int(n) for n in d["shape"])
+            self._setup(sp.csr_matrix((d["data"], d["indices"], d["indptr"]), shape=shape))
+            self.uses = int(d["uses"])
 
     def solve(self, A, b, x0, rtol):
         rebuilt = False
         setup_s = 0.0
         if self.ml is None or self.uses >= self.amg_reuse or A.shape != self.shape:
             t = time.perf_counter()
-            self.ml = self._build(A)
-            if self.amg_kind in _NUMBA_CYCLE:
-                self.hier = _Hierarchy(self.ml, *_NUMBA_CYCLE[self.amg_kind])
-            else:
-                self.M = self.ml.aspreconditioner(cycle="V")
+            self._setup(A)
             setup_s = time.perf_counter() - t
-            self.uses = 0
-            self.shape = A.shape
             rebuilt = True
         self.uses += 1
         maxiter = self.maxiter if self.maxiter is not None else 1000
@@ -482,6 +511,15 @@ class PressureSolver:
     def reset(self) -> None:
         """Forget any stored hierarchy (the next call rebuilds)."""
         self._backend.reset()
+
+    def export_state(self) -> dict:
+        """Arrays (name -> ndarray) of the state the next solves depend on (amg: the
+        hierarchy's age and the matrix it was built from), for checkpoints."""
+        return dict(self._backend.export_state())
+
+    def import_state(self, d: dict) -> None:
+        """Restore what :meth:`export_state` gave (amg: rebuilds the same hierarchy)."""
+        self._backend.import_state(d)
 
     def solve(self, A, b, x0=None, rtol=None):
         """Solve ``A x = b`` from ``x0``; ``rtol`` overrides the solver's tolerance for this call."""

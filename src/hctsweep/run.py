@@ -264,7 +264,8 @@ def run_scene(cfg: Config, scene: str, *, t_end: float | None = None, hct: float
     sim, scene_info = spec.build(cfg, hct, shape_path)
     wall_before = 0.0
     if resume and Path(checkpoint).exists():
-        res, next_out, next_snap, next_ckpt, wall_before = read_checkpoint(checkpoint, sim, cfg, scene, hct)
+        res, next_out, next_snap, next_ckpt, wall_before = read_checkpoint(checkpoint, sim, cfg, scene, hct,
+                                                                               scene_info)
         log.info("%s: resumed from %s at step %d, t/T0 = %.4f", scene, checkpoint, sim.state.step,
                  sim.state.t / T0)
     else:
@@ -321,9 +322,7 @@ def run_scene(cfg: Config, scene: str, *, t_end: float | None = None, hct: float
                 break
             if s.t >= next_ckpt * (1 - 1e-9) and s.t < t_stop * (1 - 1e-12):
                 next_ckpt += ckpt_dt
-                # the next step rebuilds the pressure hierarchy, with or without an interruption
-                # here, so that a resumed run repeats the uninterrupted one exactly
-                sim._force_rebuild = True
+                # (reads the run only: with or without checkpoints the run is the same)
                 write_checkpoint(checkpoint, sim, res, cfg, scene, hct, next_out, next_snap, next_ckpt,
                                  wall_before + time.perf_counter() - t_wall0)
                 log.info("%s: checkpoint at t/T0 = %.4f -> %s", scene, s.t / T0, checkpoint)
@@ -363,61 +362,102 @@ def _past_transit(res: RunResult, cfg: Config, out_dt: float) -> bool:
     return t >= _transit(res, cfg)[1] + 2 * out_dt
 
 
-CHECKPOINT_FORMAT = 1
+#: version of the checkpoint layout (write_checkpoint); a checkpoint of another is refused
+CHECKPOINT_FORMAT = 2
+
+#: RunResult time series stored as one array each (name -> dtype)
+_SERIES = {"t": np.float64, "dp": np.float64, "flow": np.float64, "g": np.float64, "dt": np.float64,
+           "n_fluid": np.int64, "ppe_it": np.int64}
+_SNAP_ARRAYS = ("x", "y", "u", "v", "p", "kind", "zone")
+
+
+def _pack_records(prefix: str, recs: list, arr: dict) -> None:
+    """A list of arrays (shapes may differ) as ``prefix.data`` (all raveled, concatenated) and
+    ``prefix.shapes`` (one row per record); :func:`_unpack_records` inverts it exactly."""
+    ndim = max((np.ndim(r) for r in recs), default=0)
+    arr[f"{prefix}.shapes"] = np.array([np.shape(r) for r in recs], np.int64).reshape(len(recs), ndim)
+    arr[f"{prefix}.data"] = np.concatenate([np.ravel(r) for r in recs]) if recs else np.zeros(0)
+
+
+def _unpack_records(prefix: str, arr) -> list:
+    data, shapes = arr[f"{prefix}.data"], arr[f"{prefix}.shapes"]
+    ends = np.cumsum([int(np.prod(sh)) for sh in shapes]).astype(np.int64)
+    return [data[a:b].reshape(tuple(sh)) for a, b, sh in zip(np.concatenate([[0], ends[:-1]]), ends, shapes)]
 
 
 def write_checkpoint(path, sim: Simulation, res: RunResult, cfg: Config, scene: str, hct, next_out, next_snap,
                      next_ckpt, wall: float) -> None:
-    """Everything the loop needs to continue, pickled atomically (temp file + rename).
+    """Everything the loop needs to continue, as explicit arrays in an ``.npz`` file (no
+    pickles), written atomically (temp file + rename).
 
-    The solver's pressure hierarchy is not stored: the loop forces a rebuild at the step
-    after each checkpoint in every run, so a resumed run repeats the uninterrupted one.
+    ``meta`` (a JSON string) holds the format version :data:`CHECKPOINT_FORMAT`, the
+    hctsweep version, scene, Hct, the resolved config, the loop's next output, snapshot and
+    checkpoint times and the run's scalars; the arrays are the simulation's state
+    (:meth:`Simulation.export_state`: particles, solver state such as the pressure
+    hierarchy's age and source matrix) and the records so far.  It only reads the run:
+    a run writing checkpoints is the run without them, step for step.
     """
-    import pickle
-
     from .io import atomic_path
 
-    payload = dict(
-        format=CHECKPOINT_FORMAT, version=__version__, config=cfg.to_json(), scene=scene,
-        hct=hct, state=sim.state, g=sim.g, counters=dict(sim.counters), timers=dict(sim.timers),
-        since_rebuild=sim._since_rebuild, bounds=sim.bounds, rbc_flow=sim.rbc_flow,
-        area0=None if sim.membrane is None else sim.membrane.area0,
-        result={k: v for k, v in res.__dict__.items() if k not in ("sim",)},
-        loop=dict(next_out=next_out, next_snap=next_snap, next_ckpt=next_ckpt, wall=wall),
-    )
+    sim_scal, arr = sim.export_state()
+    arr = {f"sim.{k}": v for k, v in arr.items()}
+    for k, dtype in _SERIES.items():
+        arr[f"res.{k}"] = np.asarray(getattr(res, k), dtype=dtype)
+    _pack_records("res.profile", res.profile, arr)
+    arr["res.snap_t"] = np.array([sn["t"] for sn in res.snapshots], np.float64)
+    for k in _SNAP_ARRAYS:
+        _pack_records(f"res.snap_{k}", [sn[k] for sn in res.snapshots], arr)
+    for k, recs in res.rbc.items():
+        _pack_records(f"res.rbc.{k}", recs, arr)
+    meta = dict(format=CHECKPOINT_FORMAT, version=__version__, scene=scene, hct=hct, config=cfg.to_json(),
+                loop=dict(next_out=next_out, next_snap=next_snap, next_ckpt=next_ckpt, wall=wall),
+                result=dict(steady_time=res.steady_time, diag_time=res.diag_time, snap_time=res.snap_time,
+                            rbc=list(res.rbc)),
+                sim=sim_scal)
+    arr["meta"] = np.array(json.dumps(meta))
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as fh:
-            pickle.dump(payload, fh, protocol=pickle.HIGHEST_PROTOCOL)
+            np.savez(fh, **arr)
 
 
-def read_checkpoint(path, sim: Simulation, cfg: Config, scene: str, hct):
-    """Restore ``sim`` from a checkpoint; returns (result, next_out, next_snap, next_ckpt, wall)."""
-    import pickle
+def read_checkpoint(path, sim: Simulation, cfg: Config, scene: str, hct, info=None):
+    """Restore ``sim`` from a checkpoint; returns (result, next_out, next_snap, next_ckpt, wall).
 
+    Refuses (:class:`UserError`) a file that is not a readable checkpoint, one of another
+    format version or hctsweep version, and one written for another scene, Hct or config.
+    """
     try:
-        with open(path, "rb") as fh:
-            p = pickle.load(fh)
+        with np.load(path, allow_pickle=False) as z:
+            arr = {k: z[k] for k in z.files}
+        meta = json.loads(str(arr.pop("meta")))
     except Exception as exc:  # noqa: BLE001 - any unreadable file is the user's to remove
         raise UserError(f"checkpoint {path}: unreadable ({type(exc).__name__}: {exc}); delete it to start over") \
             from None
-    if not isinstance(p, dict) or p.get("format") != CHECKPOINT_FORMAT:
-        raise UserError(f"checkpoint {path}: not a hctsweep checkpoint of format {CHECKPOINT_FORMAT}")
+    fmt = meta.get("format") if isinstance(meta, dict) else None
+    if fmt != CHECKPOINT_FORMAT:
+        raise UserError(f"checkpoint {path}: format version {fmt}, this hctsweep reads version {CHECKPOINT_FORMAT}; "
+                        "delete it to start over")
+    if meta.get("version") != __version__:
+        raise UserError(f"checkpoint {path}: written by hctsweep {meta.get('version')}, this is {__version__}; "
+                        "delete it to start over")
     for key, want in (("scene", scene), ("hct", hct), ("config", cfg.to_json())):
-        if p[key] != want:
+        if meta.get(key) != want:
             raise UserError(f"checkpoint {path}: written for another {key} than this run's; delete it to start over")
-    sim.state = p["state"]
-    sim.g = p["g"]
-    sim.counters.update(p["counters"])
-    sim.timers.update(p["timers"])
-    sim.bounds = p["bounds"]
-    sim.rbc_flow = p.get("rbc_flow")
-    sim.sync_membrane()
-    if sim.membrane is not None:
-        sim.membrane.area0 = p["area0"]
-    res = RunResult(scene, sim=sim)
-    res.__dict__.update(p["result"])
-    lp = p["loop"]
-    return res, lp["next_out"], lp["next_snap"], lp["next_ckpt"], lp["wall"]
+    pre = "sim."
+    sim.import_state(meta["sim"], {k[len(pre):]: v for k, v in arr.items() if k.startswith(pre)})
+    res = RunResult(scene, sim=sim, info=info)
+    for k in _SERIES:
+        setattr(res, k, arr[f"res.{k}"].tolist())
+    res.profile = _unpack_records("res.profile", arr)
+    snaps = {k: _unpack_records(f"res.snap_{k}", arr) for k in _SNAP_ARRAYS}
+    res.snapshots = [dict(t=float(t), **{k: snaps[k][i] for k in _SNAP_ARRAYS})
+                     for i, t in enumerate(arr["res.snap_t"])]
+    res.rbc = {k: _unpack_records(f"res.rbc.{k}", arr) for k in meta["result"]["rbc"]}
+    res.steady_time = float(meta["result"]["steady_time"])
+    res.diag_time = float(meta["result"]["diag_time"])
+    res.snap_time = float(meta["result"]["snap_time"])
+    lp = meta["loop"]
+    return res, float(lp["next_out"]), float(lp["next_snap"]), float(lp["next_ckpt"]), float(lp["wall"])
 
 
 def _snapshot(sim: Simulation) -> dict:

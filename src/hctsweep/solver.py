@@ -862,6 +862,77 @@ class Simulation:
             # the count but shift the rings)
             self.membrane.area0 = self.rbc_flow.area_reference()
 
+    # -------------------------------------------------------------- checkpoints
+    #: the per-role arrays of the PPE role cache (:meth:`_roles`), in order
+    _ROLE_NAMES = ("kind_ppe", "dirichlet", "grad", "corr")
+
+    def export_state(self) -> tuple[dict, dict]:
+        """Everything the next steps depend on, as ``(scalars, arrays)``: JSON-able scalars
+        and name -> ndarray, for checkpoints (:meth:`import_state` restores them).
+
+        Besides the particle state: the driving acceleration, counters and timers, the
+        hierarchy's age and the matrix it was built from (the pressure solver's state), the
+        pending rebuild flag, the PPE roles of the last rebuild, the membranes' area
+        references and area gradient (the explicit springs' time-step limit reads it before
+        the step recomputes it), the open boundaries' inflow fronts and the RBC flow's
+        bookkeeping.  The warm starts of the solves are the state's u, v and p.
+        """
+        s = self.state
+        scal = dict(t=s.t, step=int(s.step), n_spawned=int(s.n_spawned), n_removed=int(s.n_removed), g=self.g,
+                    counters=dict(self.counters), timers=dict(self.timers), since_rebuild=int(self._since_rebuild),
+                    force_rebuild=bool(self._force_rebuild), rings=s.rings is not None,
+                    roles=self._role_cache is not None, membrane=self.membrane is not None)
+        arr = {f"state.{k}": getattr(s, k) for k in State.ARRAYS}
+        if s.rings is not None:
+            arr["state.rings_idx"], arr["state.rings_ptr"] = s.rings.idx, s.rings.ptr
+        if self._role_cache is not None:
+            arr.update({f"roles.{k}": v for k, v in zip(self._ROLE_NAMES, self._role_cache)})
+        arr.update({f"ppe.{k}": v for k, v in self.ppe.export_state().items()})
+        if self.membrane is not None:
+            arr["membrane.area0"] = self.membrane.area0
+            arr["membrane.gvec"] = self.membrane._gvec
+        if self.bounds is not None:
+            arr["bounds.x_front"] = self.bounds.x_front
+        if self.rbc_flow is not None:
+            fs, fa = self.rbc_flow.export_state()
+            scal["rbc_flow"] = fs
+            arr.update({f"rbc_flow.{k}": v for k, v in fa.items()})
+        return scal, {k: np.asarray(v) for k, v in arr.items()}
+
+    def import_state(self, scal: dict, arr: dict) -> None:
+        """Restore what :meth:`export_state` gave, on a simulation built from the same
+        config and scene: the next step is the one the exporting run took."""
+        from .membrane import Rings
+
+        s = self.state
+        for k in State.ARRAYS:
+            setattr(s, k, np.array(arr[f"state.{k}"]))
+        s.t, s.step, s.n_spawned, s.n_removed = float(scal["t"]), int(scal["step"]), int(scal["n_spawned"]), \
+            int(scal["n_removed"])
+        s.rings = Rings(np.array(arr["state.rings_idx"]), np.array(arr["state.rings_ptr"])) if scal["rings"] else None
+        self.g = float(scal["g"])
+        self.counters.clear()
+        self.counters.update(scal["counters"])
+        self.timers.clear()
+        self.timers.update(scal["timers"])
+        if self.bounds is not None:
+            self.bounds.x_front = np.array(arr["bounds.x_front"])
+        if self.rbc_flow is not None:
+            pre = "rbc_flow."
+            self.rbc_flow.import_state(scal["rbc_flow"], {k[len(pre):]: v for k, v in arr.items()
+                                                         if k.startswith(pre)})
+        self.sync_membrane()  # (new rings; resets the caches and flags restored below)
+        if self.membrane is not None:
+            self.membrane.area0 = np.array(arr["membrane.area0"])
+            gvec = arr.get("membrane.gvec")
+            if gvec is not None and gvec.shape == self.membrane._gvec.shape:
+                self.membrane._gvec = np.array(gvec)
+        self._role_cache = tuple(np.array(arr[f"roles.{k}"]) for k in self._ROLE_NAMES) if scal["roles"] else None
+        pre = "ppe."
+        self.ppe.import_state({k[len(pre):]: v for k, v in arr.items() if k.startswith(pre)})
+        self._since_rebuild = int(scal["since_rebuild"])
+        self._force_rebuild = bool(scal["force_rebuild"])
+
     # ------------------------------------------------------------------- guards
     def check_finite(self) -> None:
         s = self.state

@@ -70,7 +70,8 @@ def _fronts(st: State) -> np.ndarray:
 
 @dataclass
 class RBCFlow:
-    """RBC inflow and outflow of the open channel (module docstring); pickled with checkpoints."""
+    """RBC inflow and outflow of the open channel (module docstring); checkpoints store its bookkeeping
+    (:meth:`export_state`)."""
 
     xs: np.ndarray  # rest shape, relative to its centroid, long axis along y (m)
     ys: np.ndarray
@@ -113,6 +114,24 @@ class RBCFlow:
                 self._waiting = False
                 changed = True
         return changed
+
+    def export_state(self) -> tuple[dict, dict]:
+        """The bookkeeping that changes during a run, as (JSON-able scalars, arrays), for
+        checkpoints; the rest comes from the config (the scene builder)."""
+        scal = dict(next_time=self.next_time, ids=[int(i) for i in self.ids], next_id=int(self.next_id),
+                    inserted=int(self.inserted), removed=int(self.removed), delayed=int(self.delayed),
+                    waiting=bool(self._waiting))
+        arr = dict(area0_ids=np.array(list(self.area0), np.int64), area0=np.array(list(self.area0.values()), float))
+        return scal, arr
+
+    def import_state(self, scal: dict, arr: dict) -> None:
+        """Restore what :meth:`export_state` gave."""
+        self.next_time = float(scal["next_time"])
+        self.ids = [int(i) for i in scal["ids"]]
+        self.next_id, self.inserted, self.removed, self.delayed = (int(scal[k]) for k in
+                                                                   ("next_id", "inserted", "removed", "delayed"))
+        self._waiting = bool(scal["waiting"])
+        self.area0 = {int(i): float(a) for i, a in zip(arr["area0_ids"], arr["area0"])}
 
     def stiffness_scale(self, st: State) -> np.ndarray | None:
         """Per ring, in ring order, the factor of its stretch and bending springs:
