@@ -261,11 +261,12 @@ def run_scene(cfg: Config, scene: str, *, t_end: float | None = None, hct: float
     n_win = max(2, int(round(cfg.analysis.steady_window / cfg.output.output_interval)))
     # the transit window stands in for the open channel's middle part; the channel has one
     transit = spec.rbc and cfg.analysis.window == "transit" and scene != "channel"
+    # (a foreign or broken checkpoint is refused before the scene is built)
+    saved = read_checkpoint(checkpoint, cfg, scene, hct) if resume and Path(checkpoint).exists() else None
     sim, scene_info = spec.build(cfg, hct, shape_path)
     wall_before = 0.0
-    if resume and Path(checkpoint).exists():
-        res, next_out, next_snap, next_ckpt, wall_before = read_checkpoint(checkpoint, sim, cfg, scene, hct,
-                                                                               scene_info)
+    if saved is not None:
+        res, next_out, next_snap, next_ckpt, wall_before = restore_checkpoint(saved, sim, scene_info)
         log.info("%s: resumed from %s at step %d, t/T0 = %.4f", scene, checkpoint, sim.state.step,
                  sim.state.t / T0)
     else:
@@ -420,13 +421,18 @@ def write_checkpoint(path, sim: Simulation, res: RunResult, cfg: Config, scene: 
             np.savez(fh, **arr)
 
 
-def read_checkpoint(path, sim: Simulation, cfg: Config, scene: str, hct, info=None):
-    """Restore ``sim`` from a checkpoint; returns (result, next_out, next_snap, next_ckpt, wall).
+def read_checkpoint(path, cfg: Config, scene: str, hct) -> tuple[dict, dict]:
+    """Read and check a checkpoint: ``(meta, arrays)`` for :func:`restore_checkpoint`.
 
     Refuses (:class:`UserError`) a file that is not a readable checkpoint, one of another
     format version or hctsweep version, and one written for another scene, Hct or config.
     """
     try:
+        with open(path, "rb") as fh:
+            magic = fh.read(4)
+        if magic != b"PK\x03\x04":
+            raise ValueError(f"not an .npz archive (checkpoints of format {CHECKPOINT_FORMAT} are; older ones "
+                             "were pickles)")
         with np.load(path, allow_pickle=False) as z:
             arr = {k: z[k] for k in z.files}
         meta = json.loads(str(arr.pop("meta")))
@@ -443,6 +449,21 @@ def read_checkpoint(path, sim: Simulation, cfg: Config, scene: str, hct, info=No
     for key, want in (("scene", scene), ("hct", hct), ("config", cfg.to_json())):
         if meta.get(key) != want:
             raise UserError(f"checkpoint {path}: written for another {key} than this run's; delete it to start over")
+    return meta, arr
+
+
+def restore_checkpoint(saved: tuple[dict, dict], sim: Simulation, info=None):
+    """Restore ``sim`` (built from the checkpoint's config and scene) from what
+    :func:`read_checkpoint` gave; returns (result, next_out, next_snap, next_ckpt, wall)."""
+    try:
+        return _restore(saved, sim, info)
+    except KeyError as exc:  # (a checkpoint that passed read_checkpoint but lacks an array)
+        raise UserError(f"checkpoint: incomplete (no {exc}); delete it to start over") from None
+
+
+def _restore(saved, sim, info):
+    meta, arr = saved
+    scene = meta["scene"]
     pre = "sim."
     sim.import_state(meta["sim"], {k[len(pre):]: v for k, v in arr.items() if k.startswith(pre)})
     res = RunResult(scene, sim=sim, info=info)
