@@ -281,6 +281,30 @@ def test_hierarchy_reuse_converges_and_rebuilds_on_schedule(amg_kind):
     assert solver.solve(A, b)[1]["rebuilt"]
 
 
+@pytest.mark.parametrize("amg_kind", ["sa", "rs"])
+def test_exported_state_restores_the_same_solves(amg_kind):
+    """A solver restored from export_state (a checkpoint) solves the next systems
+    bit-identically to the one that kept running, rebuilds included."""
+    s = _setup(nx=80, ny=16, seed=4)
+    systems = []
+    for step in range(5):
+        st = _perturbed(s, 0.01 * step, seed=10 + step)
+        systems.append(assemble_ppe(st.nl, st.kind, st.dirichlet, st.re, st.n0, st.lam, RHO, DT, st.n_star)[:2])
+    running = PressureSolver("amg", 1e-8, amg_reuse=3, amg_kind=amg_kind)
+    for A, b in systems[:2]:
+        running.solve(A, b)
+    saved = {k: np.array(v) for k, v in running.export_state().items()}  # (copies, as from a file)
+    restored = PressureSolver("amg", 1e-8, amg_reuse=3, amg_kind=amg_kind)
+    restored.import_state(saved)
+    for A, b in systems[2:]:
+        (x1, i1), (x2, i2) = running.solve(A, b), restored.solve(A, b)
+        np.testing.assert_array_equal(x1, x2)
+        assert (i1["iterations"], i1["rebuilt"]) == (i2["iterations"], i2["rebuilt"])
+    empty = PressureSolver("amg", 1e-8)
+    assert set(empty.export_state()) == {"uses"}  # no hierarchy yet: nothing to restore
+    assert PressureSolver("direct", 1e-8).export_state() == {}
+
+
 @pytest.mark.parametrize("method", ["amg", "cg"])
 def test_solver_error_on_impossible_tolerance(method):
     s = _setup(nx=30, ny=10)

@@ -322,12 +322,25 @@ class _JacobiCG(_Backend):
         return x, iters, res, 0.0, False, ok
 
 
+def _fixed_seed(build, A, **kw):
+    """``build(A, **kw)`` with numpy's global random state fixed for the call (and restored
+    after): pyamg's smoothed aggregation estimates a spectral radius from a random start
+    vector, so that its hierarchy, and a run's round-off, would depend on the process's
+    random state (a checkpointed run could not rebuild the same hierarchy)."""
+    saved = np.random.get_state()
+    np.random.seed(0)
+    try:
+        return build(A, **kw)
+    finally:
+        np.random.set_state(saved)
+
+
 def _amg_builder(kind: str):
     import pyamg
 
     if kind == "sa":
         # a larger coarsest level (solved by pinv) saved ~3 iterations over pyamg's default
-        return lambda A: pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=500)
+        return lambda A: _fixed_seed(pyamg.smoothed_aggregation_solver, A, symmetry="symmetric", max_coarse=500)
     if kind == "rs":
         # one forward Gauss-Seidel sweep before and one backward sweep after the coarse
         # correction (a symmetric V-cycle, half of pyamg's smoothing work) and a coarsest
