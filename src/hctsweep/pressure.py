@@ -73,6 +73,7 @@ from .errors import SimulationError
 from .kernels import amg as _amg
 from .kernels import assembly as _k
 from .neighbors import uidx, unsigned_view, uptr
+from .state import DUMMY, FLUID_KINDS, WALL  # noqa: F401 - the particle kinds, defined once (re-exported)
 
 __all__ = [
     "SolverError",
@@ -91,10 +92,6 @@ __all__ = [
     "jacobi_cg",
     "jacobi_cg2",
 ]
-
-# particle kinds (int8 ``kind`` array)
-PLASMA, INNER, MEMBRANE, WALL, DUMMY = 0, 1, 2, 3, 4
-FLUID_KINDS = (PLASMA, INNER, MEMBRANE)
 
 PPE_SOURCES = ("density", "mixed")
 

@@ -20,11 +20,15 @@ import numpy as np
 
 from .membrane import Rings
 
-__all__ = ["PLASMA", "INNER", "MEMBRANE", "WALL", "DUMMY", "INTERIOR", "INFLOW", "OUTFLOW", "KIND_NAMES",
-           "State"]
+__all__ = ["PLASMA", "INNER", "MEMBRANE", "WALL", "DUMMY", "FLUID_KINDS", "WALL_KINDS", "INTERIOR", "INFLOW",
+           "OUTFLOW", "KIND_NAMES", "State"]
 
 # kinds (the ``kind`` array, int8)
 PLASMA, INNER, MEMBRANE, WALL, DUMMY = 0, 1, 2, 3, 4
+#: kinds that move with the flow (the velocity and pressure unknowns)
+FLUID_KINDS = (PLASMA, INNER, MEMBRANE)
+#: kinds that are fixed-velocity neighbours in the viscous term: the wall and dummy layers
+WALL_KINDS = (WALL, DUMMY)
 KIND_NAMES = {PLASMA: "plasma", INNER: "inner fluid", MEMBRANE: "membrane", WALL: "wall", DUMMY: "dummy"}
 # zones (the ``zone`` array, int8): where a fluid particle is with respect to the channel's
 # open ends.  Inflow-buffer particles move with the prescribed inlet velocity and become

@@ -48,7 +48,8 @@ import numpy as np
 
 from .kernels import assembly as _k
 from .neighbors import uidx, uptr
-from .pressure import FLUID_KINDS, SolverError, csr_from_roles, jacobi_cg2, laplacian_coefficient
+from .pressure import SolverError, csr_from_roles, jacobi_cg2, laplacian_coefficient
+from .state import FLUID_KINDS, WALL_KINDS
 
 __all__ = [
     "assemble_viscous",
@@ -67,9 +68,6 @@ LATTICE_EXPLICIT_LIMIT = 0.514
 #: the same, measured on the jittered (+-0.05 d0) 10:1 channel with walls
 #: (benchmarks/bench_solvers.py, largest eigenvalue of -lap by Lanczos)
 MEASURED_EXPLICIT_LIMIT = 0.494
-
-#: kinds that are fixed-velocity neighbours in the viscous term: wall and dummy layers
-WALL_KINDS = (3, 4)
 
 
 def _roles(kind, wall_kinds, prescribed):
