@@ -31,7 +31,7 @@ import numpy as np
 
 from .state import INFLOW, INTERIOR, OUTFLOW, PLASMA, State
 
-__all__ = ["OpenBoundaries", "OUTFLOW_SAMPLE"]
+__all__ = ["OpenBoundaries", "OUTFLOW_SAMPLE", "transport_pressure"]
 
 #: interior columns (in d0, upstream of x = L) whose row profile the outflow buffer takes
 OUTFLOW_SAMPLE = 3.0
@@ -154,3 +154,47 @@ class OpenBoundaries:
             new.p[:] = s.p[buf].mean()
         s.append(new)
         return n
+
+
+def transport_pressure(s: State, g, xs) -> None:
+    """Move the channel-scale pressure gradient with the particles (open channel only):
+    ``s.p`` from the positions ``s.x`` to ``xs`` (``g``: the channel geometry).
+
+    The pressure is carried by the particles: p_i^n is the pressure at r_i^n, and the
+    next predictor needs it at r_i^{n+1}.  For the part of the pressure field that is
+    fixed in space (the channel's pressure drop) the incremental PPE would have to
+    produce dp = u.grad p dt every step of a steady flow, a standing source that piles
+    up against the Dirichlet outlet (p jumps there, the last columns accelerate and
+    detach).  Here that part is transported explicitly: p_i += G(x_i) (x_i^{n+1} - x_i^n)
+    with G the x-gradient of the interior pressure averaged over slabs of width D.
+    The gradient is taken at the channel scale on purpose: a particle-scale
+    (central-difference) gradient makes this a forward-Euler/central advection of every
+    pressure ripple, which is unconditionally unstable at wavelength 4 d0 (measured at
+    d0 = 0.25 um: a row-buckling packet seeded at the inlet grows ~x10 per 300 steps
+    while it travels with the centreline flow); ripples that move with the fluid should
+    not be transported anyway.
+    """
+    inner = s.fluid & (s.zone == INTERIOR) & (s.x >= 0.0) & (s.x < g.length)
+    width = g.gap
+    nb = max(2, int(round(g.length / width)))
+    width = g.length / nb
+    b = np.clip((s.x[inner] / width).astype(np.int64), 0, nb - 1)
+    cnt = np.bincount(b, minlength=nb)
+    ok = cnt > 0
+    if ok.sum() < 2:
+        return
+    pm = np.bincount(b, s.p[inner], nb)[ok] / cnt[ok]
+    xc = ((np.arange(nb) + 0.5) * width)[ok]
+    gx = np.gradient(pm, xc)
+    move = s.fluid & (s.zone == INTERIOR)
+    s.p[move] += np.interp(s.x[move], xc, gx) * (xs - s.x)[move]
+    # the inflow buffer takes the linear continuation of the first slab's pressure: its
+    # particles are not corrected, so a pressure they carried (transported with the
+    # local gradient, or not at all) would drift away from the interior's (measured at
+    # d0 = 0.5 um: the slow near-wall buffer rows, ~400 steps in the buffer, drift by
+    # -9 ... +13 Pa until the entering fluid breaks up at the walls at t/T0 = 1.3;
+    # untransported, the whole channel's flow rate drifts by 2 %).  Its PPE increment is
+    # still used in the correction step, where it keeps the Laplacian and the gradient of
+    # the first interior columns consistent.
+    buf = s.fluid & (s.zone == INFLOW)
+    s.p[buf] = pm[0] + gx[0] * (xs[buf] - xc[0])

@@ -30,10 +30,12 @@ import math
 
 import numpy as np
 
+from .kernels import corrected as _corr
 from .kernels import mps as _k
 from .neighbors import NeighborList, uidx, uptr
 
-__all__ = ["weight", "lattice_constants", "number_density", "gradient", "laplacian", "divergence"]
+__all__ = ["weight", "lattice_constants", "number_density", "gradient", "laplacian", "divergence",
+           "corrected_gradient", "corrected_divergence", "has_neighbour"]
 
 _NO_MASK = np.zeros(0, dtype=np.uint8)
 
@@ -150,3 +152,35 @@ def divergence(nl: NeighborList, u, v, re, n0, *, mask=None, out=None) -> np.nda
     out = _out(out, n, "out")
     _k.divergence(uptr(nl), uidx(nl), nl.dx, nl.dy, nl.r, u, v, re, float(n0), has_mask, m, out)
     return out
+
+
+def _bool_mask(mask) -> np.ndarray:
+    return np.ascontiguousarray(mask, dtype=bool).view(np.uint8)
+
+
+def corrected_gradient(nl, phi, re, n0, mask) -> tuple[np.ndarray, np.ndarray]:
+    """Renormalised Eq. 5 gradient (exact for linear fields; :mod:`hctsweep.kernels.corrected`)."""
+    n = nl.ptr.shape[0] - 1
+    gx, gy = np.empty(n), np.empty(n)
+    _corr.corrected_gradient(uptr(nl), uidx(nl), nl.dx, nl.dy, nl.r, np.ascontiguousarray(phi, dtype=np.float64),
+                             float(re), float(n0), True, _bool_mask(mask), gx, gy)
+    return gx, gy
+
+
+def corrected_divergence(nl, u, v, re, n0, mask) -> np.ndarray:
+    """Renormalised MPS divergence (exact for linear fields; :mod:`hctsweep.kernels.corrected`)."""
+    n = nl.ptr.shape[0] - 1
+    out = np.empty(n)
+    _corr.corrected_divergence(uptr(nl), uidx(nl), nl.dx, nl.dy, nl.r, np.ascontiguousarray(u, dtype=np.float64),
+                               np.ascontiguousarray(v, dtype=np.float64), float(re), float(n0), True,
+                               _bool_mask(mask), out)
+    return out
+
+
+def has_neighbour(nl, flags: np.ndarray, re: float) -> np.ndarray:
+    """Per particle: does it have a neighbour j with ``flags[j]`` closer than ``re``?
+    (numba; the numpy form, a repeat and a bincount over the whole list, cost ~6 ms a step
+    in the paper-resolution RBC channel)."""
+    out = np.empty(nl.ptr.shape[0] - 1, dtype=np.uint8)
+    _k.has_neighbour(uptr(nl), uidx(nl), nl.r, _bool_mask(flags), float(re), out)
+    return out.view(bool)

@@ -1,7 +1,10 @@
 """One time step of the semi-implicit MPS method, and the loop around it.
 
 The order of a step (Koshizuka & Oka 1996; paper Sec. 2.1, Eq. 7 without the membrane term
-here), readable as a recipe in :meth:`Simulation.step`:
+here), readable as a recipe in :meth:`Simulation.step`; each stage is a function of its own
+module (:mod:`~hctsweep.timestep`, :mod:`~hctsweep.predictor`, :mod:`~hctsweep.projection`,
+:mod:`~hctsweep.shifting`, :mod:`~hctsweep.guards`), and what the open channel and the RBC
+membranes add comes in through the step hooks of :mod:`hctsweep.hooks`:
 
 1. time step: dt = min(cfl d0 / max|u|, dt_max [, visc_safety d0²/nu if explicit]);
 2. neighbour list at the positions r^n;
@@ -19,11 +22,11 @@ here), readable as a recipe in :meth:`Simulation.step`:
 6. correction u^{n+1} = u* - dt/rho grad dp, r^{n+1} = r* + dt (u^{n+1} - u*) (with
    ``numerics.density_correction = position`` the density-error term of the mixed source
    is solved for separately, q, and only moves the particles, r^{n+1} += -dt²/rho grad q:
-   p and u do not take it; see ``Simulation.step``); the pressure
+   p and u do not take it; :func:`hctsweep.projection.correct_density`); the pressure
    carried to r^{n+1} (channel-scale gradient, open channel only; the inflow buffer takes
-   the linear continuation of the interior pressure; see ``Simulation._transport_pressure``);
+   the linear continuation of the interior pressure; :func:`hctsweep.boundaries.transport_pressure`);
    particle shifting of the interior plasma and inner fluid away from membranes
-   (``numerics.shift``, ``Simulation._shift``); with ``numerics.pressure_passes`` = 2
+   (``numerics.shift``, :mod:`hctsweep.shifting`); with ``numerics.pressure_passes`` = 2
    (experimental) the divergence left after the correction is solved for once more with
    the same matrix and corrected before the particles move;
 7. open boundaries: zone changes, spawning and deletion (batched with hierarchy rebuilds).
@@ -72,33 +75,38 @@ and :attr:`Simulation.counters`.
 
 from __future__ import annotations
 
-import logging
 import time
 from collections import defaultdict
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
 
-from . import mps, neighbors
-from .neighbors import uidx, uptr
+from . import guards, mps, neighbors
 from .boundaries import OpenBoundaries
 from .config import Config
 from .coupling import MembraneCoupling
-from .errors import SimulationError
-from .kernels import mps as _mps
-from .kernels import corrected as _corr
+from .hooks import PASS_OUTLET_MARGIN, StepHook, scene_hooks  # noqa: F401 - PASS_OUTLET_MARGIN re-exported
 from .kernels import walls as _walls
-from .pressure import PressureSolver, SingularPPEError, assemble_ppe, divergence_rhs, laplacian_coefficient
-from .state import DUMMY, INNER, INTERIOR, INFLOW, MEMBRANE, OUTFLOW, WALL, State
-from .viscosity import (WALL_KINDS, ViscousSolver, assemble_viscous, explicit_viscous_acceleration, explicit_viscous_dt_limit,
-                        viscous_boundary_rhs)
+from .mps import corrected_divergence, corrected_gradient, has_neighbour
+from .neighbors import uidx, uptr
+from .options import resolve_density_correction, resolve_divergence, resolve_gradient, resolve_inlet_pressure
+from .predictor import advect, flow_rate_correction, predict_velocity, predictor_pressure_gradient, wrap_x
+from .pressure import PressureSolver, laplacian_coefficient
+from .projection import correct_density, correct_velocity, equilibrium_pressure, solve_pressure
+from .shifting import carry_to_shifted, shift_displacement
+from .state import DUMMY, INNER, INTERIOR, WALL, WALL_KINDS, State
+from .timestep import courant_speed, dt_candidates, select_dt
+from .viscosity import ViscousSolver, explicit_viscous_acceleration
 
-log = logging.getLogger(__name__)
 
 __all__ = ["Simulation", "StepInfo", "resolve_gradient", "resolve_divergence", "resolve_density_correction",
-           "resolve_inlet_pressure"]
+           "resolve_inlet_pressure", "corrected_gradient", "corrected_divergence"]
 
 PHASES = ("neighbours", "membrane", "viscous", "ppe_assembly", "ppe_solve", "rest")
+
+#: (the name the tests and benchmarks import)
+_has_neighbour = has_neighbour
 
 
 @dataclass
@@ -108,90 +116,6 @@ class StepInfo:
     ppe_iterations: int
     visc_iterations: int
     body_force: float  # acceleration along x (m/s²)
-
-
-def _bool_mask(mask) -> np.ndarray:
-    return np.ascontiguousarray(mask, dtype=bool).view(np.uint8)
-
-
-def corrected_gradient(nl, phi, re, n0, mask) -> tuple[np.ndarray, np.ndarray]:
-    """Renormalised Eq. 5 gradient (exact for linear fields; :mod:`hctsweep.kernels.corrected`)."""
-    n = nl.ptr.shape[0] - 1
-    gx, gy = np.empty(n), np.empty(n)
-    _corr.corrected_gradient(uptr(nl), uidx(nl), nl.dx, nl.dy, nl.r, np.ascontiguousarray(phi, dtype=np.float64),
-                             float(re), float(n0), True, _bool_mask(mask), gx, gy)
-    return gx, gy
-
-
-def corrected_divergence(nl, u, v, re, n0, mask) -> np.ndarray:
-    """Renormalised MPS divergence (exact for linear fields; :mod:`hctsweep.kernels.corrected`)."""
-    n = nl.ptr.shape[0] - 1
-    out = np.empty(n)
-    _corr.corrected_divergence(uptr(nl), uidx(nl), nl.dx, nl.dy, nl.r, np.ascontiguousarray(u, dtype=np.float64),
-                               np.ascontiguousarray(v, dtype=np.float64), float(re), float(n0), True,
-                               _bool_mask(mask), out)
-    return out
-
-
-def _has_neighbour(nl, flags: np.ndarray, re: float) -> np.ndarray:
-    """Per particle: does it have a neighbour j with ``flags[j]`` closer than ``re``?
-    (numba; the numpy form, a repeat and a bincount over the whole list, cost ~6 ms a step
-    in the paper-resolution RBC channel)."""
-    out = np.empty(nl.ptr.shape[0] - 1, dtype=np.uint8)
-    _mps.has_neighbour(uptr(nl), uidx(nl), nl.r, _bool_mask(flags), float(re), out)
-    return out.view(bool)
-
-
-def resolve_gradient(name: str, open_channel: bool, has_rbc: bool) -> str:
-    """``numerics.gradient`` as used: ``auto`` is ``corrected`` in the open channel without
-    RBCs and ``min`` otherwise (module docstring)."""
-    if name != "auto":
-        return name
-    return "corrected" if open_channel and not has_rbc else "min"
-
-
-def resolve_divergence(name: str, open_channel: bool, gradient: str) -> str:
-    """``numerics.divergence`` as used: ``auto`` is ``corrected`` in the open channel or with
-    the corrected gradient, ``plain`` otherwise."""
-    if name != "auto":
-        return name
-    return "corrected" if open_channel or gradient == "corrected" else "plain"
-
-
-def resolve_density_correction(name: str, has_rbc: bool, open_channel: bool = False,
-                               inlet_profile: str = "poiseuille") -> str:
-    """``numerics.density_correction`` as used: ``auto`` is ``position`` in the periodic
-    scenes with RBCs and in the open plasma channel with the uniform inlet, ``velocity``
-    otherwise — in the other plasma runs and in the open channel with RBCs, where
-    ``position`` trips the guards (coarse, Hct 0.49: the area guard at t/T0 = 0.22 with the
-    fixed alpha, the CFL guard at 0.68 with tau = 12.5 us, after an RBC left at the outlet;
-    README, "The numerical method (RBCs)").  The uniform inlet needs ``position``: with
-    ``velocity`` (and the Neumann inlet) the flow rate runs away from t/T0 ~ 0.2 (coarse
-    plasma channel: Q/Q0 1.02 -> 1.53 between t/T0 0.14 and 0.25, then the CFL guard)."""
-    if name != "auto":
-        return name
-    if open_channel and not has_rbc and inlet_profile == "uniform":
-        return "position"
-    return "position" if has_rbc and not open_channel else "velocity"
-
-
-def resolve_inlet_pressure(name: str, inlet_profile: str) -> str:
-    """``numerics.inlet_pressure`` as used: ``auto`` is ``neumann`` with the uniform inlet
-    profile and ``continuation`` with the Poiseuille one (:meth:`Simulation._ppe_roles`)."""
-    if name != "auto":
-        return name
-    return "neumann" if inlet_profile == "uniform" else "continuation"
-
-
-#: open channel: the extra projection passes leave out the particles within this many d0
-#: of the outlet (x >= L - margin).  There the increments of a second pass pile up on the
-#: wall particles next to the Dirichlet outlet (paper resolution, Hct 0.49, step 116:
-#: 6 -> 10 Pa over the last 0.5 um of wall, +16 Pa on the fluid in the corner, where one
-#: pass has 0.8 -> 0 Pa), and when the particles past x = L join the Dirichlet buffer
-#: the corner particles take the jump (the displacement guard, 0.60 d0, at step 119).
-#: Without the last 12 d0 the same start runs 500 steps (t/T0 0.17) with the default
-#: guard; 40 d0 gives the same flow rates to within 5 % and the same particle loss.
-PASS_OUTLET_MARGIN = 12.0
 
 
 class Simulation:
@@ -236,12 +160,13 @@ class Simulation:
                                                    entry_changes_unknowns=self.inlet_neumann)
                        if drive == "open" else None)
         self.timers = defaultdict(float)
+        self._phase_stack: list[float] = []  # (nested phases, see _phase)
         self.counters = defaultdict(int)
         self._since_rebuild = 0
         self._force_rebuild = True
         self._role_cache = None
-        self._near_cache = None  # (neighbour list, mask) of _near_membrane
-        #: particle shifting coefficient (see _shift); numerics.shift
+        self._hook_key, self._hooks = None, ()
+        #: particle shifting coefficient (hctsweep.shifting); numerics.shift
         self.shift_coefficient = float(num.shift)
         #: numerics.pressure = full: the PPE solves for p^{n+1} instead of the increment
         self.full_pressure = num.pressure == "full"
@@ -263,6 +188,30 @@ class Simulation:
         self.rbc_flow = rbc_flow
         if rbc_flow is not None and self.membrane is not None:
             self.membrane.area0 = rbc_flow.area_reference()
+
+    @property
+    def hooks(self) -> tuple[StepHook, ...]:
+        """The scene's step hooks (:func:`hctsweep.hooks.scene_hooks`), rebuilt whenever the
+        open boundaries, the membrane coupling, the RBC flow or the state are replaced."""
+        s = self.state
+        key = (self.bounds, self.membrane, self.rbc_flow, s, s.rings is None)
+        if self._hook_key is None or any(a is not b for a, b in zip(key, self._hook_key)):
+            self._hook_key, self._hooks = key, scene_hooks(self)
+        return self._hooks
+
+    @contextmanager
+    def _phase(self, name: str):
+        """Time the block as the phase ``name`` of :data:`PHASES`, less the phases nested in it."""
+        stack = self._phase_stack
+        t0 = time.perf_counter()
+        stack.append(0.0)
+        try:
+            yield
+        finally:
+            spent = time.perf_counter() - t0
+            self.timers[name] += spent - stack.pop()
+            if stack:
+                stack[-1] += spent
 
     # ------------------------------------------------------------------ helpers
     def _build(self, x, y, radius: float | None = None) -> neighbors.NeighborList:
@@ -301,7 +250,7 @@ class Simulation:
         see a consistent Laplacian and gradient stencil, and a particle pushed back across
         x = 0 (the corner of a uniform inlet) still has pressure neighbours; between
         steps its pressure is the continuation of the interior one
-        (:meth:`_transport_pressure`).  Dirichlet p = 0: the
+        (:func:`hctsweep.boundaries.transport_pressure`).  Dirichlet p = 0: the
         outflow buffer and the walls past x = L next to interior fluid.  Excluded
         (zero-flux, Neumann-like): dummies, walls without fluid; they carry p = 0 and
         are left out of gradients.
@@ -316,29 +265,19 @@ class Simulation:
         rate that runs away (measured, d0 = 0.5 um: Q/Q0 1.10 after 10 steps, 6.0 after 63,
         CFL guard at t/T0 = 0.036; smaller dt fails after as many steps).  The buffer keeps
         its continuation pressure for the predictor's gradient of p^n
-        (:meth:`_transport_pressure`); the increment's gradient leaves it out
+        (:func:`hctsweep.boundaries.transport_pressure`); the increment's gradient leaves it out
         (:meth:`_roles`).
         """
         s = self.state
-        fluid = s.fluid
-        interior = fluid & (s.zone == INTERIOR)
-        near = _has_neighbour(nl, interior, self.re_p)
+        interior = s.fluid & (s.zone == INTERIOR)
+        near = has_neighbour(nl, interior, self.re_p)
         kind = s.kind.copy()
-        wall = s.kind == WALL
-        if self.geo.periodic:
-            dirichlet = np.zeros(s.n, bool)
-            kind[wall & ~near] = DUMMY
-            return kind, dirichlet
-        inflow = fluid & (s.zone == INFLOW)
-        near_any = near | _has_neighbour(nl, inflow, self.re_p)
-        out_wall = wall & (s.x >= self.geo.length)
-        dirichlet = (fluid & (s.zone == OUTFLOW)) | (out_wall & near)
-        if self.inlet_neumann:
-            kind[inflow] = DUMMY
-            kind[wall & ~near] = DUMMY
-        else:
-            kind[wall & ~near_any] = DUMMY
-        return kind, dirichlet
+        for h in self.hooks:  # (the open channel's buffers)
+            roles = h.ppe_roles(self, nl, kind, near)
+            if roles is not None:
+                return roles
+        kind[(s.kind == WALL) & ~near] = DUMMY
+        return kind, np.zeros(s.n, bool)
 
     def _roles(self, nl, refresh: bool):
         """(kind for the PPE, Dirichlet mask, gradient mask, correction-gradient mask),
@@ -355,10 +294,17 @@ class Simulation:
         s = self.state
         if refresh or self._role_cache is None or self._role_cache[0].shape[0] != s.n:
             kind_ppe, dirichlet = self._ppe_roles(nl)
-            grad = (kind_ppe != DUMMY) | (s.fluid & (s.zone == INFLOW))
-            corr = kind_ppe != DUMMY if self.inlet_neumann else grad
-            self._role_cache = (kind_ppe, dirichlet, grad, corr)
+            self._role_cache = (kind_ppe, dirichlet) + self._gradient_masks(kind_ppe)
         return self._role_cache
+
+    def _gradient_masks(self, kind_ppe) -> tuple[np.ndarray, np.ndarray]:
+        """(gradient mask, correction-gradient mask): the PPE's particles, unless a hook says otherwise."""
+        for h in self.hooks:
+            masks = h.gradient_masks(self, kind_ppe)
+            if masks is not None:
+                return masks
+        grad = kind_ppe != DUMMY
+        return grad, grad
 
     def _grad(self, nl, phi, mask) -> tuple[np.ndarray, np.ndarray]:
         """The pressure gradient of ``numerics.gradient`` (corrected, difference or min).
@@ -372,9 +318,9 @@ class Simulation:
         kind = self.gradient
         if kind == "corrected":
             gx, gy = corrected_gradient(nl, phi, self.re_n, self.n0_n, mask)
-            if self.membrane is not None:
-                near = self._near_membrane(nl)
-                if near.any():
+            for h in self.hooks:  # (the membranes)
+                near = h.min_gradient_mask(self, nl)
+                if near is not None and near.any():
                     mx, my = mps.gradient(nl, phi, self.re_n, self.n0_n, min_variant=True, mask=mask)
                     gx[near], gy[near] = mx[near], my[near]
             return gx, gy
@@ -393,19 +339,9 @@ class Simulation:
         correction: the membrane particles' share goes through the spring stiffness."""
         gx, gy = self._grad(nl, phi, mask)
         cu, cv = -dt / self.rho * gx, -dt / self.rho * gy
-        mem = self.membrane
-        if mem is not None and mem.implicit and self.cfg.numerics.membrane_correction == "filtered":
-            mem.filter_correction(cu, cv)  # --- membrane: the springs resist the correction too
+        for h in self.hooks:
+            h.filter_correction(self, cu, cv)
         return cu, cv
-
-    def _near_membrane(self, nl) -> np.ndarray:
-        """Membrane particles and particles within re of one (computed once per list)."""
-        if self._near_cache is not None and self._near_cache[0] is nl:
-            return self._near_cache[1]
-        mem = self.state.kind == MEMBRANE
-        near = _has_neighbour(nl, mem, self.re_n) | mem
-        self._near_cache = (nl, near)
-        return near
 
     def _div(self, nl, u, v, mask) -> np.ndarray:
         """Divergence of the PPE source, renormalised together with the gradient."""
@@ -413,418 +349,134 @@ class Simulation:
             return corrected_divergence(nl, u, v, self.re_n, self.n0_n, mask)
         return mps.divergence(nl, u, v, self.re_n, self.n0_n, mask=mask)
 
-    def _shift(self, nl, xs, ys, un, vn, mobile, gpx, gpy, dt):
-        """Particle shifting of the particles ``mobile`` (``shift_coefficient`` beta).
-
-        dr_i = -beta C d0^2 grad n_i / n0, |dr_i| <= 0.2 d0, with C = max|u| dt / d0 the
-        Courant number of the step (so the shift per unit time does not depend on dt; Lind et
-        al. 2012 scale it the same way) and grad n_i the gradient of the
-        number density (walls and dummies complete the stencil at the plates, so a perfect
-        lattice is not moved); velocity and pressure are carried to the shifted position
-        to first order (renormalised velocity gradient, the pressure gradient of the
-        predictor).  Without it the scheme has no resistance to particle pairing: the
-        renormalised (and the plain difference) gradient of two particles at the same
-        pressure is zero whatever their distance, and the mixed source's density term
-        (alpha = 0.01) is far too weak; a periodic channel started from a lattice jittered
-        by 0.03 d0 clusters to 0.1 d0 pair distances and blows up within ~400 steps at
-        d0 = 0.5 um, and in the open channel the particles entering near the walls do the
-        same after t/T0 ~ 0.5.  beta C = 0.02 per step (beta = 0.1 at the default Courant
-        number 0.2) keeps the jittered channel ordered (nearest neighbour >= 0.97 d0) at no
-        cost in accuracy.
-        """
-        s = self.state
-        fl = s.fluid
-        umax = max(float(np.sqrt(un[fl] ** 2 + vn[fl] ** 2).max()) if fl.any() else 0.0,
-                   self.cfg.fluid.inlet_velocity)
-        courant = min(umax * dt / self.d0, 1.0)
-        sx, sy = np.empty(s.n), np.empty(s.n)
-        _corr.shift_displacement(uptr(nl), uidx(nl), nl.dx, nl.dy, nl.r, self.re_n,
-                                 self.shift_coefficient * courant * self.d0**2 / self.n0_n, 0.2 * self.d0,
-                                 _bool_mask(mobile), sx, sy)
-        vm = s.kind != DUMMY
-        gux, guy = corrected_gradient(nl, un, self.re_n, self.n0_n, vm)
-        gvx, gvy = corrected_gradient(nl, vn, self.re_n, self.n0_n, vm)
-        un = un + gux * sx + guy * sy
-        vn = vn + gvx * sx + gvy * sy
-        s.p += self.rho * (gpx * sx + gpy * sy)
-        return xs + sx, ys + sy, un, vn
-
-    def _transport_pressure(self, xs) -> None:
-        """Move the channel-scale pressure gradient with the particles (open channel only).
-
-        The pressure is carried by the particles: p_i^n is the pressure at r_i^n, and the
-        next predictor needs it at r_i^{n+1}.  For the part of the pressure field that is
-        fixed in space (the channel's pressure drop) the incremental PPE would have to
-        produce dp = u.grad p dt every step of a steady flow, a standing source that piles
-        up against the Dirichlet outlet (p jumps there, the last columns accelerate and
-        detach).  Here that part is transported explicitly: p_i += G(x_i) (x_i^{n+1} - x_i^n)
-        with G the x-gradient of the interior pressure averaged over slabs of width D.
-        The gradient is taken at the channel scale on purpose: a particle-scale
-        (central-difference) gradient makes this a forward-Euler/central advection of every
-        pressure ripple, which is unconditionally unstable at wavelength 4 d0 (measured at
-        d0 = 0.25 um: a row-buckling packet seeded at the inlet grows ~x10 per 300 steps
-        while it travels with the centreline flow); ripples that move with the fluid should
-        not be transported anyway.
-        """
-        if self.bounds is None:
-            return
-        s, g = self.state, self.geo
-        inner = s.fluid & (s.zone == INTERIOR) & (s.x >= 0.0) & (s.x < g.length)
-        width = g.gap
-        nb = max(2, int(round(g.length / width)))
-        width = g.length / nb
-        b = np.clip((s.x[inner] / width).astype(np.int64), 0, nb - 1)
-        cnt = np.bincount(b, minlength=nb)
-        ok = cnt > 0
-        if ok.sum() < 2:
-            return
-        pm = np.bincount(b, s.p[inner], nb)[ok] / cnt[ok]
-        xc = ((np.arange(nb) + 0.5) * width)[ok]
-        gx = np.gradient(pm, xc)
-        move = s.fluid & (s.zone == INTERIOR)
-        s.p[move] += np.interp(s.x[move], xc, gx) * (xs - s.x)[move]
-        # the inflow buffer takes the linear continuation of the first slab's pressure: its
-        # particles are not corrected, so a pressure they carried (transported with the
-        # local gradient, or not at all) would drift away from the interior's (measured at
-        # d0 = 0.5 um: the slow near-wall buffer rows, ~400 steps in the buffer, drift by
-        # -9 ... +13 Pa until the entering fluid breaks up at the walls at t/T0 = 1.3;
-        # untransported, the whole channel's flow rate drifts by 2 %).  Its PPE increment is
-        # still used in the correction step, where it keeps the Laplacian and the gradient of
-        # the first interior columns consistent.
-        buf = s.fluid & (s.zone == INFLOW)
-        s.p[buf] = pm[0] + gx[0] * (xs[buf] - xc[0])
-
     def nu(self) -> np.ndarray:
         s = self.state
         return np.where(s.rbc >= 0, self.nu_inner, self.nu_plasma)
 
-    def choose_dt(self) -> tuple[float, str]:
+    def _shift(self, nl, xs, ys, un, vn, mobile, gpx, gpy, dt):
+        """Particle shifting of the particles ``mobile`` (``shift_coefficient`` beta;
+        :mod:`hctsweep.shifting`): dr_i = -beta C d0^2 grad n_i / n0 with C the step's Courant
+        number, velocity and pressure carried along to first order."""
         s = self.state
-        fl = s.fluid
-        umax = float(np.sqrt(s.u[fl] ** 2 + s.v[fl] ** 2).max()) if fl.any() else 0.0
-        umax = max(umax, self.cfg.fluid.inlet_velocity)
-        num = self.cfg.numerics
-        cands = {"cfl": num.cfl * self.d0 / umax, "dt_max": num.dt_max}
-        if num.viscosity == "explicit":
-            cands["viscous"] = explicit_viscous_dt_limit(max(self.nu_plasma, self.nu_inner), self.d0,
-                                                         num.visc_safety)
-        if self.membrane is not None:
-            cands.update(self.membrane.dt_limits())
-        limit = min(cands, key=cands.get)
-        if cands[limit] < num.guard_dt_min:
-            s = self.state
-            raise SimulationError(f"step {s.step}, t = {s.t:.6g} s: time step collapsed to {cands[limit]:.3g} s "
-                                  f"({limit}; max |u| = {umax:.3g} m/s) below numerics.guard_dt_min = "
-                                  f"{num.guard_dt_min:g} s")
-        return cands[limit], limit
+        umax = courant_speed(un, vn, s.fluid, self.cfg.fluid.inlet_velocity)
+        courant = min(umax * dt / self.d0, 1.0)
+        sx, sy = shift_displacement(nl, mobile, self.shift_coefficient, courant, self.d0, self.re_n, self.n0_n)
+        un, vn = carry_to_shifted(nl, un, vn, s.p, gpx, gpy, sx, sy, self.rho, self.re_n, self.n0_n,
+                                  s.kind != DUMMY)
+        return xs + sx, ys + sy, un, vn
 
-    def equilibrium_pressure(self) -> None:
-        """Set p to the pressure that balances the membrane forces at rest: lap p = rho div(F/m).
+    def _shifted(self, nl, mobile) -> np.ndarray:
+        """Who is shifted: the interior plasma and inner fluid, less what the hooks exclude
+        (the particles next to a membrane)."""
+        shifted = mobile & (self.state.kind <= INNER)
+        for h in self.hooks:
+            ex = h.shift_exclusion(self, nl)
+            if ex is not None:
+                shifted &= ~ex
+        return shifted
 
-        The relaxed shape holds a pressure jump across the membrane (~4 Pa at the paper's
-        constants, the Lagrange multiplier of its area); starting from p = 0 the first steps
-        expand the RBCs until it has built up (measured: +1 % area in 25 µs at rest).  A few
-        defect-correction passes with the PPE operator make the gradient of the step itself
-        balance the forces.
+    def _star_list(self, nl, xs, ys, us, vs, move, dt) -> neighbors.NeighborList:
+        """The neighbour list at the predicted positions r*.
+
+        A list of its own at the pressure step's radius max(re_n, re_p), not the r^n list
+        moved (that holds the viscous radius re_l: measured at the paper's resolution, Hct
+        0.49 channel, 28 entries a row against 12, so every operator of the pressure step
+        read 2.3x the entries and branched on r < re).  It is taken out of the r^n list's
+        candidates whenever no particle moved far enough to bring in a pair that list lacks
+        (2 x the largest move below re_l - r* = 1.0 d0; at CFL 0.2 about 0.4 d0), else built
+        (counter star_builds).  Measured on a late Hct 0.49 channel state: the neighbour
+        phase 20.7 / 18.2 -> 16.4 / 14.9 ms a step.
         """
-        s = self.state
-        nl = self._build(s.x, s.y)
-        ax, ay, _ = self.membrane.accelerations(s)
-        kind_ppe, dirichlet, grad_mask = self._roles(nl, True)[:3]
-        mask = s.kind != DUMMY
-        fl = s.fluid
-        s.p[:] = 0.0
-        best, best_res = s.p.copy(), np.inf
-        for k in range(self.cfg.numerics.initial_pressure_iterations + 1):
-            gx, gy = self._grad(nl, s.p, grad_mask)
-            rx, ry = ax - gx / self.rho, ay - gy / self.rho
-            rx[~fl] = 0.0
-            ry[~fl] = 0.0
-            div = self._div(nl, rx, ry, mask)
-            res = float(np.linalg.norm(div[fl]))
-            if not res < best_res:
-                # the defect correction stopped converging (seen on strongly disordered
-                # particles: it diverged to 4e8 Pa at a 0.3 d0 jitter): keep the best pressure
-                log.info("initial pressure: defect correction stopped after %d passes (residual %.3g, best %.3g)",
-                         k, res, best_res)
-                break
-            best, best_res = s.p.copy(), res
-            if k == self.cfg.numerics.initial_pressure_iterations:
-                break
-            A, b, unk = assemble_ppe(nl, kind_ppe, dirichlet, self.re_p, self.n0_p, self.lam_p, self.rho, 1.0,
-                                     np.full(s.n, self.n0_p), div_u=div, alpha=0.0, source="mixed",
-                                     pin_mean=self.geo.periodic)
-            dp, _ = self.ppe.solve(A, b)
-            s.p[unk] += dp
-            s.p[fl] -= s.p[fl].mean()
-        s.p[:] = best
-        self.ppe.reset()
-
-    # --------------------------------------------------------------------- step
-    def step(self, dt: float | None = None, limit: str = "given") -> StepInfo:
-        s, cfg, T = self.state, self.cfg, self.timers
-        t0 = time.perf_counter()
-        if s.step == 0 or self._force_rebuild:
-            self.check_finite()
-        self.fade_springs()
-        if s.step == 0 and self.membrane is not None and cfg.numerics.initial_pressure == "equilibrium" \
-                and not s.p.any():
-            self.equilibrium_pressure()
-        if dt is None:
-            dt, limit = self.choose_dt()
-        rebuild = self._force_rebuild or self._since_rebuild >= cfg.numerics.amg_reuse
-        if self.bounds is not None:
-            self.bounds.impose_inflow(s)
-            self.bounds.impose_outflow(s)
-        fluid = s.fluid
-        mobile = fluid & (s.zone == INTERIOR)
-        prescribed = fluid & (s.zone != INTERIOR)
-        t1 = time.perf_counter()
-        T["rest"] += t1 - t0
-
-        # 2. neighbours at r^n
-        nl = self._build(s.x, s.y)
-        t2 = time.perf_counter()
-        T["neighbours"] += t2 - t1
-
-        # 3. predictor: viscous term, body force and the pressure gradient of step n
-        #    (incremental pressure correction: the PPE then solves for dp = p^{n+1} - p^n,
-        #    so that a steady state satisfies nu L u = grad p / rho - g exactly)
-        solve_mask = s.kind != DUMMY
-        grad_mask = self._roles(nl, rebuild)[2]  # (also refreshes the role cache at rebuilds)
-        if self.full_pressure:  # non-incremental: no pressure in the predictor
-            gpx, gpy = np.zeros(s.n), np.zeros(s.n)
-        else:
-            gpx, gpy = self._grad(nl, s.p, grad_mask)
-            gpx /= self.rho
-            gpy /= self.rho
-        nu = self.nu()
-        us, vs = s.u.copy(), s.v.copy()
-        visc_it = 0
-        g = self.g if self.drive != "open" else 0.0
-        # --- membrane: spring accelerations F_i/m_i at r^n (Eq. 7), zero off the membranes
-        mem = self.membrane
-        if mem is not None:
-            tm = time.perf_counter()
-            fax, fay, _ = mem.accelerations(s)
-            T["membrane"] += time.perf_counter() - tm
-        # ---
-        if cfg.numerics.viscosity == "implicit":
-            # backward Euler with the body force on the right-hand side:
-            # (I - dt nu L) u* = u + dt g, whose steady state is -nu L u = g exactly
-            # the wall-distance term goes straight onto the diagonal (no second sparse matrix)
-            A, unk = assemble_viscous(nl, s.kind, self.re_l, self.n0_l, self.lam_l, nu, dt, wall_kinds=WALL_KINDS,
-                                      prescribed=prescribed, diag_add=dt * self.coef_l * nu * self._wall_extra(nl))
-            bu, bv = viscous_boundary_rhs(nl, s.kind, s.u, s.v, self.re_l, self.n0_l, self.lam_l, nu, dt,
-                                          wall_kinds=WALL_KINDS, prescribed=prescribed)
-            ru = s.u[unk] + bu + dt * (g - gpx[unk])
-            rv = s.v[unk] + bv - dt * gpy[unk]
-            if mem is not None:  # --- membrane: F(r^n)/m on the right-hand side ...
-                ru += dt * fax[unk]
-                rv += dt * fay[unk]
-            if mem is not None and mem.implicit:  # ... and dt²/m K in the matrix (coupled solve)
-                uu, vv, info = mem.solve_coupled(A, unk, ru, rv, dt, x0_u=s.u[unk], x0_v=s.v[unk])
-                self.counters["coupled_solves"] += 1
-            else:
-                uu, vv, info = self.visc.solve(A, ru, rv, x0_u=s.u[unk], x0_v=s.v[unk])
-            us[unk], vs[unk] = uu, vv
-            visc_it = info["iterations"]
-        else:
-            au, av = np.zeros(s.n), np.zeros(s.n)
-            explicit_viscous_acceleration(nl, s.kind, s.u, s.v, self.re_l, self.n0_l, self.lam_l, nu, au, av,
-                                          wall_kinds=WALL_KINDS)
-            extra = self.coef_l * nu * self._wall_extra(nl)
-            au -= extra * s.u
-            av -= extra * s.v
-            if mem is not None:  # --- membrane: explicit spring force (the paper's scheme)
-                au += fax
-                av += fay
-            us[mobile] += dt * (au[mobile] + g - gpx[mobile])
-            vs[mobile] += dt * (av[mobile] - gpy[mobile])
-        if self.drive == "flow_rate":
-            # fixed flow rate: correct g by the deficit of the mean velocity; the correction
-            # is applied uniformly, which is exact once g has converged (dg -> 0)
-            dg = (cfg.fluid.inlet_velocity - float(us[mobile].mean())) / dt
-            us[mobile] += dt * dg
-            self.g += dg
-        if not (np.isfinite(us[fluid]).all() and np.isfinite(vs[fluid]).all()):
-            i = int(np.flatnonzero(fluid & ~(np.isfinite(us) & np.isfinite(vs)))[0])
-            raise SimulationError(f"step {s.step}, t = {s.t:.6g} s: non-finite predicted velocity at particle {i} "
-                                  f"(kind {s.kind[i]}) after the viscous/spring solve (max |p| = "
-                                  f"{np.abs(s.p).max():.3g} Pa)")
-        t3 = time.perf_counter()
-        T["viscous"] += t3 - t2
-
-        # 4. predicted positions and number density
-        move = fluid
-        xs, ys = s.x.copy(), s.y.copy()
-        xs[move] += dt * us[move]
-        ys[move] += dt * vs[move]
-        if self.geo.periodic:
-            xs[move] = self.geo.x_min + np.mod(xs[move] - self.geo.x_min, self.geo.x_max - self.geo.x_min)
-        t4 = time.perf_counter()
-        T["rest"] += t4 - t3
-        # the pairs at r*: a list of its own at the pressure step's radius max(re_n, re_p),
-        # not the r^n list moved (that holds the viscous radius re_l: measured at the
-        # paper's resolution, Hct 0.49 channel, 28 entries a row against 12, so every
-        # operator of the pressure step read 2.3x the entries and branched on r < re)
-        # It is taken out of the r^n list's candidates whenever no particle moved far enough
-        # to bring in a pair that list lacks (2 x the largest move below re_l - r* = 1.0 d0;
-        # at CFL 0.2 about 0.4 d0), else built (counter star_builds). Measured on a late
-        # Hct 0.49 channel state: the neighbour phase 20.7 / 18.2 -> 16.4 / 14.9 ms a step.
         shift = dt * float(np.sqrt((us[move] ** 2 + vs[move] ** 2).max())) if move.any() else 0.0
         nl2 = self._subset(nl, xs, ys, self.radius_star, shift)
         self.counters["pair_rows"] += nl.n
         self.counters["pairs_n"] += nl.nnz
         self.counters["pairs_star"] += nl2.nnz
-        t5 = time.perf_counter()
-        T["neighbours"] += t5 - t4
+        return nl2
 
-        # 5. pressure Poisson equation for the increment dp
-        n_star = mps.number_density(nl2, self.re_n)
-        div = None
-        if cfg.numerics.ppe_source == "mixed":
-            div = self._div(nl2, us, vs, solve_mask)
-        kind_ppe, dirichlet, _ = self._roles(nl2, False)[:3]
-        periodic = self.geo.periodic
-        alpha = self.relaxation_weight(dt)
-        split = self.density_by_position and div is not None and alpha > 0.0
-        if self.bounds is not None:
-            # no density-error source in the inflow buffer: its upstream end lacks neighbours
-            # (n* < n0 there by construction), and its particles are not moved by the correction
-            n_star = n_star.copy()
-            n_star[fluid & (s.zone == INFLOW)] = self.n0_n
-            if split:
-                # position form: the error about its mean over the fluid unknowns, as the
-                # periodic scenes have it (the projection of pin_mean). The disordered
-                # fluid's mean number density is not the lattice's n0; about n0 itself the
-                # open channel would move that offset through the outlet at every step
-                # (measured, coarse, Hct 0.49, tau 12.5 us: a density-part displacement
-                # growing from the inlet to -0.066 d0 per step at the outlet; -0.029 d0
-                # about the mean)
-                cand = fluid & (s.zone == INTERIOR) & (kind_ppe != DUMMY) & ~dirichlet
-                if cand.any():
-                    n_star[cand] -= float(n_star[cand].mean()) - self.n0_n
-        try:
-            sys_ = assemble_ppe(nl2, kind_ppe, dirichlet, self.re_p, self.n0_p, self.lam_p, self.rho, dt,
-                                n_star, div_u=div, alpha=alpha, source=cfg.numerics.ppe_source,
-                                pin_mean=periodic, split=split)
-        except SingularPPEError as exc:
-            raise SimulationError(f"step {s.step}, t = {s.t:.6g} s: {exc}") from None
-        t6 = time.perf_counter()
-        T["ppe_assembly"] += t6 - t5
-        if rebuild:
-            self.ppe.reset()
-            self._since_rebuild = 0
-            self._force_rebuild = False
-        A, b, unk = sys_[:3]
-        if split:  # numerics.density_correction = position: the density part on its own
-            b_dens = sys_[3]
-            b = b - b_dens
-        # (full pressure: the previous pressure is the warm start of the solve)
-        dp, info = self.ppe.solve(A, b, x0=s.p[unk] if self.full_pressure else None)
-        dens_a = None
-        if split:
-            # (from zero: a warm start from the previous step's q saved 1.6 iterations of
-            # 17 but is not in the checkpoint, so a resumed run would differ at 1e-10)
-            q, info_q = self.ppe.solve(A, b_dens, x0=None, rtol=cfg.numerics.density_rtol)
-            info = dict(info, iterations=info["iterations"] + info_q["iterations"])
-            dens_a = self._scatter_ppe(q, unk, solve_mask)
-        self._since_rebuild += 1
-        t7 = time.perf_counter()
-        T["ppe_solve"] += t7 - t6
-        p_old = s.p.copy()
-        dpa = self._scatter_ppe(dp, unk, solve_mask)
-        if self.full_pressure:
-            s.p = dpa
-        else:
-            s.p += dpa
-        inactive = kind_ppe == DUMMY
-        s.p[dirichlet | inactive] = 0.0
-        if self.inlet_neumann:  # not in the solve: the buffer keeps its pressure (no increment)
-            buf = fluid & (s.zone == INFLOW)
-            s.p[buf] = p_old[buf]
-        dpa = s.p - p_old
-        solve_mask = self._roles(nl2, False)[3]
+    def choose_dt(self) -> tuple[float, str]:
+        """The time step and the criterion that set it (:mod:`hctsweep.timestep`; the hooks
+        add theirs, e.g. the membrane springs)."""
+        s, num = self.state, self.cfg.numerics
+        umax = courant_speed(s.u, s.v, s.fluid, self.cfg.fluid.inlet_velocity)
+        cands = dt_candidates(umax, self.d0, num, max(self.nu_plasma, self.nu_inner))
+        for h in self.hooks:
+            cands.update(h.dt_limits(self))
+        return select_dt(cands, num.guard_dt_min, umax, guards.where(s))
 
-        # 6. correction with the increment (full pressure: with the new pressure)
-        cu, cv = self._correction(nl2, s.p if self.full_pressure else dpa, solve_mask, dt)
-        un, vn = us.copy(), vs.copy()
-        un[mobile] += cu[mobile]
-        vn[mobile] += cv[mobile]
-        tp = time.perf_counter()
-        in_ppe = s.kind != DUMMY  # (the first pass's divergence mask)
-        for _ in range(self.pressure_passes - 1):
-            # numerics.pressure_passes: the divergence the correction left (the approximate
-            # projection), solved for with the same matrix and corrected once more; the
-            # increment joins the pressure (at r*, as the first pass)
-            div2 = self._div(nl2, un, vn, in_ppe)
-            if self.bounds is not None:  # not next to the outlet (see PASS_OUTLET_MARGIN)
-                div2[s.x >= self.geo.length - PASS_OUTLET_MARGIN * self.d0] = 0.0
-            b2 = divergence_rhs(kind_ppe, dirichlet, self.rho, dt, div2, pin_mean=periodic)
-            dp2, info2 = self.ppe.solve(A, b2, x0=None, rtol=max(cfg.numerics.pass_rtol, cfg.numerics.ppe_rtol))
-            d2a = self._scatter_ppe(dp2, unk, in_ppe)
-            d2a[dirichlet | inactive] = 0.0
-            if self.inlet_neumann:
-                d2a[fluid & (s.zone == INFLOW)] = 0.0
-            s.p += d2a
-            cu, cv = self._correction(nl2, d2a, solve_mask, dt)
-            un[mobile] += cu[mobile]
-            vn[mobile] += cv[mobile]
-            info = dict(info, iterations=info["iterations"] + info2["iterations"])
-            self.counters["extra_passes"] += 1
-        if self.pressure_passes > 1:  # (timed as the pressure solve)
-            tp = time.perf_counter() - tp
-            T["ppe_solve"] += tp
-            t7 += tp
-        xs[mobile] += dt * (un[mobile] - us[mobile])
-        ys[mobile] += dt * (vn[mobile] - vs[mobile])
-        if dens_a is not None:
-            # the density-error part moves the particles (r += -dt²/rho grad q) and stays out
-            # of the velocity and the pressure
-            dens_a[dirichlet | inactive] = 0.0
-            cu, cv = self._correction(nl2, dens_a, solve_mask, dt)
-            # at most numerics.density_max_shift d0 per step: the whole field is scaled (it
-            # stays a gradient field; in effect a smaller alpha for this step). In the open
-            # channel a density error spread along the channel is moved through the outlet,
-            # a displacement of order alpha * error * L (coarse, Hct 0.49, first step: 1.6 d0)
-            cap = cfg.numerics.density_max_shift * self.d0
-            big = dt * float(np.sqrt((cu[mobile] ** 2 + cv[mobile] ** 2).max())) if cap > 0.0 and mobile.any() else 0.0
-            if big > cap > 0.0:
-                cu *= cap / big
-                cv *= cap / big
-                self.counters["density_capped"] += 1
-            xs[mobile] += dt * cu[mobile]
-            ys[mobile] += dt * cv[mobile]
-        self._transport_pressure(xs)
-        if self.shift_coefficient > 0:
-            shifted = mobile & (s.kind <= INNER)
-            if self.membrane is not None:
-                shifted &= ~self._near_membrane(nl2)
-            xs, ys, un, vn = self._shift(nl2, xs, ys, un, vn, shifted, gpx, gpy, dt)
-        if periodic:
-            xs[mobile] = self.geo.x_min + np.mod(xs[mobile] - self.geo.x_min, self.geo.x_max - self.geo.x_min)
-        s.x, s.y, s.u, s.v = xs, ys, un, vn
-        s.t += dt
-        s.step += 1
+    def equilibrium_pressure(self) -> None:
+        """The pressure that balances the membrane forces at rest (:func:`hctsweep.projection.equilibrium_pressure`)."""
+        equilibrium_pressure(self)
 
-        # 7. open boundaries (topology changes only together with a hierarchy rebuild)
-        if self.bounds is not None:
-            _, _, changed = self.bounds.update(s, dt, topology=self._since_rebuild >= cfg.numerics.amg_reuse)
-            if changed:
-                self._force_rebuild = True
-        if self.rbc_flow is not None and self.rbc_flow.update(cfg, s, self.geo):
-            self._force_rebuild = True
-        if s.rings is not (None if self.membrane is None else self.membrane.rings):
-            self.sync_membrane()
-        self.check_guards(dt)
-        self.counters["steps"] += 1
-        self.counters["ppe_iterations"] += info["iterations"]
-        self.counters["visc_iterations"] += visc_it
-        self.counters["ppe_rebuilds"] += int(info["rebuilt"])
-        self.counters["fluid_particle_steps"] += int(fluid.sum())
-        T["rest"] += time.perf_counter() - t7
-        return StepInfo(dt, limit, info["iterations"], visc_it, self.g)
+    # --------------------------------------------------------------------- step
+    def _begin_step(self, dt, limit):
+        """Before the neighbours: the finite check (first step, after topology changes), the
+        hooks' start of step, the time step, whether the PPE hierarchy is rebuilt, and the
+        velocities the scene prescribes (the open channel's buffers)."""
+        s = self.state
+        if s.step == 0 or self._force_rebuild:
+            self.check_finite()
+        for h in self.hooks:
+            h.begin_step(self)
+        if dt is None:
+            dt, limit = self.choose_dt()
+        rebuild = self._force_rebuild or self._since_rebuild >= self.cfg.numerics.amg_reuse
+        for h in self.hooks:
+            h.impose_velocities(self)
+        return dt, limit, rebuild
+
+    def step(self, dt: float | None = None, limit: str = "given") -> StepInfo:
+        """Advance the state by one step of the scheme (module docstring; paper Sec. 2.1).
+
+        Neighbours at r^n -> predictor u* (viscous term, body force, grad p^n and the
+        springs, Eq. 7) -> predicted positions r* and their neighbours -> projection (PPE
+        for dp at r*, correction u^{n+1} = u* - dt/rho grad dp, Eqs. 5-6) -> density
+        correction by position -> pressure transport and particle shifting -> the new state
+        -> topology changes -> guards.  The scene's additions come in through
+        :attr:`hooks`.  ``dt``: the time step (default :meth:`choose_dt`; ``limit``: the
+        criterion that set it, for the record)."""
+        s, geo = self.state, self.geo
+        with self._phase("rest"):
+            dt, limit, rebuild = self._begin_step(dt, limit)
+            fluid = s.fluid
+            mobile = fluid & (s.zone == INTERIOR)
+            with self._phase("neighbours"):  # 2. neighbours at r^n
+                nl = self._build(s.x, s.y)
+            with self._phase("viscous"):  # 3. predictor (Eq. 7)
+                grad_mask = self._roles(nl, rebuild)[2]  # (also refreshes the role cache at rebuilds)
+                gpx, gpy = predictor_pressure_gradient(self, nl, grad_mask)
+                us, vs, visc_it = predict_velocity(self, nl, gpx, gpy, dt, mobile, fluid & ~mobile)
+                if self.drive == "flow_rate":
+                    self.g += flow_rate_correction(us, mobile, self.cfg.fluid.inlet_velocity, dt)
+                guards.check_predicted(s, us, vs, fluid)
+            xs, ys = advect(s.x, s.y, us, vs, dt, fluid, geo)  # 4. predicted positions r*
+            with self._phase("neighbours"):
+                nl2 = self._star_list(nl, xs, ys, us, vs, fluid, dt)
+            pr = solve_pressure(self, nl2, us, vs, dt, rebuild)  # 5. PPE at r* (Eq. 6)
+            un, vn = correct_velocity(self, nl2, pr, us, vs, xs, ys, dt, mobile)  # 6. correction (Eq. 5)
+            correct_density(self, nl2, pr, xs, ys, dt, mobile)  # density error: positions only
+            for h in self.hooks:  # (the open channel's pressure transport)
+                h.after_correction(self, xs)
+            if self.shift_coefficient > 0:  # particle shifting
+                xs, ys, un, vn = self._shift(nl2, xs, ys, un, vn, self._shifted(nl2, mobile), gpx, gpy, dt)
+            if geo.periodic:
+                xs[mobile] = wrap_x(xs[mobile], geo)
+            s.x, s.y, s.u, s.v = xs, ys, un, vn
+            s.t += dt
+            s.step += 1
+            for h in self.hooks:  # 7. topology: open boundaries, RBCs in and out, rings
+                h.after_step(self, dt)
+            self.check_guards(dt)
+            self._count(pr.info, visc_it, fluid)
+        return StepInfo(dt, limit, pr.info["iterations"], visc_it, self.g)
+
+    def _count(self, info, visc_it, fluid) -> None:
+        c = self.counters
+        c["steps"] += 1
+        c["ppe_iterations"] += info["iterations"]
+        c["visc_iterations"] += visc_it
+        c["ppe_rebuilds"] += int(info["rebuilt"])
+        c["fluid_particle_steps"] += int(fluid.sum())
 
     def fade_springs(self) -> None:
         """Set the membrane's per-ring spring factor from the channel scene's removal fade
@@ -847,7 +499,7 @@ class Simulation:
         RBCs inserted or removed by ``rbc_flow``): rebuild the membrane coupling when the
         number of rings changed, keeping every RBC's area reference."""
         s = self.state
-        self._near_cache = None
+        self._hook_key = None  # (a new list of hooks, fresh caches)
         self._role_cache = None
         self._force_rebuild = True
         if s.rings is None or s.n_rbc == 0:
@@ -864,40 +516,19 @@ class Simulation:
 
     # ------------------------------------------------------------------- guards
     def check_finite(self) -> None:
-        s = self.state
-        where = f"step {s.step}, t = {s.t:.6g} s"
-        for name in ("x", "y", "u", "v", "p"):
-            a = getattr(s, name)
-            bad = ~np.isfinite(a)
-            if bad.any():
-                i = int(np.flatnonzero(bad)[0])
-                raise SimulationError(f"{where}: non-finite {name} at particle {i} (kind {s.kind[i]}); "
-                                      "try a smaller numerics.cfl or dt_max")
+        guards.check_finite(self.state)
 
     def check_guards(self, dt: float) -> None:
-        """Cheap per-step checks; each failure names the step, time, check and particle."""
+        """Cheap per-step checks (:mod:`hctsweep.guards`, the hooks' membrane guards); each
+        failure names the step, time, check and particle."""
         s = self.state
-        fl = s.fluid
-        where = f"step {s.step}, t = {s.t:.6g} s"
-        self.check_finite()
-        if self.membrane is not None:  # strain, bending angle, area drift (coupling.py)
-            self.fade_springs()  # (positions moved, rings may have changed)
-            self.membrane.check(s, where)
-        speed = np.sqrt(s.u[fl] ** 2 + s.v[fl] ** 2)
-        i = int(np.argmax(speed)) if speed.size else 0
-        if speed.size and speed[i] * dt > self.cfg.numerics.guard_cfl * self.d0:
-            j = int(np.flatnonzero(fl)[i])
-            hint = ""
-            if self.bounds is not None and self.bounds.profile == "uniform" and s.x[j] < self.geo.gap:
-                hint = ("; at the uniform inlet's corner: numerics.cfl = 0.1 runs at d0 = 0.25 um "
-                        "(README, The numerical method (fluid))")
-            raise SimulationError(f"{where}: CFL exceeded, particle {j} moved {speed[i] * dt / self.d0:.2f} d0 "
-                                  f"in one step (|u| = {speed[i]:.3g} m/s at x = {s.x[j]:.4g}, y = {s.y[j]:.4g} m)"
-                                  + hint)
-        out = fl & ((s.y < -0.5 * self.d0) | (s.y > self.geo.gap + 0.5 * self.d0))
-        if out.any():
-            j = int(np.flatnonzero(out)[0])
-            raise SimulationError(f"{where}: fluid particle {j} crossed a wall (x = {s.x[j]:.4g}, y = {s.y[j]:.4g} m)")
+        where = guards.where(s)
+        guards.check_finite(s)
+        for h in self.hooks:
+            h.check(self, where)
+        guards.check_cfl(s, dt, self.cfg.numerics.guard_cfl, self.d0,
+                         hint=lambda j: "".join(h.cfl_hint(self, j) for h in self.hooks))
+        guards.check_walls(s, self.d0, self.geo.gap)
 
     # ------------------------------------------------------------- diagnostics
     def fluid_accelerations(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -913,7 +544,7 @@ class Simulation:
         s = self.state
         nl = self._build(s.x, s.y)
         kind_ppe, _ = self._ppe_roles(nl)  # not cached: a diagnostic must not change the run
-        gx, gy = self._grad(nl, s.p, (kind_ppe != DUMMY) | (s.fluid & (s.zone == INFLOW)))
+        gx, gy = self._grad(nl, s.p, self._gradient_masks(kind_ppe)[0])
         au, av = np.zeros(s.n), np.zeros(s.n)
         explicit_viscous_acceleration(nl, s.kind, s.u, s.v, self.re_l, self.n0_l, self.lam_l, self.nu(), au, av,
                                       wall_kinds=WALL_KINDS)
