@@ -245,24 +245,24 @@ def test_position_correction_is_capped_per_step_in_the_open_channel(cap):
 def test_open_channel_position_correction_acts_on_the_error_about_its_mean(mode):
     # position form: the density source of the fluid unknowns has the mean of the lattice
     # (as the periodic scenes' projection gives it), the velocity form keeps n* itself
-    import hctsweep.solver as solver_mod
+    import hctsweep.projection as projection_mod  # (assembles the PPE of the step)
 
     sim, _ = _channel_sim(f"numerics.density_correction={mode}")
     got = {}
-    assemble = solver_mod.assemble_ppe
+    assemble = projection_mod.assemble_ppe
 
     def spy(nl, kind, dirichlet, re, n0, lam, rho, dt, n_star, **kw):
         got.update(kind=np.asarray(kind).copy(), dirichlet=np.asarray(dirichlet).copy(), n_star=n_star.copy())
         return assemble(nl, kind, dirichlet, re, n0, lam, rho, dt, n_star, **kw)
 
-    solver_mod.assemble_ppe = spy
+    projection_mod.assemble_ppe = spy
     try:
         s = sim.state
         fluid_interior = s.fluid & (s.zone == INTERIOR)
         dt, limit = sim.choose_dt()
         sim.step(dt, limit)
     finally:
-        solver_mod.assemble_ppe = assemble
+        projection_mod.assemble_ppe = assemble
     cand = fluid_interior & (got["kind"] != DUMMY) & ~got["dirichlet"]
     mean = got["n_star"][cand].mean() / sim.n0_n - 1.0
     if mode == "position":

@@ -123,8 +123,22 @@ class OpenBoundaryHook(StepHook):
 
     def ppe_roles(self, sim, nl, kind, near):
         """Dirichlet p = 0: the outflow buffer and the walls past x = L next to interior fluid;
-        the inflow buffer an unknown (walls next to it as well) or, with the Neumann inlet,
-        excluded with the walls next to it alone (:meth:`Simulation._ppe_roles`)."""
+        the inflow buffer an unknown (walls next to it as well; :meth:`Simulation._ppe_roles`)
+        or, with the Neumann inlet, excluded with the walls next to it alone.
+
+        ``numerics.inlet_pressure = neumann`` (auto with the uniform inlet): the inflow
+        buffer and the walls next to it alone are excluded as well, so the increment has a
+        zero-flux condition at x = 0 — the buffer's velocity is prescribed and never
+        corrected, so an increment that continued into it would ask for a flux through
+        x = 0 that nothing delivers.  With the uniform inlet, where the buffer's profile
+        does not match the interior's, that mismatch is a divergence source on the buffer
+        every step, which the continuation carries into a rising inlet pressure and a flow
+        rate that runs away (measured, d0 = 0.5 um: Q/Q0 1.10 after 10 steps, 6.0 after 63,
+        CFL guard at t/T0 = 0.036; smaller dt fails after as many steps).  The buffer keeps
+        its continuation pressure for the predictor's gradient of p^n
+        (:func:`hctsweep.boundaries.transport_pressure`); the increment's gradient leaves it out
+        (:meth:`Simulation._roles`).
+        """
         s = sim.state
         fluid = s.fluid
         wall = s.kind == WALL
@@ -201,7 +215,17 @@ class OpenBoundaryHook(StepHook):
 
 class MembraneHook(StepHook):
     """RBC membranes (``sim.membrane``, :mod:`hctsweep.coupling`): Eq. 4 springs as Eq. 7's
-    external force, and the membranes' share of the pressure step and of the guards."""
+    external force, and the membranes' share of the pressure step and of the guards.
+
+    Only when the state has rings.  In the predictor (step 3 of :mod:`hctsweep.solver`) the
+    membrane particles also get the spring force of Eq. 4 (plus the optional area term) as the
+    external force of Eq. 7, either explicitly (``numerics.integrator = explicit``, the paper;
+    adds the ``springs`` time-step limit) or by linearised backward Euler folded into the
+    implicit viscous solve (``implicit``: one coupled SPD solve instead of the two viscous
+    ones; in the correction, step 6, the membrane particles' share of the correction then goes through the same
+    spring stiffness).  At step 0 the pressure that balances the membrane forces at rest is
+    solved for once (``numerics.initial_pressure``).  The membrane guards run with the others.
+    """
 
     def __init__(self):
         self._near = None  # (neighbour list, mask) of near()

@@ -3,6 +3,21 @@
 Each function returns the value the solver uses for a scene: open channel or periodic, with
 or without RBCs, and the inlet profile (the reasons, with the measurements behind them, are
 in the docstrings; :mod:`hctsweep.solver` re-exports them).
+
+The gradients of the step (predictor and correction) and the divergence of the mixed PPE
+source follow ``numerics.gradient``: ``corrected`` renormalises Eq. 5 and the divergence by the inverse
+moment matrix (exact for linear fields on any particle arrangement,
+:mod:`hctsweep.kernels.corrected`); ``difference`` and ``min`` are Eq. 5 as printed and its
+minimum-pressure variant, with the plain divergence.  The open channel needs
+``corrected``: with the plain operators, lattice rows sliding in shear give a coherent
+error (the divergence of plane Poiseuille flow is +-1e-3 u0/d0 everywhere in the channel,
+in phase), which the Dirichlet outlet turns into flow-rate swings of +-10-20 % along the
+channel (measured at d0 = 0.5 um, t/T0 = 0.4-0.6: flow-rate std 9 % and Δp std 4.6 Pa with
+``difference`` or ``min``, 0.7 % and 0.34 Pa with ``corrected``).  With RBCs in the
+periodic channel ``corrected`` (even with the min variant next to the membranes) blows up
+(measured at Hct 0.10, t/T0 ~0.09-0.13 at d0 = 0.25 and 0.5 um: a fluid particle next to a
+membrane accelerates to 25 u0) while ``min`` runs to t/T0 = 1.5 and beyond; so ``auto``
+(the default) takes ``corrected`` in the open channel and ``min`` in periodic scenes.
 """
 
 from __future__ import annotations

@@ -13,6 +13,17 @@ Sec. 2.1, Eqs. 5-6; :meth:`hctsweep.solver.Simulation.step`, module docstring th
 - :func:`correct_density`: the density part moves the particles only, r^{n+1} += -dt²/rho
   grad q, at most ``numerics.density_max_shift`` d0 (:func:`cap_displacement`).
 - :func:`equilibrium_pressure`: the pressure that balances the membrane forces at rest.
+
+``numerics.pressure = full`` (Koshizuka & Oka's own, non-incremental form) leaves the
+pressure out of the predictor (step 3 of :mod:`hctsweep.solver`), solves the same PPE for
+p^{n+1} itself (step 5, the
+previous pressure as the warm start) and corrects with grad p^{n+1} (step 6).  Why it is
+there (coarse, Hct 0.49, periodic, corrected divergence; README, Numerics): the incremental
+form's pressure increments do not shrink with dt (rms dp 0.048 Pa per step at 2.5 and at
+0.625 µs), so its pressure noise grows as dt falls (plasma std 3.5 -> 9 Pa) and dp drifts
+(81 -> 65 Pa over dt 2.5 -> 0.31 µs; 82 -> 24 Pa with the plain divergence), while the full
+form stays within 7 % (104.5, 97.2, 97.6, 101.0 Pa); and the explicit reference runs only
+in the full form (incremental: CFL guard at step 5 854).
 """
 
 from __future__ import annotations

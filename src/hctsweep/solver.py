@@ -31,39 +31,11 @@ membranes add comes in through the step hooks of :mod:`hctsweep.hooks`:
    the same matrix and corrected before the particles move;
 7. open boundaries: zone changes, spawning and deletion (batched with hierarchy rebuilds).
 
-``numerics.pressure = full`` (Koshizuka & Oka's own, non-incremental form) leaves the
-pressure out of the predictor (step 3), solves the same PPE for p^{n+1} itself (step 5, the
-previous pressure as the warm start) and corrects with grad p^{n+1} (step 6).  Why it is
-there (coarse, Hct 0.49, periodic, corrected divergence; README, Numerics): the incremental
-form's pressure increments do not shrink with dt (rms dp 0.048 Pa per step at 2.5 and at
-0.625 µs), so its pressure noise grows as dt falls (plasma std 3.5 -> 9 Pa) and dp drifts
-(81 -> 65 Pa over dt 2.5 -> 0.31 µs; 82 -> 24 Pa with the plain divergence), while the full
-form stays within 7 % (104.5, 97.2, 97.6, 101.0 Pa); and the explicit reference runs only
-in the full form (incremental: CFL guard at step 5 854).
-
-Gradients (steps 3, 6) and the divergence of the mixed source (step 5) follow
-``numerics.gradient``: ``corrected`` renormalises Eq. 5 and the divergence by the inverse
-moment matrix (exact for linear fields on any particle arrangement,
-:mod:`hctsweep.kernels.corrected`); ``difference`` and ``min`` are Eq. 5 as printed and its
-minimum-pressure variant, with the plain divergence.  The open channel needs
-``corrected``: with the plain operators, lattice rows sliding in shear give a coherent
-error (the divergence of plane Poiseuille flow is +-1e-3 u0/d0 everywhere in the channel,
-in phase), which the Dirichlet outlet turns into flow-rate swings of +-10-20 % along the
-channel (measured at d0 = 0.5 um, t/T0 = 0.4-0.6: flow-rate std 9 % and Δp std 4.6 Pa with
-``difference`` or ``min``, 0.7 % and 0.34 Pa with ``corrected``).  With RBCs in the
-periodic channel ``corrected`` (even with the min variant next to the membranes) blows up
-(measured at Hct 0.10, t/T0 ~0.09-0.13 at d0 = 0.25 and 0.5 um: a fluid particle next to a
-membrane accelerates to 25 u0) while ``min`` runs to t/T0 = 1.5 and beyond; so ``auto``
-(the default) takes ``corrected`` in the open channel and ``min`` in periodic scenes.
-
-RBC membranes (:mod:`hctsweep.coupling`, only when the state has rings): in step 3 the
-membrane particles also get the spring force of Eq. 4 (plus the optional area term) as the
-external force of Eq. 7, either explicitly (``numerics.integrator = explicit``, the paper;
-adds the ``springs`` time-step limit) or by linearised backward Euler folded into the
-implicit viscous solve (``implicit``: one coupled SPD solve instead of the two viscous
-ones; in step 6 the membrane particles' share of the correction then goes through the same
-spring stiffness).  At step 0 the pressure that balances the membrane forces at rest is
-solved for once (``numerics.initial_pressure``).  The membrane guards run with the others.
+``numerics.pressure = full`` (the non-incremental form) and why it is there:
+:mod:`hctsweep.projection`; the gradients and divergences of ``numerics.gradient`` and
+their ``auto`` choice: :mod:`hctsweep.options`; what the RBC membranes add to steps 3 and 6
+(springs of Eq. 4 as Eq. 7's external force, explicit or in a coupled implicit solve):
+:class:`hctsweep.hooks.MembraneHook`.
 
 Drives: ``open`` (inlet velocity u0, outlet p = 0), ``body_force`` (periodic, a constant
 acceleration g along x) and ``flow_rate`` (periodic, g chosen every step so that the mean
@@ -243,7 +215,7 @@ class Simulation:
     def _ppe_roles(self, nl) -> tuple[np.ndarray, np.ndarray]:
         """Who takes part in the pressure step: (kind with excluded particles as DUMMY, dirichlet mask).
 
-        Unknowns: interior fluid, the inflow buffer, and wall particles with an interior or
+        Unknowns: interior fluid, the inflow buffer (open channel), and wall particles with an interior or
         inflow-buffer neighbour within re (walls far from any fluid would form blocks
         without a boundary condition).  The inflow buffer is solved for like the walls
         (its velocity is prescribed and not corrected), so that the first interior columns
@@ -255,18 +227,8 @@ class Simulation:
         (zero-flux, Neumann-like): dummies, walls without fluid; they carry p = 0 and
         are left out of gradients.
 
-        ``numerics.inlet_pressure = neumann`` (auto with the uniform inlet): the inflow
-        buffer and the walls next to it alone are excluded as well, so the increment has a
-        zero-flux condition at x = 0 — the buffer's velocity is prescribed and never
-        corrected, so an increment that continued into it would ask for a flux through
-        x = 0 that nothing delivers.  With the uniform inlet, where the buffer's profile
-        does not match the interior's, that mismatch is a divergence source on the buffer
-        every step, which the continuation carries into a rising inlet pressure and a flow
-        rate that runs away (measured, d0 = 0.5 um: Q/Q0 1.10 after 10 steps, 6.0 after 63,
-        CFL guard at t/T0 = 0.036; smaller dt fails after as many steps).  The buffer keeps
-        its continuation pressure for the predictor's gradient of p^n
-        (:func:`hctsweep.boundaries.transport_pressure`); the increment's gradient leaves it out
-        (:meth:`_roles`).
+        The open channel's roles come from its hook
+        (:meth:`hctsweep.hooks.OpenBoundaryHook.ppe_roles`, with the Neumann inlet).
         """
         s = self.state
         interior = s.fluid & (s.zone == INTERIOR)

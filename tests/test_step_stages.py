@@ -1,0 +1,250 @@
+"""The stages of ``Simulation.step`` (hctsweep.timestep, predictor, projection, shifting,
+guards, boundaries.transport_pressure), their order, and the step hooks (hctsweep.hooks)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hctsweep import guards, hooks, neighbors, pressure, state, viscosity
+from hctsweep import solver as solver_mod
+from hctsweep.boundaries import transport_pressure
+from hctsweep.config import load_config
+from hctsweep.errors import SimulationError
+from hctsweep.predictor import advect, flow_rate_correction, wrap_x
+from hctsweep.projection import cap_displacement
+from hctsweep.scenes.channel import open_channel, periodic_channel
+from hctsweep.shifting import MAX_SHIFT, shift_displacement
+from hctsweep.solver import Simulation
+from hctsweep.state import DUMMY, INFLOW, INTERIOR, PLASMA, WALL, State
+from hctsweep.timestep import courant_speed, dt_candidates, select_dt
+
+COARSE = ["geometry.spacing=0.5e-6", "membrane.n_particles=38", "membrane.rest_length=0.5e-6",
+          "membrane.k_l=1.0e-7", "membrane.k_b=2.5e-10"]
+
+
+def _plasma_periodic(*extra):
+    cfg = load_config(overrides=["geometry.spacing=0.5e-6", *extra])
+    st, geo = periodic_channel(cfg, 10e-6, initial="poiseuille")
+    return Simulation(cfg, st, geo, drive="flow_rate")
+
+
+# ----------------------------------------------------------------------- kinds
+def test_particle_kinds_are_defined_once_in_state():
+    assert pressure.FLUID_KINDS is state.FLUID_KINDS and pressure.DUMMY is state.DUMMY
+    assert pressure.WALL is state.WALL
+    assert viscosity.WALL_KINDS is state.WALL_KINDS == (state.WALL, state.DUMMY)
+    assert state.FLUID_KINDS == (state.PLASMA, state.INNER, state.MEMBRANE)
+
+
+# ------------------------------------------------------------------ time step
+def test_time_step_takes_the_smallest_limit_and_names_it():
+    num = load_config().numerics
+    d0, umax = 0.5e-6, 0.02
+    cands = dt_candidates(umax, d0, num, 1e-6)
+    assert cands["cfl"] == num.cfl * d0 / umax and cands["dt_max"] == num.dt_max
+    assert ("viscous" in cands) == (num.viscosity == "explicit")
+    dt, limit = select_dt(dict(cands, springs=1e-9), 1e-12, umax, "here")
+    assert (dt, limit) == (1e-9, "springs")
+    assert select_dt({"a": 2.0, "b": 2.0}, 0.0, 1.0, "here") == (2.0, "a")  # the first on a tie
+    with pytest.raises(SimulationError, match="here: time step collapsed.*springs"):
+        select_dt({"cfl": 1.0, "springs": 1e-13}, 1e-10, umax, "here")
+
+
+def test_courant_speed_is_the_fluid_maximum_and_never_below_the_inlet_velocity():
+    u, v = np.array([3.0, 0.0, 9.0]), np.array([4.0, 1.0, 0.0])
+    fluid = np.array([True, True, False])
+    assert courant_speed(u, v, fluid, 1.0) == 5.0
+    assert courant_speed(u, v, fluid, 7.0) == 7.0
+    assert courant_speed(u, v, np.zeros(3, bool), 0.5) == 0.5
+
+
+def test_explicit_viscosity_adds_the_viscous_limit():
+    num = load_config(overrides=["numerics.viscosity=explicit"]).numerics
+    cands = dt_candidates(0.01, 0.5e-6, num, 1e-6)
+    assert cands["viscous"] == viscosity.explicit_viscous_dt_limit(1e-6, 0.5e-6, num.visc_safety)
+
+
+# ------------------------------------------------------------------ predictor
+def test_flow_rate_correction_sets_the_mean_velocity():
+    rng = np.random.default_rng(1)
+    us = rng.normal(1.0, 0.1, 50)
+    mobile = np.arange(50) % 3 != 0
+    before = us.copy()
+    dg = flow_rate_correction(us, mobile, 1.5, 1e-3)
+    assert us[mobile].mean() == pytest.approx(1.5, rel=1e-13)
+    assert np.array_equal(us[~mobile], before[~mobile])
+    assert dg == pytest.approx((1.5 - before[mobile].mean()) / 1e-3)
+
+
+def test_advect_moves_the_given_particles_and_wraps_the_period():
+    class Geo:
+        periodic, x_min, x_max = True, 0.0, 1.0
+
+    x, y = np.array([0.95, 0.5, 0.2]), np.zeros(3)
+    u, v = np.array([1.0, 1.0, 1.0]), np.array([0.0, 2.0, 0.0])
+    move = np.array([True, True, False])
+    xs, ys = advect(x, y, u, v, 0.1, move, Geo)
+    assert xs == pytest.approx([0.05, 0.6, 0.2]) and ys == pytest.approx([0.0, 0.2, 0.0])
+    assert x[0] == 0.95  # (new arrays)
+    assert wrap_x(np.array([-0.25, 1.25]), Geo) == pytest.approx([0.75, 0.25])
+
+
+# ------------------------------------------------------------------ projection
+def test_cap_displacement_scales_the_whole_field():
+    cu, cv = np.array([3.0, 0.3, 100.0]), np.array([4.0, 0.4, 0.0])
+    mobile = np.array([True, True, False])  # (the third is not moved: not counted)
+    assert cap_displacement(cu, cv, 0.1, 0.25, mobile)  # largest move 0.5 -> 0.25
+    assert cu == pytest.approx([1.5, 0.15, 50.0]) and cv == pytest.approx([2.0, 0.2, 0.0])
+    assert not cap_displacement(cu, cv, 0.1, 0.25, mobile)  # (now within the cap)
+    assert not cap_displacement(cu, cv, 10.0, 0.0, mobile)  # cap 0: no limit
+    assert cu[0] == 1.5
+
+
+# ------------------------------------------------------------------- shifting
+def _lattice(n=12, d0=1.0):
+    gx, gy = np.meshgrid(np.arange(n) * d0, np.arange(n) * d0)
+    return gx.ravel().astype(float), gy.ravel().astype(float)
+
+
+def test_shift_leaves_a_perfect_lattice_and_separates_a_close_pair():
+    x, y = _lattice()
+    re = 2.1
+    nl = neighbors.build(x, y, re)
+    n0 = float(np.max(np.bincount(np.repeat(np.arange(x.size), np.diff(nl.ptr)), weights=re / nl.r - 1.0)))
+    inner = (x > 3) & (x < 8) & (y > 3) & (y < 8)
+    sx, sy = shift_displacement(nl, inner, 0.1, 1.0, 1.0, re, n0)
+    assert np.abs(sx).max() < 1e-12 and np.abs(sy).max() < 1e-12
+    assert not sx[~inner].any() and not sy[~inner].any()
+    i = int(np.flatnonzero((x == 5) & (y == 5))[0])
+    x2 = x.copy()
+    x2[i] += 0.4  # towards its neighbour at x = 6
+    nl2 = neighbors.build(x2, y, re)
+    sx, sy = shift_displacement(nl2, inner, 0.1, 1.0, 1.0, re, n0)
+    assert sx[i] < 0.0 and abs(sy[i]) < 1e-12  # pushed back
+    sx, _ = shift_displacement(nl2, inner, 1e3, 1.0, 1.0, re, n0)
+    assert np.abs(sx).max() == pytest.approx(MAX_SHIFT)  # capped
+
+
+# --------------------------------------------------------- pressure transport
+def test_transport_pressure_moves_a_linear_pressure_drop_with_the_particles():
+    class Geo:
+        length, gap = 40.0, 4.0
+
+    x = np.arange(-3.75, 40.0, 0.5)  # (slab means at the slab centres)
+    n = x.size
+    zone = np.where(x < 0.0, INFLOW, INTERIOR).astype(np.int8)
+    st = State.from_arrays(x, np.full(n, 2.0), np.full(n, PLASMA, dtype=np.int8), zone=zone)
+    st.p[:] = 100.0 - 2.0 * x
+    xs = x + 0.25
+    transport_pressure(st, Geo, xs)
+    assert st.p == pytest.approx(100.0 - 2.0 * xs, rel=1e-12, abs=1e-9)  # p(x*) of the standing field
+
+
+# --------------------------------------------------------------------- guards
+def test_guards_name_the_step_the_check_and_the_particle():
+    n = 4
+    st = State.from_arrays(np.arange(n, dtype=float), np.full(n, 1.0), np.array([PLASMA] * 3 + [WALL], np.int8))
+    st.step, st.t = 7, 1e-3
+    guards.check_finite(st)
+    guards.check_cfl(st, 1.0, 0.5, 1.0)
+    guards.check_walls(st, 1.0, 2.0)
+    st.u[3] = 10.0  # (a wall: not checked)
+    guards.check_cfl(st, 1.0, 0.5, 1.0)
+    st.u[1] = 1.0
+    with pytest.raises(SimulationError, match=r"step 7, t = 0.001 s: CFL exceeded, particle 1 .*hint 1"):
+        guards.check_cfl(st, 1.0, 0.5, 1.0, hint=lambda j: f"; hint {j}")
+    st.y[2] = 5.0
+    with pytest.raises(SimulationError, match="fluid particle 2 crossed a wall"):
+        guards.check_walls(st, 1.0, 2.0)
+    st.p[0] = np.nan
+    with pytest.raises(SimulationError, match="non-finite p at particle 0"):
+        guards.check_finite(st)
+    us = np.zeros(n)
+    us[1] = np.inf
+    with pytest.raises(SimulationError, match="non-finite predicted velocity at particle 1"):
+        guards.check_predicted(st, us, np.zeros(n), st.fluid)
+
+
+# ---------------------------------------------------------------------- hooks
+def test_scene_hooks_follow_the_parts_of_the_simulation():
+    sim = _plasma_periodic()
+    assert sim.hooks == ()
+    cfg = load_config(overrides=["geometry.spacing=0.5e-6"])
+    st, geo = open_channel(cfg)
+    open_sim = Simulation(cfg, st, geo)
+    assert [type(h) for h in open_sim.hooks] == [hooks.OpenBoundaryHook]
+    first = open_sim.hooks
+    assert open_sim.hooks is first  # (cached)
+    open_sim.bounds = None  # (e.g. replaced by a checkpoint)
+    assert open_sim.hooks == ()
+
+
+def test_periodic_plasma_run_never_enters_membrane_or_open_boundary_code(monkeypatch):
+    def forbidden(*a, **k):
+        raise AssertionError("entered")
+
+    for cls in (hooks.OpenBoundaryHook, hooks.MembraneHook, hooks.RBCFlowHook, hooks.RingTopologyHook):
+        for name, member in vars(cls).items():
+            if callable(member) and not name.startswith("__"):
+                monkeypatch.setattr(cls, name, forbidden)
+    monkeypatch.setattr(hooks, "transport_pressure", forbidden)
+    monkeypatch.setattr(solver_mod.Simulation, "sync_membrane", forbidden)
+    monkeypatch.setattr(solver_mod.Simulation, "fade_springs", forbidden)
+    monkeypatch.setattr(solver_mod.Simulation, "equilibrium_pressure", forbidden)
+    sim = _plasma_periodic()
+    for _ in range(3):
+        sim.step()
+    assert sim.counters["steps"] == 3
+
+
+class _Recorder(hooks.StepHook):
+    """A hook that records the points of the step it is called at."""
+
+    def __init__(self, log):
+        self.log = log
+
+    def __getattribute__(self, name):
+        attr = object.__getattribute__(self, name)
+        if name in vars(hooks.StepHook) and not name.startswith("_"):
+            log = object.__getattribute__(self, "log")
+
+            def wrapped(*a, **k):
+                log.append(name)
+                return attr(*a, **k)
+            return wrapped
+        return attr
+
+
+def test_step_runs_the_stages_in_the_order_of_the_scheme(monkeypatch):
+    """The recipe of Simulation.step, stage by stage and hook by hook (a periodic plasma
+    channel with one recording hook; the open channel's and the membranes' hooks run at the
+    same points)."""
+    log = []
+    monkeypatch.setattr(solver_mod, "scene_hooks", lambda sim: (_Recorder(log),))
+    for name in ("predictor_pressure_gradient", "predict_velocity", "flow_rate_correction", "advect",
+                 "solve_pressure", "correct_velocity", "correct_density", "wrap_x"):
+        fn = getattr(solver_mod, name)
+        monkeypatch.setattr(solver_mod, name, lambda *a, _f=fn, _n=name, **k: (log.append(_n), _f(*a, **k))[1])
+    for name in ("_build", "_star_list", "_shift", "check_guards", "choose_dt"):
+        meth = getattr(solver_mod.Simulation, name)
+        monkeypatch.setattr(solver_mod.Simulation, name,
+                            lambda self, *a, _f=meth, _n=name, **k: (log.append(_n), _f(self, *a, **k))[1])
+    sim = _plasma_periodic()
+    sim.step()
+    log = [e for e in log if e not in ("gradient_masks", "ppe_roles", "min_gradient_mask")]  # (role queries)
+    assert log == [
+        "begin_step", "choose_dt", "dt_limits", "impose_velocities",  # start: dt, prescribed velocities
+        "_build",  # neighbours at r^n
+        "predictor_pressure_gradient", "predict_velocity", "accelerations", "solve_viscous",  # predictor (Eq. 7)
+        "flow_rate_correction",  # (drive flow_rate)
+        "advect", "_star_list",  # r* and its neighbours
+        "solve_pressure", "density_source", "after_projection",  # PPE at r*
+        "correct_velocity", "filter_correction",  # u^{n+1}, r^{n+1}
+        "correct_density",  # density error by position (velocity form here: nothing to do)
+        "after_correction",  # (the open channel's pressure transport)
+        "shift_exclusion", "_shift",  # particle shifting
+        "wrap_x",  # periodic channel
+        "after_step",  # topology changes
+        "check_guards", "check",  # guards
+    ], log
