@@ -36,12 +36,63 @@ import numpy as np
 from . import mps
 from .errors import SimulationError
 from .pressure import SingularPPEError, assemble_ppe, divergence_rhs
-from .state import DUMMY
+from .mps import has_neighbour
+from .state import DUMMY, INTERIOR, WALL
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Projection", "solve_pressure", "correct_velocity", "correct_density", "cap_displacement",
+__all__ = ["ppe_roles", "gradient_masks", "Projection", "solve_pressure", "correct_velocity", "correct_density", "cap_displacement",
            "equilibrium_pressure"]
+
+
+def ppe_roles(sim, nl) -> tuple[np.ndarray, np.ndarray]:
+    """Who takes part in the pressure step: (kind with excluded particles as DUMMY, dirichlet mask).
+
+    Unknowns: interior fluid, the inflow buffer (open channel), and wall particles with an
+    interior or inflow-buffer neighbour within re (walls far from any fluid would form
+    blocks without a boundary condition).  The inflow buffer is solved for like the walls
+    (its velocity is prescribed and not corrected), so that the first interior columns
+    see a consistent Laplacian and gradient stencil, and a particle pushed back across
+    x = 0 (the corner of a uniform inlet) still has pressure neighbours; between
+    steps its pressure is the continuation of the interior one
+    (:func:`hctsweep.boundaries.transport_pressure`).  Dirichlet p = 0: the
+    outflow buffer and the walls past x = L next to interior fluid.  Excluded
+    (zero-flux, Neumann-like): dummies, walls without fluid; they carry p = 0 and
+    are left out of gradients.
+
+    :meth:`Simulation._roles` recomputes them at rebuild steps only.  Between rebuilds the
+    particle set and zones are fixed (see boundaries.py), so the
+    roles change only through walls gaining or losing fluid neighbours, which the next
+    rebuild picks up; keeping them fixed keeps the AMG hierarchy valid (with the Neumann
+    inlet a buffer particle entering the channel forces a rebuild).  The gradient
+    sees PPE unknowns (the inflow buffer among them) and Dirichlet particles; the
+    gradient of the correction the same, except for the inflow buffer with the Neumann
+    inlet (the increment's zero flux at x = 0).
+
+    The open channel's roles come from its hook
+    (:meth:`hctsweep.hooks.OpenBoundaryHook.ppe_roles`, with the Neumann inlet).
+    """
+    s = sim.state
+    interior = s.fluid & (s.zone == INTERIOR)
+    near = has_neighbour(nl, interior, sim.re_p)
+    kind = s.kind.copy()
+    for h in sim.hooks:  # (the open channel's buffers)
+        roles = h.ppe_roles(sim, nl, kind, near)
+        if roles is not None:
+            return roles
+    kind[(s.kind == WALL) & ~near] = DUMMY
+    return kind, np.zeros(s.n, bool)
+
+
+def gradient_masks(sim, kind_ppe) -> tuple[np.ndarray, np.ndarray]:
+    """(gradient mask, correction-gradient mask): the PPE's particles, unless a hook says
+    otherwise (the open channel's inflow buffer)."""
+    for h in sim.hooks:
+        masks = h.gradient_masks(sim, kind_ppe)
+        if masks is not None:
+            return masks
+    grad = kind_ppe != DUMMY
+    return grad, grad
 
 
 @dataclass

@@ -65,7 +65,8 @@ from .neighbors import uidx, uptr
 from .options import resolve_density_correction, resolve_divergence, resolve_gradient, resolve_inlet_pressure
 from .predictor import advect, flow_rate_correction, predict_velocity, predictor_pressure_gradient, wrap_x
 from .pressure import PressureSolver, laplacian_coefficient
-from .projection import correct_density, correct_velocity, equilibrium_pressure, solve_pressure
+from .projection import (correct_density, correct_velocity, equilibrium_pressure, gradient_masks, ppe_roles,
+                         solve_pressure)
 from .shifting import carry_to_shifted, shift_displacement
 from .state import DUMMY, INNER, INTERIOR, WALL, WALL_KINDS, State
 from .timestep import courant_speed, dt_candidates, select_dt
@@ -77,8 +78,7 @@ __all__ = ["Simulation", "StepInfo", "resolve_gradient", "resolve_divergence", "
 
 PHASES = ("neighbours", "membrane", "viscous", "ppe_assembly", "ppe_solve", "rest")
 
-#: (the name the tests and benchmarks import)
-_has_neighbour = has_neighbour
+_has_neighbour = has_neighbour  # (the name the tests import)
 
 
 @dataclass
@@ -213,60 +213,17 @@ class Simulation:
         return out
 
     def _ppe_roles(self, nl) -> tuple[np.ndarray, np.ndarray]:
-        """Who takes part in the pressure step: (kind with excluded particles as DUMMY, dirichlet mask).
-
-        Unknowns: interior fluid, the inflow buffer (open channel), and wall particles with an interior or
-        inflow-buffer neighbour within re (walls far from any fluid would form blocks
-        without a boundary condition).  The inflow buffer is solved for like the walls
-        (its velocity is prescribed and not corrected), so that the first interior columns
-        see a consistent Laplacian and gradient stencil, and a particle pushed back across
-        x = 0 (the corner of a uniform inlet) still has pressure neighbours; between
-        steps its pressure is the continuation of the interior one
-        (:func:`hctsweep.boundaries.transport_pressure`).  Dirichlet p = 0: the
-        outflow buffer and the walls past x = L next to interior fluid.  Excluded
-        (zero-flux, Neumann-like): dummies, walls without fluid; they carry p = 0 and
-        are left out of gradients.
-
-        The open channel's roles come from its hook
-        (:meth:`hctsweep.hooks.OpenBoundaryHook.ppe_roles`, with the Neumann inlet).
-        """
-        s = self.state
-        interior = s.fluid & (s.zone == INTERIOR)
-        near = has_neighbour(nl, interior, self.re_p)
-        kind = s.kind.copy()
-        for h in self.hooks:  # (the open channel's buffers)
-            roles = h.ppe_roles(self, nl, kind, near)
-            if roles is not None:
-                return roles
-        kind[(s.kind == WALL) & ~near] = DUMMY
-        return kind, np.zeros(s.n, bool)
+        """(kind with excluded particles as DUMMY, dirichlet mask) (:func:`hctsweep.projection.ppe_roles`)."""
+        return ppe_roles(self, nl)
 
     def _roles(self, nl, refresh: bool):
         """(kind for the PPE, Dirichlet mask, gradient mask, correction-gradient mask),
-        recomputed only at rebuild steps.
-
-        Between rebuilds the particle set and zones are fixed (see boundaries.py), so the
-        roles change only through walls gaining or losing fluid neighbours, which the next
-        rebuild picks up; keeping them fixed keeps the AMG hierarchy valid (with the Neumann
-        inlet a buffer particle entering the channel forces a rebuild).  The gradient
-        sees PPE unknowns (the inflow buffer among them) and Dirichlet particles; the
-        gradient of the correction the same, except for the inflow buffer with the Neumann
-        inlet (the increment's zero flux at x = 0).
-        """
+        recomputed only at rebuild steps (:func:`hctsweep.projection.ppe_roles`)."""
         s = self.state
         if refresh or self._role_cache is None or self._role_cache[0].shape[0] != s.n:
-            kind_ppe, dirichlet = self._ppe_roles(nl)
-            self._role_cache = (kind_ppe, dirichlet) + self._gradient_masks(kind_ppe)
+            kind_ppe, dirichlet = ppe_roles(self, nl)
+            self._role_cache = (kind_ppe, dirichlet) + gradient_masks(self, kind_ppe)
         return self._role_cache
-
-    def _gradient_masks(self, kind_ppe) -> tuple[np.ndarray, np.ndarray]:
-        """(gradient mask, correction-gradient mask): the PPE's particles, unless a hook says otherwise."""
-        for h in self.hooks:
-            masks = h.gradient_masks(self, kind_ppe)
-            if masks is not None:
-                return masks
-        grad = kind_ppe != DUMMY
-        return grad, grad
 
     def _grad(self, nl, phi, mask) -> tuple[np.ndarray, np.ndarray]:
         """The pressure gradient of ``numerics.gradient`` (corrected, difference or min).
@@ -506,7 +463,7 @@ class Simulation:
         s = self.state
         nl = self._build(s.x, s.y)
         kind_ppe, _ = self._ppe_roles(nl)  # not cached: a diagnostic must not change the run
-        gx, gy = self._grad(nl, s.p, self._gradient_masks(kind_ppe)[0])
+        gx, gy = self._grad(nl, s.p, gradient_masks(self, kind_ppe)[0])
         au, av = np.zeros(s.n), np.zeros(s.n)
         explicit_viscous_acceleration(nl, s.kind, s.u, s.v, self.re_l, self.n0_l, self.lam_l, self.nu(), au, av,
                                       wall_kinds=WALL_KINDS)
