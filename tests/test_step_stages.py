@@ -14,7 +14,7 @@ from hctsweep.errors import SimulationError
 from hctsweep.predictor import advect, flow_rate_correction, wrap_x
 from hctsweep.projection import cap_displacement
 from hctsweep.scenes.channel import open_channel, periodic_channel
-from hctsweep.shifting import MAX_SHIFT, shift_displacement
+from hctsweep.shifting import MAX_SHIFT, carry_to_shifted, shift_displacement
 from hctsweep.solver import Simulation
 from hctsweep.state import DUMMY, INFLOW, INTERIOR, PLASMA, WALL, State
 from hctsweep.timestep import courant_speed, dt_candidates, select_dt
@@ -124,6 +124,22 @@ def test_shift_leaves_a_perfect_lattice_and_separates_a_close_pair():
     assert sx[i] < 0.0 and abs(sy[i]) < 1e-12  # pushed back
     sx, _ = shift_displacement(nl2, inner, 1e3, 1.0, 1.0, re, n0)
     assert np.abs(sx).max() == pytest.approx(MAX_SHIFT)  # capped
+
+
+def test_shift_carries_linear_fields_exactly():
+    # the renormalised gradient is exact for linear fields, so u(r + dr) = u + grad u . dr
+    x, y = _lattice()
+    nl = neighbors.build(x, y, 2.1)
+    un, vn = 2.0 * x - y, 0.5 * y
+    p = np.zeros(x.size)
+    gpx, gpy = np.full(x.size, 3.0), np.zeros(x.size)
+    rng = np.random.default_rng(0)
+    sx, sy = rng.uniform(-0.1, 0.1, x.size), rng.uniform(-0.1, 0.1, x.size)
+    inner = (x > 2) & (x < 9) & (y > 2) & (y < 9)
+    u2, v2 = carry_to_shifted(nl, un, vn, p, gpx, gpy, sx, sy, 10.0, 2.1, 1.0, np.ones(x.size, bool))
+    assert u2[inner] == pytest.approx((2.0 * (x + sx) - (y + sy))[inner], abs=1e-12)
+    assert v2[inner] == pytest.approx((0.5 * (y + sy))[inner], abs=1e-12)
+    assert p == pytest.approx(10.0 * 3.0 * sx)  # p += rho grad p / rho . dr
 
 
 # --------------------------------------------------------- pressure transport
