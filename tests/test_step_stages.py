@@ -196,6 +196,17 @@ def test_scene_hooks_follow_the_parts_of_the_simulation():
     assert open_sim.hooks == ()
 
 
+def test_rbc_scenes_plug_in_the_membrane_and_the_ring_topology():
+    from hctsweep.scenes.rbc import periodic_rbc_channel
+
+    cfg = load_config(overrides=COARSE)
+    st, geo, _ = periodic_rbc_channel(cfg, 0.3, n_pitch=1)
+    sim = Simulation(cfg, st, geo, drive="flow_rate")
+    assert [type(h) for h in sim.hooks] == [hooks.MembraneHook, hooks.RingTopologyHook]
+    limits = sim.membrane.dt_limits()  # (through the membrane hook)
+    assert sim.choose_dt()[0] <= min(limits.values(), default=np.inf)
+
+
 def test_periodic_plasma_run_never_enters_membrane_or_open_boundary_code(monkeypatch):
     def forbidden(*a, **k):
         raise AssertionError("entered")
