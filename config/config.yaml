@@ -9,8 +9,6 @@ geometry:  # Channel between parallel plates (paper Sec. 2.2, Fig. 3).
   spacing: 2.5e-7  # initial particle spacing d0 [m]
   wall_layers: 1  # wall particle layers that take part in the pressure solve [1]
   dummy_layers: 3  # dummy particle layers behind the wall (number density only) [1]
-  rbc_carving: area  # RBC scenes: which lattice particles the membranes displace: area (the nearest ones, until the counts match the RBC and channel areas) or clearance (those closer than rbc_clearance); docs/method.md#periodic-scene
-  rbc_clearance: 0.6  # RBC scenes, rbc_carving = clearance: removal distance from a membrane segment, in units of d0 [d0]
   rbc_packing_iterations: 100  # RBC scenes: smoothing iterations of the carved lattice near the membranes (0: none) [1]
   rbc_pitches: 1  # periodic RBC scene: number of RBC pitches d_RBC in the periodic channel (one RBC each; the channel is rbc_pitches * d_RBC long) [1]
   rbc_removal_fade: 4.5e-6  # channel scene: distance before the removal line 5L/6 over which a leaving RBC's stretch and bending springs fade out linearly (0: off; must not reach into the middle part); docs/decisions.md#rbc-removal-fade [m]
@@ -66,12 +64,9 @@ mps:  # MPS operators (Koshizuka-Oka; Eqs. 5-6).
 
 numerics:  # Solver and time-step choices (named, so the benchmark can sweep them).
   ppe_solver: amg  # pressure Poisson solver: amg (pyamg Ruge-Stueben AMG as the preconditioner of CG), cg (Jacobi-CG), direct (sparse LU)
-  ppe_source: mixed  # source of the pressure Poisson equation: density ((n* - n0)/n0, Koshizuka-Oka) or mixed (velocity divergence plus alpha x density error)
   gradient: auto  # pressure gradient (Eq. 5): auto (corrected in the open channel without RBCs, min otherwise), corrected (renormalised), difference or min; docs/decisions.md#gradient
   divergence: auto  # velocity divergence of the mixed PPE source: auto (corrected in the open channel or with the corrected gradient, plain otherwise), corrected or plain
   pressure: incremental  # projection: incremental (the PPE solves for the increment of p) or full (Koshizuka-Oka: for p^{n+1}); docs/decisions.md#pressure
-  pressure_passes: 1  # projections per step (2: experimental second corrector, not within 12 d0 of the outlet); docs/decisions.md#pressure-passes [1]
-  pass_rtol: 1.0e-2  # relative residual tolerance of the extra projection passes' pressure solves (pressure_passes > 1) [1]
   density_correction: auto  # where the PPE's density-error term acts: auto (position in the periodic RBC scene and the uniform-inlet plasma channel, velocity elsewhere), position (moves particles only) or velocity; docs/decisions.md#density-correction
   inlet_pressure: auto  # open channel: pressure step at the inflow buffer: auto (neumann with the uniform inlet, continuation otherwise), continuation or neumann (zero flux of the increment at x = 0); docs/method.md#open-channel
   density_max_shift: 0.1  # density_correction = position: largest displacement of the density part per step; a larger one scales the part down (0: no limit) [d0]

@@ -189,7 +189,7 @@ def test_channel_run_short_window(tmp_path):
             "--set", "analysis.window=time", "--t-end", "0.15", "--out", out, check=True)
     with xr.open_dataset(out) as ds:
         assert ds.attrs["scene"] == "channel" and ds.attrs["gradient"] == "min"
-        assert ds.attrs["divergence"] == "corrected" and ds.attrs["pressure_passes"] == 1
+        assert ds.attrs["divergence"] == "corrected"
         assert ds.attrs["rbc_inserted"] >= 1 and ds.attrs["rbc_left"] >= 1
         present = ds.rbc_present.values > 0
         assert not present.all() and present.any(axis=0).all()
@@ -229,7 +229,7 @@ def test_position_correction_is_capped_per_step_in_the_open_channel(cap):
     seen = record_calls(sim, "_correction")
     dt, limit = sim.choose_dt()
     sim.step(dt, limit)
-    assert len(seen) == sim.pressure_passes + 1
+    assert len(seen) == 2  # the projection and the density part
     (_, _, _, dt), (cu, cv) = seen[-1]  # the last call is the density part (scaled in place)
     mobile = sim.state.fluid[: cu.shape[0]]
     big = dt * np.hypot(cu, cv)[mobile].max() / geo.d0

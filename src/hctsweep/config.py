@@ -69,9 +69,6 @@ class Geometry:
     spacing: float = param(0.25e-6, "m", "initial particle spacing d0", gt=0.0)
     wall_layers: int = param(1, "1", "wall particle layers that take part in the pressure solve", ge=1, le=3)
     dummy_layers: int = param(3, "1", "dummy particle layers behind the wall (number density only)", ge=1, le=6)
-    rbc_carving: str = param("area", "", "RBC scenes: which lattice particles the membranes displace: area (the nearest ones, until the counts match the RBC and channel areas) or clearance (those closer than rbc_clearance); docs/method.md#periodic-scene",
-                             choices=("area", "clearance"))
-    rbc_clearance: float = param(0.6, "d0", "RBC scenes, rbc_carving = clearance: lattice particles closer than this to a membrane segment are removed, in units of d0", gt=0.0, lt=1.5)
     rbc_packing_iterations: int = param(100, "1", "RBC scenes: smoothing iterations of the carved lattice near the membranes (0: none)", ge=0)
     rbc_pitches: int = param(1, "1", "periodic RBC scene: number of RBC pitches d_RBC in the periodic channel (one RBC each; the channel is rbc_pitches * d_RBC long)", ge=1, le=64)
     rbc_removal_fade: float = param(4.5e-6, "m", "channel scene: distance before the removal line 5L/6 over which a leaving RBC's stretch and bending springs fade out linearly (0: off; must not reach into the middle part); docs/decisions.md#rbc-removal-fade", ge=0.0)
@@ -162,16 +159,12 @@ class Numerics:
 
     ppe_solver: str = param("amg", "", "pressure Poisson solver: amg (pyamg Ruge-Stueben AMG as the preconditioner of CG), cg (Jacobi-CG), direct (sparse LU)",
                             choices=("amg", "cg", "direct"))
-    ppe_source: str = param("mixed", "", "source of the pressure Poisson equation: density ((n* - n0)/n0, Koshizuka-Oka) or mixed (velocity divergence plus alpha x density error)",
-                            choices=("density", "mixed"))
     gradient: str = param("auto", "", "pressure gradient (Eq. 5): auto (corrected in the open channel without RBCs, min otherwise), corrected (renormalised), difference or min; docs/decisions.md#gradient",
                           choices=("auto", "corrected", "difference", "min"))
     divergence: str = param("auto", "", "velocity divergence of the mixed PPE source: auto (corrected in the open channel or with the corrected gradient, plain otherwise), corrected or plain",
                             choices=("auto", "corrected", "plain"))
     pressure: str = param("incremental", "", "projection: incremental (the PPE solves for the increment of p) or full (Koshizuka-Oka: for p^{n+1}); docs/decisions.md#pressure",
                           choices=("incremental", "full"))
-    pressure_passes: int = param(1, "1", "projections per step (2: experimental second corrector, not within 12 d0 of the outlet); docs/decisions.md#pressure-passes", ge=1, le=4)
-    pass_rtol: float = param(1.0e-2, "1", "relative residual tolerance of the extra projection passes' pressure solves (pressure_passes > 1)", gt=0.0, lt=1.0)
     density_correction: str = param("auto", "", "where the PPE's density-error term acts: auto (position in the periodic RBC scene and the uniform-inlet plasma channel, velocity elsewhere), position (moves particles only) or velocity; docs/decisions.md#density-correction",
                                     choices=("auto", "position", "velocity"))
     inlet_pressure: str = param("auto", "", "open channel: pressure step at the inflow buffer: auto (neumann with the uniform inlet, continuation otherwise), continuation or neumann (zero flux of the increment at x = 0); docs/method.md#open-channel",

@@ -48,7 +48,7 @@ turning angle ``|theta|`` and ring area drift ``|s/s_initial - 1|`` against
 ``numerics.guard_strain``, ``guard_bend_angle``, ``guard_area_drift``.
 
 Stiffness scale (:attr:`MembraneCoupling.scale`, set by the solver from the channel scene's
-:meth:`~hctsweep.scenes.rbc_channel.RBCFlow.stiffness_scale`): a per-ring factor in [0, 1]
+:meth:`~hctsweep.rbc_flow.RBCFlow.stiffness_scale`): a per-ring factor in [0, 1]
 on the stretch and bending springs (forces and the stiffness of the coupled solve and the
 correction filter; not the area term); the strain and bending guards skip rings below 1.
 

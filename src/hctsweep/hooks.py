@@ -33,19 +33,7 @@ from .boundaries import transport_pressure
 from .mps import has_neighbour
 from .state import DUMMY, INFLOW, INTERIOR, MEMBRANE, OUTFLOW, WALL
 
-__all__ = ["StepHook", "OpenBoundaryHook", "MembraneHook", "RBCFlowHook", "RingTopologyHook", "scene_hooks",
-           "PASS_OUTLET_MARGIN"]
-
-#: open channel: the extra projection passes leave out the particles within this many d0
-#: of the outlet (x >= L - margin).  There the increments of a second pass pile up on the
-#: wall particles next to the Dirichlet outlet (paper resolution, Hct 0.49, step 116:
-#: 6 -> 10 Pa over the last 0.5 um of wall, +16 Pa on the fluid in the corner, where one
-#: pass has 0.8 -> 0 Pa), and when the particles past x = L join the Dirichlet buffer
-#: the corner particles take the jump (the displacement guard, 0.60 d0, at step 119).
-#: Without the last 12 d0 the same start runs 500 steps (t/T0 0.17) with the default
-#: guard; 40 d0 gives the same flow rates to within 5 % and the same particle loss.
-PASS_OUTLET_MARGIN = 12.0
-
+__all__ = ["StepHook", "OpenBoundaryHook", "MembraneHook", "RBCFlowHook", "RingTopologyHook", "scene_hooks"]
 
 class StepHook:
     """One scene's plug-in into the step; every method is a no-op (or "nothing to say") here."""
@@ -86,12 +74,6 @@ class StepHook:
 
     def after_projection(self, sim, p_old) -> None:
         """After the pressure took the PPE solution (``p_old``: the pressure before)."""
-
-    def pass_source(self, sim, div) -> None:
-        """The divergence of an extra projection pass (``numerics.pressure_passes``), in place."""
-
-    def pass_increment(self, sim, dp) -> None:
-        """The pressure increment of an extra projection pass, in place."""
 
     def filter_correction(self, sim, cu, cv) -> None:
         """The projection velocity -dt/rho grad phi, in place."""
@@ -186,15 +168,6 @@ class OpenBoundaryHook(StepHook):
             s = sim.state
             buf = s.fluid & (s.zone == INFLOW)
             s.p[buf] = p_old[buf]
-
-    def pass_source(self, sim, div) -> None:
-        """Not next to the outlet (:data:`PASS_OUTLET_MARGIN`)."""
-        div[sim.state.x >= sim.geo.length - PASS_OUTLET_MARGIN * sim.d0] = 0.0
-
-    def pass_increment(self, sim, dp) -> None:
-        if sim.inlet_neumann:
-            s = sim.state
-            dp[s.fluid & (s.zone == INFLOW)] = 0.0
 
     def after_correction(self, sim, xs) -> None:
         transport_pressure(sim.state, sim.geo, xs)

@@ -1,15 +1,14 @@
 """The projection of the MPS step: pressure Poisson equation at r*, velocity and position
-correction, the extra projection passes and the density correction by position (paper
+correction and the density correction by position (paper
 Sec. 2.1, Eqs. 5-6; :meth:`hctsweep.solver.Simulation.step`, module docstring there).
 
-- :func:`solve_pressure`: the PPE ``lap dp = rho/dt div u*`` (mixed source: plus the
-  density error ``-alpha rho/dt² (n* - n0)/n0``; source ``density``: that alone) for the
+- :func:`solve_pressure`: the PPE ``lap dp = rho/dt div u*`` plus the density error
+  ``-alpha rho/dt² (n* - n0)/n0`` (the mixed source) for the
   increment dp = p^{n+1} - p^n (``numerics.pressure = full``: for p^{n+1}), assembled on the
   r* list, solved by the named PPE solver with warm start and hierarchy reuse.  With
   ``density_correction = position`` the density part is solved for separately (q).
 - :func:`correct_velocity`: u^{n+1} = u* - dt/rho grad dp (Eq. 5), r^{n+1} = r* + dt
-  (u^{n+1} - u*); with ``numerics.pressure_passes`` = 2 (experimental) the divergence left
-  after the correction is solved for once more with the same matrix and corrected.
+  (u^{n+1} - u*).
 - :func:`correct_density`: the density part moves the particles only, r^{n+1} += -dt²/rho
   grad q, at most ``numerics.density_max_shift`` d0 (:func:`cap_displacement`).
 - :func:`equilibrium_pressure`: the pressure that balances the membrane forces at rest.
@@ -35,7 +34,7 @@ import numpy as np
 
 from . import mps
 from .errors import SimulationError
-from .pressure import SingularPPEError, assemble_ppe, divergence_rhs
+from .pressure import SingularPPEError, assemble_ppe
 from .mps import has_neighbour
 from .state import DUMMY, INTERIOR, WALL
 
@@ -118,17 +117,15 @@ def solve_pressure(sim, nl2, us, vs, dt: float, rebuild: bool) -> Projection:
     with sim._phase("ppe_assembly"):
         solve_mask = s.kind != DUMMY
         n_star = mps.number_density(nl2, sim.re_n)
-        div = None
-        if cfg.numerics.ppe_source == "mixed":
-            div = sim._div(nl2, us, vs, solve_mask)
+        div = sim._div(nl2, us, vs, solve_mask)
         kind_ppe, dirichlet, _ = sim._roles(nl2, False)[:3]
         alpha = sim.relaxation_weight(dt)
-        split = sim.density_by_position and div is not None and alpha > 0.0
+        split = sim.density_by_position and alpha > 0.0
         for h in sim.hooks:
             n_star = h.density_source(sim, n_star, kind_ppe, dirichlet, split)
         try:
             sys_ = assemble_ppe(nl2, kind_ppe, dirichlet, sim.re_p, sim.n0_p, sim.lam_p, sim.rho, dt,
-                                n_star, div_u=div, alpha=alpha, source=cfg.numerics.ppe_source,
+                                n_star, div_u=div, alpha=alpha, source="mixed",
                                 pin_mean=sim.geo.periodic, split=split)
         except SingularPPEError as exc:
             raise SimulationError(f"step {s.step}, t = {s.t:.6g} s: {exc}") from None
@@ -165,44 +162,15 @@ def solve_pressure(sim, nl2, us, vs, dt: float, rebuild: bool) -> Projection:
 
 def correct_velocity(sim, nl2, pr: Projection, us, vs, xs, ys, dt: float, mobile):
     """u^{n+1} = u* - dt/rho grad dp (full pressure: grad p^{n+1}) on the ``mobile``
-    particles, the extra passes of ``numerics.pressure_passes``, and r^{n+1} = r* + dt
-    (u^{n+1} - u*) (``xs``, ``ys`` in place).  Returns ``(u^{n+1}, v^{n+1})``."""
+    particles, and r^{n+1} = r* + dt (u^{n+1} - u*) (``xs``, ``ys`` in place).  Returns ``(u^{n+1}, v^{n+1})``."""
     s = sim.state
     cu, cv = sim._correction(nl2, s.p if sim.full_pressure else pr.dp, pr.corr_mask, dt)
     un, vn = us.copy(), vs.copy()
     un[mobile] += cu[mobile]
     vn[mobile] += cv[mobile]
-    if sim.pressure_passes > 1:
-        with sim._phase("ppe_solve"):  # (timed as the pressure solve)
-            _extra_passes(sim, nl2, pr, un, vn, dt, mobile)
     xs[mobile] += dt * (un[mobile] - us[mobile])
     ys[mobile] += dt * (vn[mobile] - vs[mobile])
     return un, vn
-
-
-def _extra_passes(sim, nl2, pr: Projection, un, vn, dt: float, mobile) -> None:
-    """``numerics.pressure_passes`` - 1 more projections (``un``, ``vn``, ``s.p`` in place): the
-    divergence the correction left (the approximate projection), solved for with the same
-    matrix and corrected once more; the increment joins the pressure (at r*)."""
-    s, num = sim.state, sim.cfg.numerics
-    in_ppe = s.kind != DUMMY  # (the first pass's divergence mask)
-    inactive = pr.kind_ppe == DUMMY
-    for _ in range(sim.pressure_passes - 1):
-        div2 = sim._div(nl2, un, vn, in_ppe)
-        for h in sim.hooks:
-            h.pass_source(sim, div2)
-        b2 = divergence_rhs(pr.kind_ppe, pr.dirichlet, sim.rho, dt, div2, pin_mean=sim.geo.periodic)
-        dp2, info2 = sim.ppe.solve(pr.A, b2, x0=None, rtol=max(num.pass_rtol, num.ppe_rtol))
-        d2a = sim._scatter_ppe(dp2, pr.unk, in_ppe)
-        d2a[pr.dirichlet | inactive] = 0.0
-        for h in sim.hooks:
-            h.pass_increment(sim, d2a)
-        s.p += d2a
-        cu, cv = sim._correction(nl2, d2a, pr.corr_mask, dt)
-        un[mobile] += cu[mobile]
-        vn[mobile] += cv[mobile]
-        pr.info = dict(pr.info, iterations=pr.info["iterations"] + info2["iterations"])
-        sim.counters["extra_passes"] += 1
 
 
 def cap_displacement(cu, cv, dt: float, cap: float, mobile) -> bool:

@@ -1,4 +1,4 @@
-"""A Simulation's state as plain arrays, for checkpoints (:mod:`hctsweep.run`).
+"""A Simulation's state as plain arrays, for checkpoints (:mod:`hctsweep.checkpoint`).
 
 :func:`export_state` gives everything the next steps depend on, and :func:`import_state`
 restores it on a simulation built from the same config and scene, so that a resumed run is

@@ -26,9 +26,7 @@ membranes add comes in through the step hooks of :mod:`hctsweep.hooks`:
    carried to r^{n+1} (channel-scale gradient, open channel only; the inflow buffer takes
    the linear continuation of the interior pressure; :func:`hctsweep.boundaries.transport_pressure`);
    particle shifting of the interior plasma and inner fluid away from membranes
-   (``numerics.shift``, :mod:`hctsweep.shifting`); with ``numerics.pressure_passes`` = 2
-   (experimental) the divergence left after the correction is solved for once more with
-   the same matrix and corrected before the particles move;
+   (``numerics.shift``, :mod:`hctsweep.shifting`);
 7. open boundaries: zone changes, spawning and deletion (batched with hierarchy rebuilds).
 
 ``numerics.pressure = full`` (the non-incremental form) and why it is there:
@@ -58,7 +56,7 @@ from . import guards, mps, neighbors, simstate
 from .boundaries import OpenBoundaries
 from .config import Config
 from .coupling import MembraneCoupling
-from .hooks import PASS_OUTLET_MARGIN, StepHook, scene_hooks  # noqa: F401 - PASS_OUTLET_MARGIN re-exported
+from .hooks import StepHook, scene_hooks
 from .kernels import walls as _walls
 from .mps import corrected_divergence, corrected_gradient, has_neighbour
 from .neighbors import uidx, uptr
@@ -148,15 +146,13 @@ class Simulation:
         self.density_correction = resolve_density_correction(num.density_correction, has_rbc, drive == "open",
                                                              cfg.fluid.inlet_profile)
         self.density_by_position = self.density_correction == "position"
-        #: numerics.pressure_passes: projections per step
-        self.pressure_passes = int(num.pressure_passes)
         #: the gradient in use (numerics.gradient; auto: corrected in the open channel, min when periodic)
         self.gradient = resolve_gradient(num.gradient, drive == "open", has_rbc)
         #: the divergence of the mixed PPE source in use (numerics.divergence, resolved)
         self.divergence = resolve_divergence(num.divergence, drive == "open", self.gradient)
         # RBC membranes: spring forces (Eq. 4) as the external force of Eq. 7; None without RBCs
         self.membrane = MembraneCoupling.for_state(cfg, state, geo)
-        #: RBC inflow/outflow of the open channel (scenes.rbc_channel.RBCFlow) or None
+        #: RBC inflow/outflow of the open channel (rbc_flow.RBCFlow) or None
         self.rbc_flow = rbc_flow
         if rbc_flow is not None and self.membrane is not None:
             self.membrane.area0 = rbc_flow.area_reference()
@@ -399,7 +395,7 @@ class Simulation:
 
     def fade_springs(self) -> None:
         """Set the membrane's per-ring spring factor from the channel scene's removal fade
-        (:meth:`hctsweep.scenes.rbc_channel.RBCFlow.stiffness_scale`; None elsewhere)."""
+        (:meth:`hctsweep.rbc_flow.RBCFlow.stiffness_scale`; None elsewhere)."""
         if self.rbc_flow is not None and self.membrane is not None:
             self.membrane.scale = self.rbc_flow.stiffness_scale(self.state)
 

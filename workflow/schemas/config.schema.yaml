@@ -38,22 +38,6 @@ properties:
         maximum: 6
         default: 3
         description: dummy particle layers behind the wall (number density only) [1]
-      rbc_carving:
-        type: string
-        enum:
-        - area
-        - clearance
-        default: area
-        description: 'RBC scenes: which lattice particles the membranes displace: area (the nearest ones,
-          until the counts match the RBC and channel areas) or clearance (those closer than rbc_clearance);
-          docs/method.md#periodic-scene'
-      rbc_clearance:
-        type: number
-        exclusiveMinimum: 0.0
-        exclusiveMaximum: 1.5
-        default: 0.6
-        description: 'RBC scenes, rbc_carving = clearance: lattice particles closer than this to a membrane
-          segment are removed, in units of d0 [d0]'
       rbc_packing_iterations:
         type: integer
         minimum: 0
@@ -357,14 +341,6 @@ properties:
         default: amg
         description: 'pressure Poisson solver: amg (pyamg Ruge-Stueben AMG as the preconditioner of CG),
           cg (Jacobi-CG), direct (sparse LU)'
-      ppe_source:
-        type: string
-        enum:
-        - density
-        - mixed
-        default: mixed
-        description: 'source of the pressure Poisson equation: density ((n* - n0)/n0, Koshizuka-Oka) or
-          mixed (velocity divergence plus alpha x density error)'
       gradient:
         type: string
         enum:
@@ -392,20 +368,6 @@ properties:
         default: incremental
         description: 'projection: incremental (the PPE solves for the increment of p) or full (Koshizuka-Oka:
           for p^{n+1}); docs/decisions.md#pressure'
-      pressure_passes:
-        type: integer
-        minimum: 1
-        maximum: 4
-        default: 1
-        description: 'projections per step (2: experimental second corrector, not within 12 d0 of the
-          outlet); docs/decisions.md#pressure-passes [1]'
-      pass_rtol:
-        type: number
-        exclusiveMinimum: 0.0
-        exclusiveMaximum: 1.0
-        default: 0.01
-        description: relative residual tolerance of the extra projection passes' pressure solves (pressure_passes
-          > 1) [1]
       density_correction:
         type: string
         enum:

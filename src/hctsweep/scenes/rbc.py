@@ -9,23 +9,19 @@ as in the rest-shape file).  Particles:
   l0 = d0 = 0.25 µm), in ring order (counter-clockwise), recorded in ``State.rings``;
 - inner fluid (kind INNER) and plasma (kind PLASMA): the channel lattice
   (:func:`hctsweep.scenes.channel.periodic_channel`) inside or outside the membrane
-  polygon, less the lattice particles the membranes displace (``geometry.rbc_carving``):
-  ``area`` (default) removes, inside each RBC, the lattice particles nearest to its
+  polygon, less the lattice particles the membranes displace: inside each RBC, the lattice particles nearest to its
   membrane *segments* until ``n_inner = s/(dx d0) - N/2`` (a membrane particle's cell is
   half inside), and outside the ones nearest to any membrane until the channel holds its
   lattice count again, so that neither the RBCs nor the plasma start compressed;
-  ``clearance`` removes those closer than ``geometry.rbc_clearance * d0`` to a segment;
 - then ``geometry.rbc_packing_iterations`` smoothing passes move the lattice particles near
   the membranes apart (a repulsion with the MPS kernel; none may cross a membrane);
 - walls and dummies as in the plasma channel.
 
 Measured (number density at re = 2.1 d0 of the fluid particles, n/n0 min / max, Hct 0.10,
-0.245, 0.49, two pitches): at d0 = 0.25 µm ``area`` carving implies a clearance of
-0.64-0.65 d0 inside and 0.38-0.39 d0 outside and gives 0.89-0.90 / 1.16 after smoothing
-(0.43-0.76 / 1.21-2.05 without); ``clearance`` at 0.5, 0.6, 0.7 d0 gives 0.88/1.12,
-0.89/1.12, 0.81/1.03 but leaves the RBCs 1.4-1.6 % too many inner particles (and 5 % too
-few at d0 = 0.5 µm), which the density term of the PPE then has to correct.  At d0 = 0.5 µm
-``area``: 0.91-0.96 / 1.07-1.19.
+0.245, 0.49, two pitches): at d0 = 0.25 µm the carving implies a clearance of 0.64-0.65 d0
+inside and 0.38-0.39 d0 outside and gives 0.89-0.90 / 1.16 after smoothing (0.43-0.76 /
+1.21-2.05 without); at d0 = 0.5 µm 0.91-0.96 / 1.07-1.19.  (A fixed clearance instead left
+the RBCs 1.4-1.6 % too many inner particles: docs/decisions.md#carving.)
 
 A pitch shorter than the RBC's width plus one spacing, or an RBC longer than the gap less
 one spacing, cannot be built and is refused with a :class:`UserError` naming the largest
@@ -256,8 +252,6 @@ def carve_rbcs(cfg: Config, st: State, geo: ChannelGeometry, polygons, *, jump: 
     """
     g = cfg.geometry
     d0 = geo.d0
-    clear = g.rbc_clearance * d0
-    carving = g.rbc_carving
     period = geo.x_max - geo.x_min if geo.periodic else 0.0
     cand_mask = st.fluid & (st.kind == PLASMA) & (st.zone == INTERIOR)
     n_old = st.n_rbc
@@ -282,18 +276,14 @@ def carve_rbcs(cfg: Config, st: State, geo: ChannelGeometry, polygons, *, jump: 
         ins = inside_polygon(px, py, xm, ym)
         dist_all[cand] = np.minimum(dist_all[cand], dist)
         inner, d_in = cand[ins], dist[ins]
-        if carving == "area":
-            # keep the target_inner particles farthest from the membrane
-            order = np.argsort(-d_in, kind="stable")
-            if target_inner > inner.size:
-                raise UserError(f"RBC scene: {inner.size} lattice particles inside the membrane, fewer than the "
-                                f"{target_inner} its area needs")
-            drop[inner[order[target_inner:]]] = True
-            clear_in.append(float(d_in[order[target_inner - 1]]) if target_inner else 0.0)
-            inner = inner[order[:target_inner]]
-        else:
-            drop[inner[d_in < clear]] = True
-            inner = inner[d_in >= clear]
+        # keep the target_inner particles farthest from the membrane
+        order = np.argsort(-d_in, kind="stable")
+        if target_inner > inner.size:
+            raise UserError(f"RBC scene: {inner.size} lattice particles inside the membrane, fewer than the "
+                            f"{target_inner} its area needs")
+        drop[inner[order[target_inner:]]] = True
+        clear_in.append(float(d_in[order[target_inner - 1]]) if target_inner else 0.0)
+        inner = inner[order[:target_inner]]
         st.kind[inner] = INNER
         st.rbc[inner] = n_old + k
         st.p[inner] += jump
@@ -302,16 +292,12 @@ def carve_rbcs(cfg: Config, st: State, geo: ChannelGeometry, polygons, *, jump: 
         mx.append(geo.x_min + np.mod(xm - geo.x_min, period) if period else xm)
         my.append(ym)
     outside = np.flatnonzero(cand_mask & (st.kind == PLASMA) & ~drop)
-    if carving == "area":
-        # the plasma keeps the lattice's particle count minus what the RBCs took: remove the
-        # outside particles nearest to a membrane until the total is the lattice count again
-        n_remove = int(len(polygons) * n_m - np.count_nonzero(drop))
-        order = np.argsort(dist_all[outside], kind="stable")
-        drop[outside[order[:n_remove]]] = True
-        clear_out = float(dist_all[outside[order[n_remove - 1]]]) if n_remove > 0 else 0.0
-    else:
-        drop[outside[dist_all[outside] < clear]] = True
-        clear_out = clear
+    # the plasma keeps the lattice's particle count minus what the RBCs took: remove the
+    # outside particles nearest to a membrane until the total is the lattice count again
+    n_remove = int(len(polygons) * n_m - np.count_nonzero(drop))
+    order = np.argsort(dist_all[outside], kind="stable")
+    drop[outside[order[:n_remove]]] = True
+    clear_out = float(dist_all[outside[order[n_remove - 1]]]) if n_remove > 0 else 0.0
     mx, my = np.concatenate(mx), np.concatenate(my)
     # velocity and pressure of the new membrane particles: kernel mean of the fluid around them
     src = np.flatnonzero(st.fluid & ~drop & (st.kind <= INNER))
@@ -339,7 +325,7 @@ def carve_rbcs(cfg: Config, st: State, geo: ChannelGeometry, polygons, *, jump: 
     st.permute(np.concatenate([np.flatnonzero(fl), np.flatnonzero(~fl)]))
     n_reverted = _relax_packing(st, geo, g.rbc_packing_iterations, polygons,
                                 rings=range(n_old, n_old + n_new)) if packing else 0
-    return Carving(clearance_inner=min(clear_in) if (carving == "area" and clear_in) else clear,
+    return Carving(clearance_inner=min(clear_in) if clear_in else 0.0,
                    clearance_outer=clear_out, n_removed=int(drop.sum()), n_inner=n_inner_first,
                    n_reverted=n_reverted)
 
@@ -422,8 +408,8 @@ def periodic_rbc_channel(cfg: Config, hct: float, *, n_pitch: int = 1, shape=Non
                     clearance_inner=cut.clearance_inner, clearance_outer=cut.clearance_outer,
                     n_removed=cut.n_removed, n_inner=cut.n_inner, n_reverted=cut.n_reverted)
     log.info("periodic RBC channel: Hct %.3g, d_RBC %.4g um x %d, %d plasma + %d inner + %d membrane particles, "
-             "%d lattice particles removed (carving %s: clearance %.2f d0 inside, %.2f d0 outside)", hct, d_rbc * 1e6,
+             "%d lattice particles removed (carving: clearance %.2f d0 inside, %.2f d0 outside)", hct, d_rbc * 1e6,
              n_pitch, int((st.kind == PLASMA).sum()), int((st.kind == INNER).sum()),
-             int((st.kind == MEMBRANE).sum()), info.n_removed, g.rbc_carving, info.clearance_inner / d0,
+             int((st.kind == MEMBRANE).sum()), info.n_removed, info.clearance_inner / d0,
              info.clearance_outer / d0)
     return st, geo, info
