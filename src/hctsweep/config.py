@@ -348,6 +348,8 @@ def _check_value(key: str, value, f: dataclasses.Field):
         return _check_grid(key, value)
     default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
     if meta["choices"] is not None:
+        if isinstance(value, bool) and {"on", "off"} <= set(meta["choices"]):
+            value = "on" if value else "off"  # (YAML 1.1 reads a bare on/off as a boolean)
         if not isinstance(value, str) or value not in meta["choices"]:
             raise ConfigError(f"{key}: {value!r} is not one of {', '.join(meta['choices'])}")
         return value

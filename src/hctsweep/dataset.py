@@ -108,6 +108,7 @@ def run_dataset(res: RunResult, cfg: Config) -> xr.Dataset:
         divergence=sim.divergence,
         density_correction=sim.density_correction,
         inlet_pressure=sim.inlet_pressure or "none",
+        resolved_options=json.dumps(sim.options),
         **extra,
         attrs_units=json.dumps(dict(dp0_poiseuille="Pa", dp_final="Pa", steady_time="s (-1: not steady)",
                                     wall_time="s", diagnostics_time="s", snapshot_wall_time="s", ms_per_step="ms")),

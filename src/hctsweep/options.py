@@ -1,4 +1,5 @@
-"""The ``auto`` values of the ``numerics`` options, resolved per scene.
+"""The ``auto`` values of the config, resolved per scene (:func:`resolve_options`, the one
+place that does it).
 
 Each function returns the value the solver uses for a scene: open channel or periodic, with
 or without RBCs, and the inlet profile (the reasons, with the measurements behind them, are
@@ -22,7 +23,8 @@ membrane accelerates to 25 u0) while ``min`` runs to t/T0 = 1.5 and beyond; so `
 
 from __future__ import annotations
 
-__all__ = ["resolve_gradient", "resolve_divergence", "resolve_density_correction", "resolve_inlet_pressure"]
+__all__ = ["resolve_gradient", "resolve_divergence", "resolve_density_correction", "resolve_inlet_pressure",
+           "resolve_align_steps", "resolve_options", "RESOLVED_KEYS", "pin_channel_gradient"]
 
 
 def resolve_gradient(name: str, open_channel: bool, has_rbc: bool) -> str:
@@ -64,3 +66,45 @@ def resolve_inlet_pressure(name: str, inlet_profile: str) -> str:
     if name != "auto":
         return name
     return "neumann" if inlet_profile == "uniform" else "continuation"
+
+
+def resolve_align_steps(name: str, open_channel_with_rbc: bool) -> str:
+    """``output.align_steps`` as used: ``auto`` is ``off`` in the open channel with RBCs
+    (there the shortened steps bias the recorded state: docs/decisions.md#align-steps) and
+    ``on`` elsewhere."""
+    if name != "auto":
+        return name
+    return "off" if open_channel_with_rbc else "on"
+
+
+#: the config keys whose ``auto`` :func:`resolve_options` resolves (section.key)
+RESOLVED_KEYS = ("numerics.gradient", "numerics.divergence", "numerics.density_correction",
+                 "numerics.inlet_pressure", "output.align_steps")
+
+
+def resolve_options(cfg, open_channel: bool, has_rbc: bool) -> dict:
+    """Every ``auto`` of the config, resolved for a scene, in one place: ``{section.key:
+    value}`` for :data:`RESOLVED_KEYS` (``numerics.inlet_pressure``: ``none`` in a periodic
+    scene).  The solver takes its choices from here; each run logs them and writes them
+    into its dataset (attribute ``resolved_options``)."""
+    num = cfg.numerics
+    gradient = resolve_gradient(num.gradient, open_channel, has_rbc)
+    return {
+        "numerics.gradient": gradient,
+        "numerics.divergence": resolve_divergence(num.divergence, open_channel, gradient),
+        "numerics.density_correction": resolve_density_correction(num.density_correction, has_rbc, open_channel,
+                                                                  cfg.fluid.inlet_profile),
+        "numerics.inlet_pressure": (resolve_inlet_pressure(num.inlet_pressure, cfg.fluid.inlet_profile)
+                                    if open_channel else "none"),
+        "output.align_steps": resolve_align_steps(cfg.output.align_steps, open_channel and has_rbc),
+    }
+
+
+def pin_channel_gradient(cfg: dict) -> dict:
+    """A config dict (``Config.to_dict()`` form) for the open-channel sweep, in place: its
+    (Δp)0 comes from the open plasma channel with the RBC runs' numerics, but
+    ``numerics.gradient = auto`` resolves to ``min`` with RBCs and to ``corrected`` without
+    (:func:`resolve_gradient`), so ``auto`` is pinned to what the RBC runs use for both."""
+    if cfg["workflow"]["rbc_scene"] == "channel" and cfg["numerics"]["gradient"] == "auto":
+        cfg["numerics"]["gradient"] = resolve_gradient("auto", open_channel=True, has_rbc=True)
+    return cfg

@@ -60,7 +60,8 @@ from .hooks import StepHook, scene_hooks
 from .kernels import walls as _walls
 from .mps import corrected_divergence, corrected_gradient, has_neighbour
 from .neighbors import uidx, uptr
-from .options import resolve_density_correction, resolve_divergence, resolve_gradient, resolve_inlet_pressure
+from .options import (resolve_density_correction, resolve_divergence, resolve_gradient, resolve_inlet_pressure,  # noqa: F401
+                      resolve_options)
 from .predictor import advect, flow_rate_correction, predict_velocity, predictor_pressure_gradient, wrap_x
 from .pressure import PressureSolver, laplacian_coefficient
 from .projection import (correct_density, correct_velocity, equilibrium_pressure, gradient_masks, ppe_roles,
@@ -121,9 +122,11 @@ class Simulation:
         # the solver rebuilds its hierarchy when we say so (at topology steps)
         self.ppe = PressureSolver(num.ppe_solver, num.ppe_rtol, amg_reuse=10**9, amg_kind=num.amg_kind)
         self.visc = ViscousSolver(num.visc_rtol)
+        has_rbc = state.rings is not None and state.rings.n_rings > 0
+        #: every ``auto`` of the config resolved for this scene (hctsweep.options.resolve_options)
+        self.options = resolve_options(cfg, drive == "open", has_rbc)
         #: numerics.inlet_pressure resolved (open channel only; None when periodic)
-        self.inlet_pressure = resolve_inlet_pressure(num.inlet_pressure, cfg.fluid.inlet_profile) \
-            if drive == "open" else None
+        self.inlet_pressure = self.options["numerics.inlet_pressure"] if drive == "open" else None
         self.inlet_neumann = self.inlet_pressure == "neumann"
         # (Neumann inlet: buffer particles that enter the channel become pressure unknowns)
         self.bounds = (OpenBoundaries.for_geometry(geo, cfg.fluid.inlet_velocity, state, cfg.fluid.inlet_profile,
@@ -140,16 +143,14 @@ class Simulation:
         self.shift_coefficient = float(num.shift)
         #: numerics.pressure = full: the PPE solves for p^{n+1} instead of the increment
         self.full_pressure = num.pressure == "full"
-        has_rbc = state.rings is not None and state.rings.n_rings > 0
         #: numerics.density_correction resolved; position: the density term of the mixed
         #: source is solved on its own and moves particles only (not part of p or of u)
-        self.density_correction = resolve_density_correction(num.density_correction, has_rbc, drive == "open",
-                                                             cfg.fluid.inlet_profile)
+        self.density_correction = self.options["numerics.density_correction"]
         self.density_by_position = self.density_correction == "position"
         #: the gradient in use (numerics.gradient; auto: corrected in the open channel, min when periodic)
-        self.gradient = resolve_gradient(num.gradient, drive == "open", has_rbc)
+        self.gradient = self.options["numerics.gradient"]
         #: the divergence of the mixed PPE source in use (numerics.divergence, resolved)
-        self.divergence = resolve_divergence(num.divergence, drive == "open", self.gradient)
+        self.divergence = self.options["numerics.divergence"]
         # RBC membranes: spring forces (Eq. 4) as the external force of Eq. 7; None without RBCs
         self.membrane = MembraneCoupling.for_state(cfg, state, geo)
         #: RBC inflow/outflow of the open channel (rbc_flow.RBCFlow) or None

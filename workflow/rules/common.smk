@@ -20,12 +20,11 @@ VERSION = hctsweep.__version__
 
 
 def pin_channel_gradient(cfg):
-    """A config dict whose RBC scene is the open channel: (Δp)0 comes from the open-channel
-    plasma run with the RBC runs' numerics, but numerics.gradient = auto resolves to min
-    with RBCs and to corrected without, so auto is pinned to min for both (in place)."""
-    if cfg["workflow"]["rbc_scene"] == "channel" and cfg["numerics"]["gradient"] == "auto":
-        cfg["numerics"]["gradient"] = "min"
-    return cfg
+    """The open-channel sweep's config dict with numerics.gradient pinned as its RBC runs
+    resolve it (hctsweep.options.pin_channel_gradient; in place)."""
+    from hctsweep.options import pin_channel_gradient as _pin
+
+    return _pin(cfg)
 
 
 # the plasma run: workflow.plasma_scene (periodic channel by default)
