@@ -1,4 +1,4 @@
-# A "cluster" on this machine, for testing the cluster path (tests/test_cluster.py):
+# A "cluster" on this machine, for testing the cluster path (tests/workflow/test_cluster.py):
 #   snakemake --profile profiles/local-cluster
 # Needs: pip install snakemake-executor-plugin-cluster-generic (in the test extras).
 # submit.sh starts each job script in the background and prints a job id, as sbatch would.

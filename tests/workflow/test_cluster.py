@@ -7,7 +7,7 @@ import shutil
 
 import pytest
 
-from test_workflow import snakemake
+from conftest import snakemake
 
 pytest.importorskip("snakemake_executor_plugin_cluster_generic")
 

@@ -7,8 +7,6 @@ file fast; the number-density statistics are checked at the paper's resolution t
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -24,9 +22,9 @@ from hctsweep.scenes.rbc import periodic_rbc_channel, rbc_pitch, segment_distanc
 from hctsweep.solver import Simulation
 from hctsweep.state import DUMMY, INNER, MEMBRANE, PLASMA
 
-from conftest import record_calls
+from conftest import ROOT, record_calls
 
-SHAPE = Path(__file__).resolve().parents[1] / "results" / "shape" / "rbc_shape.nc"
+SHAPE = ROOT / "results" / "shape" / "rbc_shape.nc"
 COARSE = ["geometry.spacing=0.5e-6", "membrane.n_particles=38", "membrane.rest_length=0.5e-6",
           "membrane.k_l=1.0e-7", "membrane.k_b=2.5e-10"]
 

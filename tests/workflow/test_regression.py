@@ -24,7 +24,7 @@ detects changes of the code, not the quick summary's uncertainty, which is the l
 
 Regenerate the reference after an intended change (and say why in the commit):
 
-    HCTSWEEP_UPDATE_REFERENCE=1 python -m pytest tests/test_regression.py
+    HCTSWEEP_UPDATE_REFERENCE=1 python -m pytest tests/workflow/test_regression.py
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from test_workflow import snakemake
+from conftest import snakemake
 
 REFERENCE = "quick_sweep_reference.csv"
 RTOL = 0.01
