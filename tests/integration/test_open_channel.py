@@ -1,52 +1,16 @@
-"""Open plasma channel: consistent operators, pressure transport, open boundaries."""
+"""Open plasma channel: developed start, pressure transport, open boundaries, the two inlets
+(the corrected operators: tests/unit/test_corrected_operators.py)."""
 
 import numpy as np
 import pytest
 
-from hctsweep import metrics, mps, neighbors
+from hctsweep import metrics, neighbors
 from hctsweep.config import load_config
-from hctsweep.scenes.channel import open_channel
 from hctsweep.errors import SimulationError
-from hctsweep.solver import (Simulation, corrected_divergence, corrected_gradient, resolve_density_correction,
-                             resolve_inlet_pressure)
+from hctsweep.projection import gradient_masks, ppe_roles
+from hctsweep.scenes.channel import open_channel
+from hctsweep.solver import Simulation, resolve_density_correction, resolve_inlet_pressure
 from hctsweep.state import DUMMY, INFLOW, INTERIOR, OUTFLOW, WALL
-
-
-def sheared_lattice(n=24, d0=1.0, shift=0.37, jitter=0.05, seed=0):
-    """A square lattice whose rows are shifted by ``shift * row`` (a sheared crystal), jittered."""
-    rng = np.random.default_rng(seed)
-    i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
-    x = (i + shift * j) % n * d0 + jitter * d0 * rng.standard_normal(i.shape)
-    y = j * d0 + jitter * d0 * rng.standard_normal(i.shape)
-    return x.ravel(), y.ravel()
-
-
-def test_corrected_operators_are_exact_for_linear_fields_on_a_sheared_lattice():
-    x, y = sheared_lattice()
-    re = 2.1
-    n0, _ = mps.lattice_constants(2.1)
-    nl = neighbors.build(x, y, 3.1)
-    inner = (x > 4) & (x < 19) & (y > 4) & (y < 19)
-    mask = np.ones(x.size, bool)
-    gx, gy = corrected_gradient(nl, 2.0 * x - 3.0 * y + 1.0, re, n0, mask)
-    np.testing.assert_allclose(gx[inner], 2.0, atol=1e-10)
-    np.testing.assert_allclose(gy[inner], -3.0, atol=1e-10)
-    # a shear flow is divergence free: the plain MPS divergence is not zero on this lattice
-    u, v = 0.7 * y, np.zeros_like(y)
-    div = corrected_divergence(nl, u, v, re, n0, mask)
-    np.testing.assert_allclose(div[inner], 0.0, atol=1e-10)
-    plain = mps.divergence(nl, u, v, re, n0)
-    assert np.abs(plain[inner]).max() > 1e-3
-    div = corrected_divergence(nl, 0.3 * x + 0.1 * y, -0.5 * y + 0.2 * x, re, n0, mask)
-    np.testing.assert_allclose(div[inner], -0.2, atol=1e-10)
-
-
-def test_corrected_gradient_falls_back_for_an_isolated_pair():
-    x, y = np.array([0.0, 1.0]), np.array([0.0, 0.0])
-    nl = neighbors.build(x, y, 3.1)
-    n0, _ = mps.lattice_constants(2.1)
-    gx, gy = corrected_gradient(nl, np.array([0.0, 1.0]), 2.1, n0, np.ones(2, bool))
-    assert np.all(np.isfinite(gx)) and np.all(np.isfinite(gy))
 
 
 def test_open_channel_starts_from_the_developed_pressure():
@@ -126,8 +90,9 @@ def test_neumann_inlet_leaves_the_buffer_out_of_the_pressure_solve():
     sim = Simulation(cfg, st, geo)
     assert sim.inlet_pressure == "neumann" and sim.bounds.entry_changes_unknowns
     s = sim.state
-    nl = sim._build(s.x, s.y)
-    kind_ppe, dirichlet, grad, corr = sim._roles(nl, True)
+    nl = neighbors.build(s.x, s.y, sim.radius)  # (the step's list at r^n; the open channel is not periodic)
+    kind_ppe, dirichlet = ppe_roles(sim, nl)
+    grad, corr = gradient_masks(sim, kind_ppe)
     buf = s.fluid & (s.zone == INFLOW)
     assert np.all(kind_ppe[buf] == DUMMY)  # not unknowns
     assert np.all(grad[buf]) and not np.any(corr[buf])  # in the gradient of p^n, not of the increment

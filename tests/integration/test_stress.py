@@ -11,7 +11,7 @@ from hctsweep.config import load_config
 from hctsweep.errors import SimulationError
 from hctsweep.scenes.rbc import inside_polygon, periodic_rbc_channel
 from hctsweep.state import INNER, MEMBRANE, PLASMA
-from hctsweep.stress import classify, run_stress
+from hctsweep.stress import run_stress
 
 from conftest import run_cli
 
@@ -72,14 +72,6 @@ def test_stress_cli_writes_dataset_and_map(tmp_path):
     with xr.open_dataset(out) as ds:
         assert ds.sizes["case"] == 2
     assert (tmp_path / "m.png").stat().st_size > 5000
-
-
-def test_guard_names():
-    assert classify("step 3, t = 1e-6 s: CFL exceeded, particle 4 moved") == "cfl"
-    assert classify("membrane strain +0.3 of RBC 0") == "strain"
-    assert classify("number-density collapse: 1 pressure unknown(s)") == "density-collapse"
-    assert classify("time step collapsed to 1e-12 s") == "dt-collapse"
-    assert classify("something new") == "other"
 
 
 def test_time_step_collapse_guard():

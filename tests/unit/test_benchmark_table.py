@@ -1,4 +1,5 @@
-"""The benchmark table: errors against the reference variant, timings, the Pareto front."""
+"""The benchmark table from synthetic sweeps: errors against the reference variant, timings,
+the Pareto front (the integrator comparison: tests/integration/test_compare_integrators.py)."""
 
 from __future__ import annotations
 
@@ -54,15 +55,3 @@ def test_pareto_front():
     t = np.array([1.0, 2.0, 3.0, 4.0, 0.5])
     e = np.array([0.5, 0.1, 0.2, 0.01, 0.9])
     assert pareto_front(t, e).tolist() == [4, 0, 1, 3]  # 3.0 s with 0.2 is beaten by 2.0 s with 0.1
-
-
-def test_compare_integrators_prints_both_integrators():
-    """`hctsweep compare-integrators` (the benchmark target's integrator table) on a tiny window."""
-    from conftest import run_cli
-
-    proc = run_cli("compare-integrators", "--hct", "0.245", "--window", "0.001", "--threads", "1", check=True)
-    rows = {ln.split()[0]: ln.split() for ln in proc.stdout.splitlines() if ln.startswith(("explicit", "implicit"))}
-    assert set(rows) == {"explicit", "implicit"}
-    assert float(rows["implicit"][1]) == pytest.approx(2.5e-6)
-    assert float(rows["explicit"][1]) < 1e-7  # the explicit springs' own limit
-    assert "relative difference implicit vs explicit" in proc.stdout

@@ -1,14 +1,11 @@
 """Hematocrits as measured quantities: the clipped RBC area, the tube and discharge
-hematocrits of a known flux field, the box-hematocrit search, and the search end to end
-through the CLI (coarse resolution)."""
+hematocrits of a known flux field, the box-hematocrit search against model ratios (the
+search end to end: tests/integration/test_hematocrit_search.py)."""
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
-import xarray as xr
 
 from hctsweep import metrics
 from hctsweep.config import load_config
@@ -17,8 +14,6 @@ from hctsweep.errors import UserError
 from hctsweep.pries import tube_discharge_ratio
 from hctsweep.scenes.rbc import periodic_rbc_channel
 from hctsweep.state import INNER, MEMBRANE, PLASMA
-
-from conftest import run_cli
 
 QUICK = "config/quick.yaml"
 
@@ -136,25 +131,3 @@ def test_search_that_cannot_meet_its_tolerance_ends_with_a_clear_error():
     noisy = lambda h: 1.15 + 0.05 * rng.normal()  # noqa: E731
     with pytest.raises(UserError, match="did not come within"):
         search(0.3, _model(noisy, []), h_max=0.8, tol=1e-6, max_iterations=3)
-
-
-# ----------------------------------------------------------------------------- end to end
-@pytest.mark.slow
-def test_periodic_run_delivers_the_requested_discharge_hematocrit(tmp_path):
-    out = tmp_path / "hd.nc"
-    proc = run_cli("run", "periodic", "--config", QUICK, "--hct", "0.3", "--threads", "1", "--out", out,
-                   "--checkpoint", tmp_path / "hd.ckpt", "--resume", check=True)
-    assert "H_D search: iterate 1" in proc.stderr
-    with xr.open_dataset(out) as ds:
-        hist = json.loads(ds.attrs["hct_search"])
-        assert ds.attrs["hct"] == 0.3 and ds.attrs["hct_meaning"] == "discharge"
-        assert abs(hist[-1]["hct_discharge"] - 0.3) <= load_config(QUICK).analysis.hd_tolerance
-        assert ds.attrs["hct_box"] == hist[-1]["box_hct"] < 0.3  # RBCs outrun the mean flow
-        for v in ("hct_tube", "rbc_flux", "total_flux"):
-            assert ds[v].attrs["units"] and ds[v].attrs["long_name"]
-    assert not (tmp_path / "hd.ckpt").exists() and not (tmp_path / "hd.ckpt.search.json").exists()
-
-
-def test_box_hct_is_only_for_the_periodic_scene(tmp_path):
-    proc = run_cli("run", "channel", "--config", QUICK, "--box-hct", "0.3", "--out", tmp_path / "x.nc")
-    assert proc.returncode == 2 and "--box-hct applies to the periodic scene" in proc.stderr

@@ -287,8 +287,6 @@ def test_preallocated_outputs_and_errors(perfect):
 
 
 def test_has_neighbour_matches_brute_force():
-    from hctsweep.solver import _has_neighbour
-
     rng = np.random.default_rng(7)
     x, y = rng.uniform(0.0, 12.0, 600), rng.uniform(0.0, 12.0, 600)
     nl = nb.build(x, y, 3.1)
@@ -296,6 +294,6 @@ def test_has_neighbour_matches_brute_force():
     d = np.hypot(x[:, None] - x[None, :], y[:, None] - y[None, :])
     np.fill_diagonal(d, np.inf)
     expect = ((d < 2.1) & flags[None, :]).any(axis=1)
-    got = _has_neighbour(nl, flags, 2.1)
+    got = mps.has_neighbour(nl, flags, 2.1)
     assert got.dtype == bool and 0 < expect.sum() < 600
     np.testing.assert_array_equal(got, expect)

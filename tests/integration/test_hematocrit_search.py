@@ -1,0 +1,36 @@
+"""The discharge-hematocrit search end to end through the CLI (quick configuration) and
+the CLI's refusal of --box-hct outside the periodic scene."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import xarray as xr
+
+from hctsweep.config import load_config
+
+from conftest import run_cli
+
+QUICK = "config/quick.yaml"
+
+
+@pytest.mark.slow
+def test_periodic_run_delivers_the_requested_discharge_hematocrit(tmp_path):
+    out = tmp_path / "hd.nc"
+    proc = run_cli("run", "periodic", "--config", QUICK, "--hct", "0.3", "--threads", "1", "--out", out,
+                   "--checkpoint", tmp_path / "hd.ckpt", "--resume", check=True)
+    assert "H_D search: iterate 1" in proc.stderr
+    with xr.open_dataset(out) as ds:
+        hist = json.loads(ds.attrs["hct_search"])
+        assert ds.attrs["hct"] == 0.3 and ds.attrs["hct_meaning"] == "discharge"
+        assert abs(hist[-1]["hct_discharge"] - 0.3) <= load_config(QUICK).analysis.hd_tolerance
+        assert ds.attrs["hct_box"] == hist[-1]["box_hct"] < 0.3  # RBCs outrun the mean flow
+        for v in ("hct_tube", "rbc_flux", "total_flux"):
+            assert ds[v].attrs["units"] and ds[v].attrs["long_name"]
+    assert not (tmp_path / "hd.ckpt").exists() and not (tmp_path / "hd.ckpt.search.json").exists()
+
+
+def test_box_hct_is_only_for_the_periodic_scene(tmp_path):
+    proc = run_cli("run", "channel", "--config", QUICK, "--box-hct", "0.3", "--out", tmp_path / "x.nc")
+    assert proc.returncode == 2 and "--box-hct applies to the periodic scene" in proc.stderr
