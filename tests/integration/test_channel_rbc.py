@@ -189,7 +189,7 @@ def test_channel_run_short_window(tmp_path):
             "--set", "analysis.window=time", "--t-end", "0.15", "--out", out, check=True)
     with xr.open_dataset(out) as ds:
         assert ds.attrs["scene"] == "channel" and ds.attrs["gradient"] == "min"
-        assert ds.attrs["divergence"] == "corrected" and ds.attrs["pressure_passes"] == 1
+        assert ds.attrs["divergence"] == "corrected"
         assert ds.attrs["rbc_inserted"] >= 1 and ds.attrs["rbc_left"] >= 1
         present = ds.rbc_present.values > 0
         assert not present.all() and present.any(axis=0).all()
@@ -229,7 +229,7 @@ def test_position_correction_is_capped_per_step_in_the_open_channel(cap):
     seen = record_calls(sim, "_correction")
     dt, limit = sim.choose_dt()
     sim.step(dt, limit)
-    assert len(seen) == sim.pressure_passes + 1
+    assert len(seen) == 2  # the projection, then the density part
     (_, _, _, dt), (cu, cv) = seen[-1]  # the last call is the density part (scaled in place)
     mobile = sim.state.fluid[: cu.shape[0]]
     big = dt * np.hypot(cu, cv)[mobile].max() / geo.d0
@@ -269,30 +269,3 @@ def test_open_channel_position_correction_acts_on_the_error_about_its_mean(mode)
         assert abs(mean) < 1e-12
     else:
         assert abs(mean) > 1e-4  # (the disordered fluid's mean number density is not the lattice's)
-
-
-def test_second_pressure_pass_stops_the_start_up_surge():
-    """numerics.pressure_passes = 2 (experimental; default 1).  With one projection a step,
-    the divergence the approximate projection leaves near the stiff membranes has a net sum
-    that drains through the Dirichlet outlet: in the first steps of the coarse Hct 0.49
-    channel the flow rate through the middle part reaches ~4 u0 D and the channel loses
-    ~2 % of its particles in 40 steps (measured: Q max 3.98, -1.98 %); the second pass
-    holds it to 1.50 and -0.80 % (paper resolution:
-    docs/decisions.md#pressure-passes)."""
-    seen = {}
-    for passes in (1, 2):
-        sim, geo = _channel_sim(f"numerics.pressure_passes={passes}")
-        assert sim.pressure_passes == passes
-        L = geo.length
-        n0 = int((sim.state.fluid & (sim.state.zone == INTERIOR)).sum())
-        q = []
-        for _ in range(40):
-            sim.step()
-            s = sim.state
-            mid = s.fluid & (s.zone == INTERIOR) & (s.x > L / 3) & (s.x < 2 * L / 3)
-            q.append(s.u[mid].mean() / sim.cfg.fluid.inlet_velocity)
-        lost = 1.0 - (s.fluid & (s.zone == INTERIOR)).sum() / n0
-        seen[passes] = (max(q), lost)
-        assert sim.counters["extra_passes"] == (passes - 1) * 40
-    assert seen[1][0] > 2.5 and seen[1][1] > 0.015, seen
-    assert seen[2][0] < 2.0 and seen[2][1] < 0.012, seen

@@ -20,9 +20,9 @@ from hctsweep.errors import SimulationError, UserError
 from hctsweep.kernels import coupling as kc
 from hctsweep.scenes.rbc import periodic_rbc_channel, rbc_pitch, segment_distance
 from hctsweep.solver import Simulation
-from hctsweep.state import DUMMY, INNER, MEMBRANE, PLASMA
+from hctsweep.state import INNER, MEMBRANE, PLASMA
 
-from conftest import ROOT, record_calls
+from conftest import ROOT
 
 SHAPE = ROOT / "results" / "shape" / "rbc_shape.nc"
 COARSE = ["geometry.spacing=0.5e-6", "membrane.n_particles=38", "membrane.rest_length=0.5e-6",
@@ -380,26 +380,3 @@ def test_full_pressure_form_solves_for_the_pressure_itself(form):
         assert a.p[a.fluid].std() == pytest.approx(b.p[b.fluid].std(), rel=1e-3)
     else:
         assert diff > 0.1 * change
-
-
-def test_second_pressure_pass_in_the_periodic_scene_reduces_the_divergence_left():
-    """numerics.pressure_passes = 2 with the periodic scene's zero-mean projection: the
-    second solve works on the projected right-hand side, and the velocity it leaves has a
-    smaller divergence (at the positions where the step's PPE was assembled) than after
-    one pass."""
-    left = {}
-    for passes in (1, 2):
-        cfg = coarse(f"numerics.pressure_passes={passes}")
-        st, geo, _ = periodic_rbc_channel(cfg, 0.3, n_pitch=2)
-        sim = Simulation(cfg, st, geo, drive="flow_rate")
-        for _ in range(3):
-            sim.step()
-        div = sim._div
-        seen = record_calls(sim, "_div")
-        sim.step()
-        nl2 = seen[0][0][0]  # the step's r* list (its first divergence is the PPE source)
-        s = sim.state
-        d = div(nl2, s.u, s.v, s.kind != DUMMY)  # the step's final velocities on that list
-        left[passes] = float(np.sqrt(np.mean(d[s.fluid] ** 2)))
-        assert np.isfinite(s.p).all() and sim.counters["extra_passes"] == (passes - 1) * 4
-    assert left[2] < 0.85 * left[1], left  # (measured: rms 415 and 318 s^-1)

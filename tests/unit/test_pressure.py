@@ -15,8 +15,7 @@ import pytest
 from kdtree_lists import kdtree_neighbours, lattice_sums
 import scipy.sparse as sp
 
-from hctsweep.pressure import (PPE_SOLVERS, PressureSolver, SolverError, assemble_ppe, divergence_rhs,
-                               laplacian_coefficient)
+from hctsweep.pressure import PPE_SOLVERS, PressureSolver, SolverError, assemble_ppe, laplacian_coefficient
 
 D0 = 0.25e-6
 RHO = 1.0e3
@@ -132,8 +131,6 @@ def test_source_terms():
     np.testing.assert_allclose(b_all - b_dens, b_div, rtol=0, atol=1e-12 * np.abs(b_all).max())
     with pytest.raises(ValueError, match="split"):
         assemble_ppe(*args, split=True)
-    # the second projection pass's right-hand side without assembling: the same b
-    np.testing.assert_array_equal(divergence_rhs(s.kind, s.dirichlet, RHO, DT, div_u), b_div)
 
 
 def test_compression_gives_positive_pressure():
@@ -365,11 +362,6 @@ def test_pin_mean_periodic_channel():
     np.testing.assert_allclose(b_all, b_mix, rtol=0, atol=1e-14 * np.abs(b_mix).max())
     np.testing.assert_allclose(b_dens + b_div, b_mix, rtol=0, atol=1e-12 * np.abs(b_mix).max())
     assert np.abs(b_dens).max() > 1e-3 * np.abs(b_mix).max()
-    # the second projection pass's right-hand side: projected and pinned as assemble_ppe's
-    np.testing.assert_allclose(divergence_rhs(kind, dirichlet, RHO, DT, div_u, pin_mean=True), b_div,
-                               rtol=0, atol=1e-14 * np.abs(b_div).max())
-    with pytest.raises(ValueError, match="pin_mean"):
-        divergence_rhs(kind, kind == 0, RHO, DT, div_u, pin_mean=True)
 
 
 def test_laplacian_coefficient():
