@@ -72,8 +72,8 @@ def test_quick_workflow_makes_every_output(quick):
     bench = {p.relative_to(res / "benchmarks").parts[0].split("_")[0].removesuffix(".tsv")
              for p in (res / "benchmarks").rglob("*.tsv")}
     assert {"warmup", "shape", "plasma", "rbc", "summarize", "figure"} <= bench
-    # checkpoints are removed once a run's dataset is written
-    assert not list((res / "checkpoints").rglob("*.ckpt")) if (res / "checkpoints").exists() else True
+    # checkpoints are removed once a run's dataset is written (wherever they were written)
+    assert not list(res.rglob("*.ckpt"))
     # a second run has nothing to do
     proc = snakemake("-n", "--cores", "2", "--configfile", "config/quick.yaml", cwd=quick)
     assert "Nothing to be done" in proc.stdout + proc.stderr

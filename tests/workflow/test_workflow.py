@@ -25,6 +25,7 @@ def test_invalid_config_stops_the_workflow(root, tmp_path):
 def test_every_rule_has_a_log(root):
     import re
 
+    checked = []
     for smk in (root / "workflow" / "rules").glob("*.smk"):
         text = smk.read_text()
         # every rule that runs a command has log:, benchmark-free targets (input only) are exempt
@@ -33,12 +34,15 @@ def test_every_rule_has_a_log(root):
             if "shell:" in body:
                 assert "log:" in body, f"{smk.name}: rule {m.group(2)} runs a command without log:"
                 assert "threads:" in body and "resources:" in body, f"{smk.name}: rule {m.group(2)}"
+                checked.append(m.group(2))
+    assert {"shape", "rbc"} <= set(checked), checked  # (the pattern found the rules)
 
 
 def test_rules_call_only_the_cli_in_their_conda_environment(root):
     import re
 
     assert (root / "workflow" / "envs" / "hctsweep.yaml").is_file()
+    checked = []
     for smk in (root / "workflow" / "rules").glob("*.smk"):
         text = smk.read_text()
         for m in re.finditer(r"^( *)rule (\w+):\n(.*?)(?=^\1rule |^\S|\Z)", text, re.S | re.M):
@@ -49,6 +53,8 @@ def test_rules_call_only_the_cli_in_their_conda_environment(root):
                 assert '"../envs/hctsweep.yaml"' in body, f"{smk.name}: rule {m.group(2)} has no conda:"
                 if "--threads" in shell:  # Snakemake's threads, explicitly
                     assert "--threads {threads}" in shell, f"{smk.name}: rule {m.group(2)}"
+                checked.append(m.group(2))
+    assert {"shape", "rbc"} <= set(checked), checked  # (the pattern found the rules)
 
 
 def test_lint_finds_nothing(root):
