@@ -181,6 +181,7 @@ def test_springs_fade_out_before_the_removal_line():
         open_rbc_channel(coarse("geometry.rbc_removal_fade=16e-6"), 0.3)
 
 
+@pytest.mark.slow
 def test_channel_run_short_window(tmp_path):
     """0.15 T0 at Hct 0.30 (coarse): RBCs enter and leave, no guard trips, and the dataset
     marks absent RBCs (NaN only there) and carries the middle-part means."""

@@ -11,9 +11,13 @@ import sys
 import time
 
 import numpy as np
+import pytest
 import xarray as xr
 
 from conftest import ROOT, run_cli
+
+#: every test here runs the CLI or the workflow for more than a few seconds
+pytestmark = pytest.mark.slow
 
 SETS = ["geometry.spacing=0.5e-6", "membrane.n_particles=38", "membrane.rest_length=0.5e-6", "membrane.k_l=1.0e-7",
         "membrane.k_b=2.5e-10", "analysis.t_start=0.1", "analysis.t_end=0.3", "output.checkpoint_interval=0.01",

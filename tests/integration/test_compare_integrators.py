@@ -7,6 +7,7 @@ import pytest
 from conftest import run_cli
 
 
+@pytest.mark.slow
 def test_compare_integrators_prints_both_integrators():
     proc = run_cli("compare-integrators", "--hct", "0.245", "--window", "0.001", "--threads", "1", check=True)
     rows = {ln.split()[0]: ln.split() for ln in proc.stdout.splitlines() if ln.startswith(("explicit", "implicit"))}

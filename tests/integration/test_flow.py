@@ -47,6 +47,7 @@ def startup_implicit():
     return run_startup("implicit")
 
 
+@pytest.mark.slow
 def test_periodic_startup_matches_analytic_series(startup_implicit):
     # tolerance 2 % (issue); measured at d0 = 0.5 um, dt = 4e-8 s: 1.39, 0.82, 0.64, 0.82 % (wall slip O(d0^2)
     # of the extrapolated no-slip condition and the first-order time error)
@@ -63,6 +64,7 @@ def test_startup_series_is_right():
     np.testing.assert_allclose(startup_profile(y, 1.0, g, 1e-6, D), poiseuille(y, D, U0), rtol=1e-9, atol=1e-15)
 
 
+@pytest.mark.slow
 def test_implicit_and_explicit_viscosity_agree(startup_implicit):
     # dt = 4e-8 s: nu dt / d0^2 = 0.16, affordable for the explicit (paper) scheme
     out_e, _ = run_startup("explicit")
@@ -71,7 +73,6 @@ def test_implicit_and_explicit_viscosity_agree(startup_implicit):
         assert diff < 0.01, f"t = {tc:.2g} s: implicit vs explicit differ by {diff:.3%}"
 
 
-@pytest.mark.slow
 def test_periodic_flow_rate_drive_gives_poiseuille():
     cfg = load_config(overrides=["geometry.spacing=0.5e-6"])
     st, geo = periodic_channel(cfg, 10e-6, initial="rest")
@@ -100,6 +101,7 @@ def test_guard_catches_blow_up():
         sim.step(1e-7)
 
 
+@pytest.mark.slow
 def test_cli_plasma_periodic_dataset(tmp_path):
     """The plasma-periodic scene end to end at d0 = 0.5 um: steady stop, dataset contract, accuracy.
 

@@ -73,6 +73,7 @@ def test_dynamics_with_too_large_dt_fails_clearly():
         relax_shape(bad, method="dynamics")
 
 
+@pytest.mark.slow
 def test_cli_writes_contract_file(tmp_path):
     out = tmp_path / "shape" / "rbc_shape.nc"
     fig = tmp_path / "fig.png"

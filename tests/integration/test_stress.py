@@ -39,6 +39,7 @@ def _case(ds, axis, label):
     return {v: ds[v].values[i[0]] for v in ("status", "guard", "t_fail", "message", "steps", "hct")}
 
 
+@pytest.mark.slow
 def test_stress_cases_end_stable_diverged_or_refused(stress):
     ds = stress
     assert _case(ds, "cfl", "0.2")["status"] == "stable"
@@ -60,6 +61,7 @@ def test_stress_cases_end_stable_diverged_or_refused(stress):
     assert not (ds.status == "unguarded").any()  # every failure was caught by a guard
 
 
+@pytest.mark.slow
 def test_stress_cli_writes_dataset_and_map(tmp_path):
     import yaml
 

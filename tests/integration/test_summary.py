@@ -40,6 +40,7 @@ def runs(tmp_path_factory):
     return out, pl
 
 
+@pytest.mark.slow
 def test_rbc_run_dataset_contents(runs):
     paths, _ = runs
     with xr.open_dataset(paths[0.49]) as ds:
@@ -67,6 +68,7 @@ def test_rbc_run_dataset_contents(runs):
         assert np.allclose(ds.dp, cfg["fluid"]["density"] * ds.body_force * cfg["geometry"]["length"] / 3)
 
 
+@pytest.mark.slow
 def test_sweep_dataset_and_table(runs, tmp_path):
     paths, pl = runs
     ds = sweep_dataset(list(paths.values()), pl, 0.05, 0.1)
@@ -97,6 +99,7 @@ def test_sweep_dataset_and_table(runs, tmp_path):
     assert "| 0.49 |" in proc.stdout and (tmp_path / "cmp.csv").exists() and (tmp_path / "sweep.csv").exists()
 
 
+@pytest.mark.slow
 def test_sweep_refuses_bad_inputs(runs, tmp_path):
     paths, pl = runs
     with pytest.raises(UserError, match="before the end of the averaging window"):
@@ -113,6 +116,7 @@ def test_sweep_refuses_bad_inputs(runs, tmp_path):
         sweep_dataset([paths[0.49]], other, 0.05, 0.1)
 
 
+@pytest.mark.slow
 def test_run_refuses_hct_for_plasma_and_missing_hct(tmp_path):
     p = run_cli("run", "plasma-periodic", "--hct", "0.3", "--out", tmp_path / "x.nc")
     assert p.returncode == 2 and "has no RBCs" in p.stderr
@@ -123,6 +127,7 @@ def test_run_refuses_hct_for_plasma_and_missing_hct(tmp_path):
     assert not (tmp_path / "x.nc").exists()
 
 
+@pytest.mark.slow
 def test_sweep_refuses_a_plasma_run_with_another_resolved_gradient(runs, tmp_path):
     paths, _ = runs
     # the open channel resolves numerics.gradient = auto to "corrected"; the RBC runs to "min"

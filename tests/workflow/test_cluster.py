@@ -11,6 +11,9 @@ from conftest import snakemake
 
 pytest.importorskip("snakemake_executor_plugin_cluster_generic")
 
+#: the quick workflow through the executor: minutes
+pytestmark = pytest.mark.slow
+
 
 def test_quick_workflow_runs_through_the_cluster_generic_executor(root, tmp_path):
     for item in ("Snakefile", "workflow", "config", "profiles"):

@@ -38,6 +38,9 @@ import pytest
 
 from conftest import snakemake
 
+#: every test here runs the CLI or the workflow for more than a few seconds
+pytestmark = pytest.mark.slow
+
 REFERENCE = "quick_sweep_reference.csv"
 RTOL = 0.01
 COMPARED = ("eps_M_mean", "F_pressure", "F_viscous", "F_total", "dp_mean", "dp_ratio", "hct_discharge", "hct_tube",
