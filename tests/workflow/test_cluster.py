@@ -7,9 +7,12 @@ import shutil
 
 import pytest
 
-from test_workflow import snakemake
+from conftest import snakemake
 
 pytest.importorskip("snakemake_executor_plugin_cluster_generic")
+
+#: the quick workflow through the executor: minutes
+pytestmark = pytest.mark.slow
 
 
 def test_quick_workflow_runs_through_the_cluster_generic_executor(root, tmp_path):

@@ -1,40 +1,6 @@
-"""The Snakemake workflow: dry run of the default target from the repository."""
+"""The Snakemake workflow: dry runs of the targets from the repository, lint, the rules' contract."""
 
-import os
-import shutil
-import subprocess
-import sys
-from pathlib import Path
-
-
-
-def _has_avx2() -> bool:
-    try:
-        with open("/proc/cpuinfo") as fh:
-            return any(line.startswith("flags") and " avx2" in line for line in fh)
-    except OSError:
-        return False
-
-
-#: OpenBLAS kernels of the workflow runs in the tests (x86-64 with AVX2; elsewhere the
-#: library's own choice). The quick summary depends on them at the per-cent level: the
-#: Haswell and SkylakeX (AVX-512) kernels of the same OpenBLAS give eps_M_mean 0.1739 /
-#: 0.1659 at Hct 0.10 (-4.6 %), dp_ratio 1.183 / 1.198 (+1.2 %), 811 / 826 steps
-#: (2026-12-21, `OPENBLAS_CORETYPE=... hctsweep run periodic --config config/quick.yaml
-#: --hct 0.1`): BLAS rounding (in residual norms or the AMG's coarsest-level pinv; which
-#: is not isolated) changes the solver iterates at their tolerance, and the short one-RBC
-#: window amplifies it. The Haswell kernels reproduce the regression reference exactly, so
-#: CI machines with AVX-512 use them too.
-OPENBLAS_CORE = "Haswell" if _has_avx2() else None
-
-
-def snakemake(*args, cwd):
-    exe = shutil.which("snakemake") or str(Path(sys.executable).with_name("snakemake"))
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1",
-               PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
-    if OPENBLAS_CORE is not None:
-        env.setdefault("OPENBLAS_CORETYPE", OPENBLAS_CORE)
-    return subprocess.run([exe, *args], cwd=cwd, capture_output=True, text=True, env=env)
+from conftest import snakemake
 
 
 def test_dry_run_of_default_target(root):
@@ -59,6 +25,7 @@ def test_invalid_config_stops_the_workflow(root, tmp_path):
 def test_every_rule_has_a_log(root):
     import re
 
+    checked = []
     for smk in (root / "workflow" / "rules").glob("*.smk"):
         text = smk.read_text()
         # every rule that runs a command has log:, benchmark-free targets (input only) are exempt
@@ -67,12 +34,15 @@ def test_every_rule_has_a_log(root):
             if "shell:" in body:
                 assert "log:" in body, f"{smk.name}: rule {m.group(2)} runs a command without log:"
                 assert "threads:" in body and "resources:" in body, f"{smk.name}: rule {m.group(2)}"
+                checked.append(m.group(2))
+    assert {"shape", "rbc"} <= set(checked), checked  # (the pattern found the rules)
 
 
 def test_rules_call_only_the_cli_in_their_conda_environment(root):
     import re
 
     assert (root / "workflow" / "envs" / "hctsweep.yaml").is_file()
+    checked = []
     for smk in (root / "workflow" / "rules").glob("*.smk"):
         text = smk.read_text()
         for m in re.finditer(r"^( *)rule (\w+):\n(.*?)(?=^\1rule |^\S|\Z)", text, re.S | re.M):
@@ -83,6 +53,8 @@ def test_rules_call_only_the_cli_in_their_conda_environment(root):
                 assert '"../envs/hctsweep.yaml"' in body, f"{smk.name}: rule {m.group(2)} has no conda:"
                 if "--threads" in shell:  # Snakemake's threads, explicitly
                     assert "--threads {threads}" in shell, f"{smk.name}: rule {m.group(2)}"
+                checked.append(m.group(2))
+    assert {"shape", "rbc"} <= set(checked), checked  # (the pattern found the rules)
 
 
 def test_lint_finds_nothing(root):

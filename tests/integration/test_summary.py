@@ -1,5 +1,4 @@
-"""Metrics of RBC runs (Eq. 8 force RMS, middle-part means, block-averaged SEM) and the
-RBC run dataset / sweep reduction on a small coarse run through the CLI."""
+"""The RBC run dataset and the sweep reduction on small coarse runs through the CLI."""
 
 from __future__ import annotations
 
@@ -26,53 +25,6 @@ def _sets(*ov):
     return out
 
 
-# ----------------------------------------------------------------------------- metrics
-def test_force_rms_of_uniform_normal_load_on_a_circle():
-    # a pressure jump dp on a circle: the force per particle is dp * l_i along the normal,
-    # so f = dp everywhere and the RMS is dp (any node count, any radius)
-    n, r, dp = 40, 3e-6, 7.0
-    a = np.linspace(0, 2 * np.pi, n, endpoint=False)
-    x, y = r * np.cos(a), r * np.sin(a)
-    ln = metrics.membrane_lengths(x, y)
-    assert ln == pytest.approx(np.full(n, 2 * r * np.sin(np.pi / n)), rel=1e-12)
-    f = metrics.force_rms(dp * ln * np.cos(a), dp * ln * np.sin(a), x, y)
-    assert f == pytest.approx(dp, rel=1e-12)
-    # length weighting: doubling the load on half the ring gives sqrt((1 + 4) / 2) dp
-    w = np.where(np.arange(n) < n // 2, 1.0, 2.0)
-    assert metrics.force_rms(w * dp * ln, 0 * x, x, y) == pytest.approx(dp * np.sqrt(2.5), rel=1e-12)
-
-
-def test_middle_mean_ignores_rbcs_outside_and_gives_nan_without_any():
-    v = np.array([[1.0, 3.0, 100.0], [2.0, 2.0, 2.0]])
-    m = np.array([[1, 1, 0], [0, 0, 0]])
-    out = metrics.middle_mean(v, m)
-    assert out[0] == 2.0 and np.isnan(out[1])
-
-
-def test_block_sem_white_noise_and_correlated_series():
-    rng = np.random.default_rng(1)
-    x = rng.normal(size=4096)
-    naive = x.std(ddof=1) / np.sqrt(x.size)
-    assert metrics.block_sem(x) == pytest.approx(naive, rel=0.35)
-    # AR(1) with phi = 0.9: the true SEM is sqrt((1+phi)/(1-phi)) = 4.4 x the naive one
-    phi = 0.9
-    y = np.empty_like(x)
-    y[0] = x[0]
-    for i in range(1, x.size):
-        y[i] = phi * y[i - 1] + x[i]
-    ratio = metrics.block_sem(y) / (y.std(ddof=1) / np.sqrt(y.size))
-    assert 2.5 < ratio < 6.0
-    assert np.isnan(metrics.block_sem([1.0]))
-
-
-def test_time_mean_window():
-    t = np.linspace(0, 3, 301)
-    x = np.where(t < 1, 100.0, 2.0)
-    mean, sem, n = metrics.time_mean(t, x, 1.0, 3.0)
-    assert mean == 2.0 and sem == 0.0 and n == 201
-
-
-# ------------------------------------------------------------------ run and sweep datasets
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     """Two short coarse RBC runs and a coarse periodic plasma run through the CLI."""
@@ -88,6 +40,7 @@ def runs(tmp_path_factory):
     return out, pl
 
 
+@pytest.mark.slow
 def test_rbc_run_dataset_contents(runs):
     paths, _ = runs
     with xr.open_dataset(paths[0.49]) as ds:
@@ -115,6 +68,7 @@ def test_rbc_run_dataset_contents(runs):
         assert np.allclose(ds.dp, cfg["fluid"]["density"] * ds.body_force * cfg["geometry"]["length"] / 3)
 
 
+@pytest.mark.slow
 def test_sweep_dataset_and_table(runs, tmp_path):
     paths, pl = runs
     ds = sweep_dataset(list(paths.values()), pl, 0.05, 0.1)
@@ -145,6 +99,7 @@ def test_sweep_dataset_and_table(runs, tmp_path):
     assert "| 0.49 |" in proc.stdout and (tmp_path / "cmp.csv").exists() and (tmp_path / "sweep.csv").exists()
 
 
+@pytest.mark.slow
 def test_sweep_refuses_bad_inputs(runs, tmp_path):
     paths, pl = runs
     with pytest.raises(UserError, match="before the end of the averaging window"):
@@ -161,6 +116,7 @@ def test_sweep_refuses_bad_inputs(runs, tmp_path):
         sweep_dataset([paths[0.49]], other, 0.05, 0.1)
 
 
+@pytest.mark.slow
 def test_run_refuses_hct_for_plasma_and_missing_hct(tmp_path):
     p = run_cli("run", "plasma-periodic", "--hct", "0.3", "--out", tmp_path / "x.nc")
     assert p.returncode == 2 and "has no RBCs" in p.stderr
@@ -171,6 +127,7 @@ def test_run_refuses_hct_for_plasma_and_missing_hct(tmp_path):
     assert not (tmp_path / "x.nc").exists()
 
 
+@pytest.mark.slow
 def test_sweep_refuses_a_plasma_run_with_another_resolved_gradient(runs, tmp_path):
     paths, _ = runs
     # the open channel resolves numerics.gradient = auto to "corrected"; the RBC runs to "min"
@@ -179,23 +136,3 @@ def test_sweep_refuses_a_plasma_run_with_another_resolved_gradient(runs, tmp_pat
             "--out", op, check=True)
     with pytest.raises(UserError, match="gradient 'min' differs"):
         sweep_dataset([paths[0.49]], op, 0.05, 0.1)
-
-
-def test_scene_comparison_relative_differences_on_shared_hct():
-    from hctsweep.summary import SCENE_METRICS, scene_comparison
-
-    def sweep(hct, scale, scene):
-        data = {}
-        for m in SCENE_METRICS:
-            data[m] = ("hct", scale * np.ones(len(hct)))
-            data[m + "_sem"] = ("hct", 0.01 * np.ones(len(hct)))
-        return xr.Dataset(data, coords={"hct": hct}, attrs={"scene": scene})
-
-    fast = sweep([0.1, 0.3, 0.49], 1.1, "periodic")
-    ref = sweep([0.1, 0.49], 1.0, "channel")
-    df = scene_comparison(fast, ref)
-    assert sorted(set(df.hct)) == [0.1, 0.49] and len(df) == 2 * len(SCENE_METRICS)
-    assert np.allclose(df.rel_diff, 0.1)
-    assert np.allclose(df.rel_sem, np.hypot(0.01, 1.1 * 0.01))
-    with pytest.raises(UserError, match="share no Hct"):
-        scene_comparison(sweep([0.2], 1.0, "a"), ref)

@@ -24,7 +24,7 @@ detects changes of the code, not the quick summary's uncertainty, which is the l
 
 Regenerate the reference after an intended change (and say why in the commit):
 
-    HCTSWEEP_UPDATE_REFERENCE=1 python -m pytest tests/test_regression.py
+    HCTSWEEP_UPDATE_REFERENCE=1 python -m pytest tests/workflow/test_regression.py
 """
 
 from __future__ import annotations
@@ -36,7 +36,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from test_workflow import snakemake
+from conftest import snakemake
+
+#: every test here runs the CLI or the workflow for more than a few seconds
+pytestmark = pytest.mark.slow
 
 REFERENCE = "quick_sweep_reference.csv"
 RTOL = 0.01
@@ -72,8 +75,8 @@ def test_quick_workflow_makes_every_output(quick):
     bench = {p.relative_to(res / "benchmarks").parts[0].split("_")[0].removesuffix(".tsv")
              for p in (res / "benchmarks").rglob("*.tsv")}
     assert {"warmup", "shape", "plasma", "rbc", "summarize", "figure"} <= bench
-    # checkpoints are removed once a run's dataset is written
-    assert not list((res / "checkpoints").rglob("*.ckpt")) if (res / "checkpoints").exists() else True
+    # checkpoints are removed once a run's dataset is written (wherever they were written)
+    assert not list(res.rglob("*.ckpt"))
     # a second run has nothing to do
     proc = snakemake("-n", "--cores", "2", "--configfile", "config/quick.yaml", cwd=quick)
     assert "Nothing to be done" in proc.stdout + proc.stderr
