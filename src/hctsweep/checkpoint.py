@@ -1,5 +1,5 @@
 """Run checkpoints: explicit, versioned arrays (``.npz``, no pickles) from which a killed
-run resumes bit-identically (tests/test_checkpoint.py).
+run resumes bit-identically (tests/integration/test_checkpoint.py).
 
 :func:`write_checkpoint` stores the records so far, the loop's next output times and the
 simulation's own state (:func:`hctsweep.simstate.export_state`); :func:`read_checkpoint`

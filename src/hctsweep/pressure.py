@@ -67,7 +67,6 @@ __all__ = [
     "assemble_ppe",
     "laplacian_coefficient",
     "csr_from_roles",
-    "divergence_rhs",
     "jacobi_cg",
     "jacobi_cg2",
 ]
@@ -147,16 +146,6 @@ def _on_unknowns(values: np.ndarray, role: np.ndarray, pin_mean: bool) -> np.nda
     out = values[cand]
     out -= out.mean()
     return out[1:].copy()
-
-
-def divergence_rhs(kind, dirichlet, rho, dt, div_u, pin_mean=False) -> np.ndarray:
-    """Right-hand side of the PPE for a divergence source alone, ``rho/dt div_u``, on the
-    unknowns of :func:`assemble_ppe` with the same ``kind``, ``dirichlet`` and
-    ``pin_mean`` (so that the matrix of that call can be solved again without assembling
-    it: the second pass of ``numerics.pressure_passes``).  Equals the ``b`` that
-    ``assemble_ppe(..., div_u=div_u, alpha=0.0, source="mixed")`` returns."""
-    rhs = (rho / dt) * np.asarray(div_u, dtype=np.float64)
-    return _on_unknowns(-rhs, _solve_roles(kind, dirichlet), pin_mean)
 
 
 def assemble_ppe(nl, kind, dirichlet, re, n0, lam, rho, dt, n_star, div_u=None, alpha=0.0,

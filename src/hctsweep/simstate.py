@@ -2,7 +2,7 @@
 
 :func:`export_state` gives everything the next steps depend on, and :func:`import_state`
 restores it on a simulation built from the same config and scene, so that a resumed run is
-the uninterrupted one, bit for bit (tested in ``tests/test_checkpoint.py``).
+the uninterrupted one, bit for bit (tested in ``tests/integration/test_checkpoint.py``).
 """
 
 from __future__ import annotations

@@ -14,7 +14,7 @@ from hctsweep.errors import SimulationError
 from hctsweep.predictor import advect, flow_rate_correction, wrap_x
 from hctsweep.projection import cap_displacement
 from hctsweep.shifting import MAX_SHIFT, carry_to_shifted, shift_displacement
-from hctsweep.state import DUMMY, INFLOW, INTERIOR, PLASMA, WALL, State
+from hctsweep.state import INFLOW, INTERIOR, PLASMA, WALL, State
 from hctsweep.timestep import courant_speed, dt_candidates, select_dt
 
 # ----------------------------------------------------------------------- kinds
