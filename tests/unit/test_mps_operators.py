@@ -18,7 +18,7 @@ from hctsweep import mps
 from hctsweep import neighbors as nb
 
 D0 = 0.25e-6  # m
-DESIGN = {2.1: (6.540, 1.388), 3.1: (18.976, 2.449), 4.0: (35.609, 3.707)}
+LATTICE_TABLE = {2.1: (6.540, 1.388), 3.1: (18.976, 2.449), 4.0: (35.609, 3.707)}
 
 
 def lattice(nx, ny, d0=D0, jitter=0.0, seed=0):
@@ -53,11 +53,11 @@ def test_weight():
     assert mps.weight(np.array([[1.0, 4.0]]), 2.0).shape == (1, 2)
 
 
-@pytest.mark.parametrize("re", sorted(DESIGN))
-def test_lattice_constants_match_design(re):
+@pytest.mark.parametrize("re", sorted(LATTICE_TABLE))
+def test_lattice_constants_match_the_perfect_lattice_table(re):
     n0, lam = mps.lattice_constants(re)
-    assert n0 == pytest.approx(DESIGN[re][0], abs=1e-3)
-    assert lam == pytest.approx(DESIGN[re][1], abs=1e-3)
+    assert n0 == pytest.approx(LATTICE_TABLE[re][0], abs=1e-3)
+    assert lam == pytest.approx(LATTICE_TABLE[re][1], abs=1e-3)
     n0_si, lam_si = mps.lattice_constants(re, D0)
     assert n0_si == n0
     assert lam_si == pytest.approx(lam * D0**2, rel=1e-14)

@@ -80,7 +80,7 @@ def _dense_reference(x, y, kind, dirichlet, re, n0, lam):
 
 
 # ----------------------------------------------------------------------------- tests
-def test_lattice_constants_match_design_table():
+def test_lattice_constants_match_the_perfect_lattice_table():
     n0, lam = lattice_sums(2.1)
     assert n0 == pytest.approx(6.540, abs=5e-4) and lam == pytest.approx(1.388, abs=5e-4)
     n0, lam = lattice_sums(4.0)

@@ -4,7 +4,7 @@ import pytest
 from hctsweep.pries import eta45, relative_viscosity
 
 
-def test_values_at_9_um_from_design_notes():
+def test_values_at_9_um():
     # docs/method.md#pries-1992 (to 6e-4): 1.044, 1.097, 1.162, 1.246, 1.344 for H = 0.10 ... 0.49 at D = 9 um
     got = relative_viscosity(9.0, [0.10, 0.20, 0.30, 0.40, 0.49])
     np.testing.assert_allclose(got, [1.044, 1.097, 1.162, 1.246, 1.344], atol=6e-4)
