@@ -141,7 +141,8 @@ def run_at_discharge(cfg, target: float, *, t_end=None, shape_path=None, checkpo
             side.write_text(json.dumps(dict(target=target, config=cfg.to_json(), iterates=prev + [asdict(it)])))
         return it
 
-    h_max = max_hct(cfg, rest_shape(cfg, shape_path))
+    # the builders' own limits (pitch and box), with room for round-off
+    h_max = max_hct(cfg, rest_shape(cfg, shape_path), n_pitch=cfg.geometry.rbc_pitches) * (1.0 - 1e-9)
     history = search(target, one, h_max=h_max, tol=cfg.analysis.hd_tolerance, done=done)
     if "ds" not in kept:  # the accepted iterate came from the side file: rerun it for its dataset
         one(history[-1].box_hct)

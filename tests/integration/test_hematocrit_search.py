@@ -34,3 +34,12 @@ def test_periodic_run_delivers_the_requested_discharge_hematocrit(tmp_path):
 def test_box_hct_is_only_for_the_periodic_scene(tmp_path):
     proc = run_cli("run", "channel", "--config", QUICK, "--box-hct", "0.3", "--out", tmp_path / "x.nc")
     assert proc.returncode == 2 and "--box-hct applies to the periodic scene" in proc.stderr
+
+
+def test_an_undeliverable_discharge_hematocrit_is_refused_with_the_largest(tmp_path):
+    # quick config, one pitch: the largest box (8 columns) delivers H_D ~0.65
+    proc = run_cli("run", "periodic", "--config", QUICK, "--hct", "0.8", "--threads", "1", "--out", tmp_path / "x.nc")
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    msg = proc.stderr.strip().splitlines()[-1]
+    assert "cannot deliver H_D = 0.8" in msg and "request at most that" in msg
+    assert not (tmp_path / "x.nc").exists()

@@ -71,13 +71,17 @@ def buffer_columns(cfg: Config) -> int:
     return int(math.ceil(re)) + 1
 
 
+#: a periodic channel needs at least this many particle columns
+MIN_COLUMNS = 8
+
+
 def geometry(cfg: Config, *, periodic: bool, length: float | None = None) -> ChannelGeometry:
     d0, ny = _spacing(cfg)
     L = cfg.geometry.length if length is None else float(length)
     if periodic:
         nx = int(round(L / d0))
-        if nx < 8:
-            raise ConfigError(f"periodic channel of length {L:g} m holds fewer than 8 particle columns")
+        if nx < MIN_COLUMNS:
+            raise ConfigError(f"periodic channel of length {L:g} m holds fewer than {MIN_COLUMNS} particle columns")
         dx = L / nx
         if abs(dx / d0 - 1) > 0.01:
             log.warning("periodic channel: x spacing %.4g m differs from d0 = %.4g m by %.1f %%", dx, d0,

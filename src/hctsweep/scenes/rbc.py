@@ -44,20 +44,26 @@ from ..errors import UserError
 from ..io import read_shape
 from ..membrane import Rings, polygon_area
 from ..state import INNER, INTERIOR, MEMBRANE, PLASMA, State
-from .channel import ChannelGeometry, lattice_spacing, periodic_channel, poiseuille
+from .channel import MIN_COLUMNS, ChannelGeometry, lattice_spacing, periodic_channel, poiseuille
 
 log = logging.getLogger(__name__)
 
 __all__ = ["RBCScene", "rbc_pitch", "max_hct", "scene_shape", "carve_rbcs", "pressure_jump", "rest_shape", "periodic_rbc_channel", "segment_distance", "inside_polygon"]
 
 
-def max_hct(cfg: Config, shape=None) -> float:
-    """The largest Hct whose pitch d_RBC holds the RBC's width plus one spacing (single file).
+def max_hct(cfg: Config, shape=None, n_pitch: int | None = None) -> float:
+    """The largest Hct whose pitch d_RBC holds the RBC's width plus one spacing (single file)
+    and, with ``n_pitch`` (a periodic box of that many pitches), whose box holds
+    :data:`~hctsweep.scenes.channel.MIN_COLUMNS` particle columns.
 
     ``shape``: (x, y) of the rest shape; default :func:`rest_shape` relaxed from ``cfg``.
     """
     xs = (rest_shape(cfg) if shape is None else shape)[0]
-    return cfg.s0 / (cfg.geometry.gap * (float(np.max(xs) - np.min(xs)) + lattice_spacing(cfg)))
+    d0 = lattice_spacing(cfg)
+    pitch = float(np.max(xs) - np.min(xs)) + d0
+    if n_pitch is not None:  # round(n d_RBC / d0) >= MIN_COLUMNS
+        pitch = max(pitch, (MIN_COLUMNS - 0.5) * d0 / int(n_pitch))
+    return cfg.s0 / (cfg.geometry.gap * pitch)
 
 
 def rbc_pitch(cfg: Config, hct: float) -> float:
@@ -375,6 +381,10 @@ def periodic_rbc_channel(cfg: Config, hct: float, *, n_pitch: int = 1, shape=Non
     D = g.gap
     d_rbc, xs, ys, h0 = scene_shape(cfg, hct, shape, shape_path)
     d0 = lattice_spacing(cfg)
+    if round(n_pitch * d_rbc / d0) < MIN_COLUMNS:
+        raise UserError(f"RBC scene: Hct = {hct:g} needs a periodic box of {n_pitch} x {d_rbc * 1e6:.3g} um, fewer "
+                        f"than {MIN_COLUMNS} particle columns; the largest Hct this box holds is "
+                        f"{max_hct(cfg, (xs, ys), n_pitch):.3f}")
     arrangement = g.rbc_arrangement if arrangement is None else arrangement
     jitter = g.jitter if jitter is None else float(jitter)
     rng = np.random.default_rng(g.seed if seed is None else seed)
