@@ -15,7 +15,7 @@ is found by the fixed-point iteration
 
 one full run per iterate, until the measured H_D is within ``analysis.hd_tolerance`` of the
 target.  A proposal beyond the largest box hematocrit that fits (the pitch must hold the
-RBC's width plus one spacing) runs at that largest one; if even that delivers too little,
+RBC's width plus one spacing, the box 8 particle columns) runs at that largest one; if even that delivers too little,
 the request is refused naming the largest H_D the box delivered.
 
 :func:`search` is the iteration with the run as a callable (testable without a
