@@ -114,6 +114,8 @@ def run_at_discharge(cfg, target: float, *, t_end=None, shape_path=None, checkpo
 
     side = _sidecar(checkpoint)
     done = []
+    if side is not None and side.exists() and not resume:
+        side.unlink()  # a search from the start
     if resume and side is not None and side.exists():
         saved = json.loads(side.read_text())
         if saved.get("target") == target and saved.get("config") == cfg.to_json():
