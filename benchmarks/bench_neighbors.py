@@ -22,8 +22,8 @@ import time
 import numba
 import numpy as np
 
-from hctsweep import mps
-from hctsweep import neighbors as nb
+from hctsweep.mps import operators as mps
+from hctsweep.mps import neighbors as nb
 
 L, D, D0, LAYERS = 90e-6, 9e-6, 0.25e-6, 4
 

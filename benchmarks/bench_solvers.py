@@ -3,7 +3,7 @@
 Geometry: fluid lattice 360 x 36 at d0 = 0.25 um (L = 90 um, D = 9 um), one wall layer and
 three dummy layers on each plate, fluid positions jittered by +-0.05 d0, the last fluid
 column Dirichlet (outlet, p = 0); re = 2.1 d0.  The neighbour list is built with cKDTree
-(the layout of ``hctsweep.neighbors``).
+(the layout of ``hctsweep.mps.neighbors``).
 
 Right-hand sides of the PPE:
 
@@ -44,8 +44,8 @@ try:
 except ImportError:  # running from a source tree without installing
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
-from hctsweep.pressure import PressureSolver, assemble_ppe  # noqa: E402
-from hctsweep.viscosity import (ViscousSolver, assemble_viscous,  # noqa: E402
+from hctsweep.linalg.pressure import PressureSolver, assemble_ppe  # noqa: E402
+from hctsweep.linalg.viscosity import (ViscousSolver, assemble_viscous,  # noqa: E402
                                 explicit_viscous_acceleration)
 
 D0 = 0.25e-6
@@ -217,7 +217,7 @@ def section_cold(step, repeat):
     print(f"(pyamg's own accel='cg' around the RS V-cycle: {t_py * 1e3:.1f} ms, {len(res) - 1} iterations)")
     # the V-cycle of amg_kind rs: pyamg's preconditioner against the numba cycle that the solver runs
     from hctsweep.kernels import amg as _amg
-    from hctsweep.pressure import _NUMBA_CYCLE, _amg_builder, _Hierarchy
+    from hctsweep.linalg.pressure import _NUMBA_CYCLE, _amg_builder, _Hierarchy
 
     ml = _amg_builder("rs")(step.A)
     h = _Hierarchy(ml, *_NUMBA_CYCLE["rs"])

@@ -26,9 +26,9 @@ import time
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from hctsweep.config import load_config  # noqa: E402
-from hctsweep.run import SCENES  # noqa: E402
-from hctsweep.runtime import set_threads  # noqa: E402
-from hctsweep.solver import PHASES  # noqa: E402
+from hctsweep.driver.run import SCENES  # noqa: E402
+from hctsweep.driver.runtime import set_threads  # noqa: E402
+from hctsweep.scheme.solver import PHASES  # noqa: E402
 
 
 def compile_times() -> tuple[float, float]:

@@ -1,4 +1,4 @@
-"""Moved to ``hctsweep compare-integrators`` (hctsweep.integrator_comparison); same options."""
+"""Moved to ``hctsweep compare-integrators`` (hctsweep.analysis.integrator_comparison); same options."""
 import sys
 
 from hctsweep.cli import main

@@ -1,6 +1,6 @@
 """Test helpers shared by the solver tests: an independent (cKDTree) neighbour list and
 the lattice constants by direct summation, so the solver tests do not rely on the code
-they would otherwise share with hctsweep.neighbors / hctsweep.mps."""
+they would otherwise share with hctsweep.mps.neighbors / hctsweep.mps.operators."""
 
 from types import SimpleNamespace
 
@@ -9,7 +9,7 @@ from scipy.spatial import cKDTree
 
 
 def kdtree_neighbours(x, y, radius, box=None):
-    """Symmetric CSR neighbour list (the hctsweep.neighbors layout), brute-force-free via cKDTree.
+    """Symmetric CSR neighbour list (the hctsweep.mps.neighbors layout), brute-force-free via cKDTree.
 
     ``box``: optional (Lx, Ly) periods; ``None`` entries (or no box) are not periodic.
     """

@@ -4,7 +4,7 @@ One array per quantity over all particles (fluid, membrane, walls, buffers); no 
 particle.  Particles are added (inflow) and removed (outflow) by rebuilding the arrays with
 :meth:`State.append` and :meth:`State.keep`.
 
-Membrane topology (``rings``, a :class:`hctsweep.membrane.Rings` or None): the particle
+Membrane topology (``rings``, a :class:`hctsweep.physics.membrane.Rings` or None): the particle
 indices of each RBC's membrane in counter-clockwise order; :meth:`State.keep`,
 :meth:`State.append` and :meth:`State.permute` keep it consistent (a ring must be kept or
 dropped whole).
@@ -18,7 +18,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from .membrane import Rings
+from .physics.membrane import Rings
 
 __all__ = ["PLASMA", "INNER", "MEMBRANE", "WALL", "DUMMY", "FLUID_KINDS", "WALL_KINDS", "INTERIOR", "INFLOW",
            "OUTFLOW", "KIND_NAMES", "State"]

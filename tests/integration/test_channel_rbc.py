@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from hctsweep import mps, neighbors
+from hctsweep.mps import operators as mps
+from hctsweep.mps import neighbors
 from hctsweep.config import load_config
 from hctsweep.errors import SimulationError, UserError
 from hctsweep.scenes.channel import open_channel
@@ -104,7 +105,7 @@ def test_rbc_flow_inserts_on_time_waits_when_blocked_and_removes_at_the_outlet()
 
 
 def test_membrane_coupling_follows_an_rbc_leaving_and_one_entering_at_the_same_step():
-    from hctsweep.solver import Simulation
+    from hctsweep.scheme.solver import Simulation
 
     cfg = coarse()
     st, geo, info, flow = open_rbc_channel(cfg, 0.3)
@@ -127,7 +128,7 @@ def test_membrane_coupling_follows_an_rbc_leaving_and_one_entering_at_the_same_s
 
 def test_springs_fade_out_before_the_removal_line():
     from hctsweep.config import ConfigError
-    from hctsweep.solver import Simulation
+    from hctsweep.scheme.solver import Simulation
 
     cfg = coarse("membrane.k_area=0")
     st, geo, info, flow = open_rbc_channel(cfg, 0.3)
@@ -213,7 +214,7 @@ def test_channel_run_short_window(tmp_path):
 
 
 def _channel_sim(*extra):
-    from hctsweep.solver import Simulation
+    from hctsweep.scheme.solver import Simulation
 
     cfg = coarse("numerics.gradient=min", *extra)
     st, geo, info, flow = open_rbc_channel(cfg, 0.49)
@@ -246,7 +247,7 @@ def test_position_correction_is_capped_per_step_in_the_open_channel(cap):
 def test_open_channel_position_correction_acts_on_the_error_about_its_mean(mode):
     # position form: the density source of the fluid unknowns has the mean of the lattice
     # (as the periodic scenes' projection gives it), the velocity form keeps n* itself
-    import hctsweep.projection as projection_mod  # (assembles the PPE of the step)
+    import hctsweep.scheme.projection as projection_mod  # (assembles the PPE of the step)
 
     sim, _ = _channel_sim(f"numerics.density_correction={mode}")
     got = {}

@@ -81,7 +81,7 @@ def test_checkpoints_and_sigkill_resume_give_the_run_without_checkpoints(tmp_pat
 
 def test_resume_refuses_a_foreign_or_broken_checkpoint(tmp_path):
     from hctsweep.config import load_config
-    from hctsweep.run import run_scene
+    from hctsweep.driver.run import run_scene
 
     ckpt = tmp_path / "c.ckpt"
     # run_scene leaves its checkpoint (run_and_write removes it after writing the dataset)

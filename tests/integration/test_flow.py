@@ -7,7 +7,7 @@ import pytest
 from hctsweep.config import load_config
 from hctsweep.errors import SimulationError
 from hctsweep.scenes.channel import periodic_channel, poiseuille
-from hctsweep.solver import Simulation
+from hctsweep.scheme.solver import Simulation
 
 D, MU, RHO, U0 = 9.0e-6, 1.0e-3, 1.0e3, 1.1e-2
 

@@ -4,12 +4,13 @@
 import numpy as np
 import pytest
 
-from hctsweep import metrics, neighbors
+from hctsweep.analysis import metrics
+from hctsweep.mps import neighbors
 from hctsweep.config import load_config
 from hctsweep.errors import SimulationError
-from hctsweep.projection import gradient_masks, ppe_roles
+from hctsweep.scheme.projection import gradient_masks, ppe_roles
 from hctsweep.scenes.channel import open_channel
-from hctsweep.solver import Simulation, resolve_density_correction, resolve_inlet_pressure
+from hctsweep.scheme.solver import Simulation, resolve_density_correction, resolve_inlet_pressure
 from hctsweep.state import DUMMY, INFLOW, INTERIOR, OUTFLOW, WALL
 
 

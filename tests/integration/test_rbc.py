@@ -12,14 +12,16 @@ import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from hctsweep import membrane as mem
-from hctsweep import metrics, mps, neighbors
+from hctsweep.physics import membrane as mem
+from hctsweep.analysis import metrics
+from hctsweep.mps import operators as mps
+from hctsweep.mps import neighbors
 from hctsweep.config import ConfigError, load_config
-from hctsweep.coupling import unwrapped_rings
+from hctsweep.scheme.coupling import unwrapped_rings
 from hctsweep.errors import SimulationError, UserError
 from hctsweep.kernels import coupling as kc
 from hctsweep.scenes.rbc import periodic_rbc_channel, rbc_pitch, segment_distance
-from hctsweep.solver import Simulation
+from hctsweep.scheme.solver import Simulation
 from hctsweep.state import INNER, MEMBRANE, PLASMA
 
 from conftest import ROOT
@@ -214,7 +216,7 @@ def test_filtered_membrane_correction_is_the_scaled_stiffness_solve(theta):
 
 # ------------------------------------------------------------------ momentum balance
 def test_spring_forces_are_internal_and_a_stretched_rbc_relaxes():
-    # the equilibrium pressure of numerics.initial_pressure is for relaxed shapes (see solver.py)
+    # the equilibrium pressure of numerics.initial_pressure is for relaxed shapes (see scheme/solver.py)
     cfg = coarse("numerics.initial_pressure=zero")
     st, geo, info = periodic_rbc_channel(cfg, 0.245)
     # stretch the membrane by 3 % about its centroid (inner fluid untouched)
@@ -279,7 +281,7 @@ def test_implicit_integrator_needs_implicit_viscosity():
 
 def test_area_is_conserved_over_a_short_run():
     # 0.02 T0 of flow from rest at dt = 2.5 µs; measured drift < 1e-5 with the area term,
-    # -1.8 % (0.016 T0) without it (numerics in coupling.py's docstring)
+    # -1.8 % (0.016 T0) without it (numerics in scheme/coupling.py's docstring)
     cfg = coarse()
     st, geo, info = periodic_rbc_channel(cfg, 0.245)
     sim = Simulation(cfg, st, geo, drive="flow_rate")
@@ -292,7 +294,7 @@ def test_area_is_conserved_over_a_short_run():
 
 
 def test_density_correction_auto_is_position_in_periodic_rbc_scenes_only():
-    from hctsweep.solver import resolve_density_correction
+    from hctsweep.scheme.solver import resolve_density_correction
     assert resolve_density_correction("auto", True) == "position"
     assert resolve_density_correction("auto", False) == "velocity"
     assert resolve_density_correction("velocity", True) == "velocity"

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from hctsweep import membrane as mem
+from hctsweep.physics import membrane as mem
 from hctsweep.config import Config
-from hctsweep.shape import auto_dt, force_stop, relax_shape, symmetry_error
+from hctsweep.physics.shape import auto_dt, force_stop, relax_shape, symmetry_error
 
 from conftest import run_cli
 

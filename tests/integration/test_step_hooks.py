@@ -1,15 +1,15 @@
-"""The step hooks (hctsweep.hooks) of each scene and the order of the stages in
+"""The step hooks (hctsweep.scheme.hooks) of each scene and the order of the stages in
 ``Simulation.step`` (the stages one by one: tests/unit/test_step_stages.py)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from hctsweep import hooks
-from hctsweep import solver as solver_mod
+from hctsweep.scheme import hooks
+from hctsweep.scheme import solver as solver_mod
 from hctsweep.config import load_config
 from hctsweep.scenes.channel import open_channel, periodic_channel
-from hctsweep.solver import Simulation
+from hctsweep.scheme.solver import Simulation
 
 COARSE = ["geometry.spacing=0.5e-6", "membrane.n_particles=38", "membrane.rest_length=0.5e-6",
           "membrane.k_l=1.0e-7", "membrane.k_b=2.5e-10"]

@@ -11,7 +11,7 @@ from hctsweep.config import load_config
 from hctsweep.errors import SimulationError
 from hctsweep.scenes.rbc import inside_polygon, periodic_rbc_channel
 from hctsweep.state import INNER, MEMBRANE, PLASMA
-from hctsweep.stress import run_stress
+from hctsweep.analysis.stress import run_stress
 
 from conftest import run_cli
 
@@ -77,7 +77,7 @@ def test_stress_cli_writes_dataset_and_map(tmp_path):
 
 
 def test_time_step_collapse_guard():
-    from hctsweep.run import SCENES
+    from hctsweep.driver.run import SCENES
 
     cfg = load_config(overrides=[f"{k}={v}" for k, v in COARSE.items()] + ["numerics.guard_dt_min=1e-4"])
     sim, _ = SCENES["periodic"].build(cfg, 0.49, None)

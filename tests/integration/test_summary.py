@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from hctsweep import metrics
+from hctsweep.analysis import metrics
 from hctsweep.errors import UserError
-from hctsweep.summary import comparison_table, eps_ratio, run_summary, sweep_dataset
+from hctsweep.analysis.summary import comparison_table, eps_ratio, run_summary, sweep_dataset
 
 from conftest import run_cli
 

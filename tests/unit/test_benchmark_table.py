@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from hctsweep.benchmarking import ERROR_METRICS, benchmark_dataset, pareto_front, plot_pareto, write_benchmark
+from hctsweep.analysis.benchmarking import ERROR_METRICS, benchmark_dataset, pareto_front, plot_pareto, write_benchmark
 from hctsweep.errors import UserError
 
 

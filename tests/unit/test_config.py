@@ -98,7 +98,7 @@ def test_failed_write_leaves_no_file(tmp_path):
     import numpy as np
     import xarray as xr
 
-    from hctsweep.io import write_netcdf
+    from hctsweep.io.netcdf import write_netcdf
 
     ds = xr.Dataset({"a": ("n", np.array([1.0, math.nan]), {"units": "1", "long_name": "a"})})
     with pytest.raises(ValueError, match="non-finite"):

@@ -3,8 +3,9 @@ on a sheared lattice, finite for an isolated pair."""
 
 import numpy as np
 
-from hctsweep import mps, neighbors
-from hctsweep.mps import corrected_divergence, corrected_gradient
+from hctsweep.mps import operators as mps
+from hctsweep.mps import neighbors
+from hctsweep.mps.operators import corrected_divergence, corrected_gradient
 
 
 def sheared_lattice(n=24, d0=1.0, shift=0.37, jitter=0.05, seed=0):

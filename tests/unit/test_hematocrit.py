@@ -7,11 +7,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hctsweep import metrics
+from hctsweep.analysis import metrics
 from hctsweep.config import load_config
-from hctsweep.discharge import Iterate, search
+from hctsweep.driver.discharge import Iterate, search
 from hctsweep.errors import UserError
-from hctsweep.pries import tube_discharge_ratio
+from hctsweep.physics.pries import tube_discharge_ratio
 from hctsweep.scenes.rbc import periodic_rbc_channel
 from hctsweep.state import INNER, MEMBRANE, PLASMA
 

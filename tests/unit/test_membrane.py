@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from hctsweep import membrane as mem
+from hctsweep.physics import membrane as mem
 
 L0, KL, KB, KS = 0.25e-6, 5.0e-8, 5.0e-10, 1.0e-5
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from hctsweep import metrics
+from hctsweep.analysis import metrics
 from hctsweep.errors import UserError
 
 
@@ -62,7 +62,7 @@ def test_time_mean_window():
 
 
 def test_scene_comparison_relative_differences_on_shared_hct():
-    from hctsweep.summary import SCENE_METRICS, scene_comparison
+    from hctsweep.analysis.summary import SCENE_METRICS, scene_comparison
 
     def sweep(hct, scale, scene):
         data = {}

@@ -14,8 +14,8 @@ import numba
 import numpy as np
 import pytest
 
-from hctsweep import mps
-from hctsweep import neighbors as nb
+from hctsweep.mps import operators as mps
+from hctsweep.mps import neighbors as nb
 
 D0 = 0.25e-6  # m
 DESIGN = {2.1: (6.540, 1.388), 3.1: (18.976, 2.449), 4.0: (35.609, 3.707)}

@@ -10,7 +10,7 @@ import numba
 import numpy as np
 import pytest
 
-from hctsweep import neighbors as nb
+from hctsweep.mps import neighbors as nb
 
 
 def _sorted_rows(nl):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from hctsweep.config import load_config
-from hctsweep.options import RESOLVED_KEYS, pin_channel_gradient, resolve_options
+from hctsweep.scheme.options import RESOLVED_KEYS, pin_channel_gradient, resolve_options
 
 
 @pytest.mark.parametrize("open_channel", [True, False])

@@ -15,7 +15,7 @@ import pytest
 from kdtree_lists import kdtree_neighbours, lattice_sums
 import scipy.sparse as sp
 
-from hctsweep.pressure import PPE_SOLVERS, PressureSolver, SolverError, assemble_ppe, laplacian_coefficient
+from hctsweep.linalg.pressure import PPE_SOLVERS, PressureSolver, SolverError, assemble_ppe, laplacian_coefficient
 
 D0 = 0.25e-6
 RHO = 1.0e3
@@ -205,7 +205,7 @@ def test_numba_cycle_is_pyamgs_v_cycle_and_scipy_cg(amg_kind):
     import scipy.sparse.linalg as spla
 
     from hctsweep.kernels import amg as _amg
-    from hctsweep.pressure import _NUMBA_CYCLE, _amg_builder, _Hierarchy
+    from hctsweep.linalg.pressure import _NUMBA_CYCLE, _amg_builder, _Hierarchy
 
     s = _setup(nx=200, ny=20, seed=3)
     A, b, _ = assemble_ppe(s.nl, s.kind, s.dirichlet, s.re, s.n0, s.lam, RHO, DT, s.n_star)

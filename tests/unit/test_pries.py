@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from hctsweep.pries import eta45, relative_viscosity
+from hctsweep.physics.pries import eta45, relative_viscosity
 
 
 def test_values_at_9_um_from_design_notes():

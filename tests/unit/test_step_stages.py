@@ -1,4 +1,4 @@
-"""The stages of ``Simulation.step`` (hctsweep.timestep, predictor, projection, shifting,
+"""The stages of ``Simulation.step`` (hctsweep.scheme.timestep, predictor, projection, shifting,
 guards, boundaries.transport_pressure), one function at a time (their order in the step and
 the hooks: tests/integration/test_step_hooks.py)."""
 
@@ -7,15 +7,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hctsweep import guards, neighbors, pressure, state, viscosity
-from hctsweep.boundaries import transport_pressure
+from hctsweep import state
+from hctsweep.scheme import guards
+from hctsweep.mps import neighbors
+from hctsweep.linalg import pressure, viscosity
+from hctsweep.scheme.boundaries import transport_pressure
 from hctsweep.config import load_config
 from hctsweep.errors import SimulationError
-from hctsweep.predictor import advect, flow_rate_correction, wrap_x
-from hctsweep.projection import cap_displacement
-from hctsweep.shifting import MAX_SHIFT, carry_to_shifted, shift_displacement
+from hctsweep.scheme.predictor import advect, flow_rate_correction, wrap_x
+from hctsweep.scheme.projection import cap_displacement
+from hctsweep.scheme.shifting import MAX_SHIFT, carry_to_shifted, shift_displacement
 from hctsweep.state import INFLOW, INTERIOR, PLASMA, WALL, State
-from hctsweep.timestep import courant_speed, dt_candidates, select_dt
+from hctsweep.scheme.timestep import courant_speed, dt_candidates, select_dt
 
 # ----------------------------------------------------------------------- kinds
 def test_particle_kinds_are_defined_once_in_state():

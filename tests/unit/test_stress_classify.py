@@ -1,7 +1,7 @@
 """The stress map's classification of a guard's message (the stress runs:
 tests/integration/test_stress.py)."""
 
-from hctsweep.stress import classify
+from hctsweep.analysis.stress import classify
 
 
 def test_guard_names():

@@ -15,8 +15,8 @@ import pytest
 from kdtree_lists import kdtree_neighbours, lattice_sums
 import scipy.sparse as sp
 
-from hctsweep.pressure import SolverError
-from hctsweep.viscosity import (LATTICE_EXPLICIT_LIMIT, WALL_KINDS, ViscousSolver,
+from hctsweep.linalg.pressure import SolverError
+from hctsweep.linalg.viscosity import (LATTICE_EXPLICIT_LIMIT, WALL_KINDS, ViscousSolver,
                                 assemble_viscous, explicit_viscous_acceleration,
                                 explicit_viscous_dt_limit, viscous_boundary_rhs)
 

@@ -65,7 +65,7 @@ def test_lint_finds_nothing(root):
 
 def test_cli_scene_names_match_the_registry():
     from hctsweep.cli import SCENE_NAMES
-    from hctsweep.run import SCENES
+    from hctsweep.driver.run import SCENES
 
     assert set(SCENE_NAMES) == set(SCENES)
 

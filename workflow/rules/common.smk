@@ -21,8 +21,8 @@ VERSION = hctsweep.__version__
 
 def pin_channel_gradient(cfg):
     """The open-channel sweep's config dict with numerics.gradient pinned as its RBC runs
-    resolve it (hctsweep.options.pin_channel_gradient; in place)."""
-    from hctsweep.options import pin_channel_gradient as _pin
+    resolve it (hctsweep.scheme.options.pin_channel_gradient; in place)."""
+    from hctsweep.scheme.options import pin_channel_gradient as _pin
 
     return _pin(cfg)
 

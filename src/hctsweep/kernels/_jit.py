@@ -10,7 +10,7 @@ import numba
 
 JIT_FLAGS = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 #: for kernels with a ``prange`` loop; the thread count is set by the caller through
-#: :func:`hctsweep.runtime.set_threads` (the workflow passes Snakemake's ``{threads}``).
+#: :func:`hctsweep.driver.runtime.set_threads` (the workflow passes Snakemake's ``{threads}``).
 PARALLEL_FLAGS = dict(JIT_FLAGS, parallel=True)
 
 

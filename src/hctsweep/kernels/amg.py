@@ -2,7 +2,7 @@
 
 This module owns the solve phase of ``ppe_solver = amg`` for the Gauss-Seidel hierarchies
 (``amg_kind`` ``rs`` and ``rs-symmetric``); the setup (coarsening, interpolation, the
-coarsest level's pseudo-inverse) stays with pyamg (:mod:`hctsweep.pressure`).  The cycle
+coarsest level's pseudo-inverse) stays with pyamg (:mod:`hctsweep.linalg.pressure`).  The cycle
 is pyamg's V-cycle used as a preconditioner (``MultilevelSolver.aspreconditioner``), step
 for step:
 

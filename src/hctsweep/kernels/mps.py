@@ -2,7 +2,7 @@
 
 This module owns the discrete MPS operators (Koshizuka & Oka), evaluated row by row over
 a neighbour list ``ptr``, ``idx``, ``dx``, ``dy``, ``r`` (see
-:class:`hctsweep.neighbors.NeighborList`; ``dx[k] = x_j - x_i`` etc. for ``j = idx[k]``):
+:class:`hctsweep.mps.neighbors.NeighborList`; ``dx[k] = x_j - x_i`` etc. for ``j = idx[k]``):
 
 - weight ``w_ij = w(|r_ij|) = re/|r_ij| - 1`` for ``|r_ij| < re``, 0 otherwise;
 - number density ``n_i = sum_j w_ij``;

@@ -1,6 +1,6 @@
 """Cell-list neighbour search: binning and the two CSR passes (count, then fill).
 
-This module owns the numba side of :func:`hctsweep.neighbors.build`:
+This module owns the numba side of :func:`hctsweep.mps.neighbors.build`:
 
 - :func:`bin_particles` sorts the particles into a uniform grid of cells whose sides are
   no smaller than ``radius / reach`` (a stable counting sort), and writes cell-sorted
@@ -15,7 +15,7 @@ from ~2.9 (3 x 3 cells of side radius) towards 4/pi; fewer rejected candidates a
 fewer mispredicted accept branches in the fill pass.
 
 The radius test is ``dx*dx + dy*dy < r2_cut`` with ``r2_cut`` the exact threshold for
-which ``sqrt(r2) < radius  <=>  r2 < r2_cut`` (see :func:`hctsweep.neighbors._r2_cut`), so
+which ``sqrt(r2) < radius  <=>  r2 < r2_cut`` (see :func:`hctsweep.mps.neighbors._r2_cut`), so
 the stored ``r = sqrt(dx*dx + dy*dy)`` is strictly below the radius and the test needs
 no square root.
 
@@ -207,7 +207,7 @@ def _pair(x, y, i, j, periodic, period):
 
 @njit_parallel
 def count_within(ptr, idx, x, y, periodic, period, r2_cut, counts):
-    """Pass 1 of :func:`hctsweep.neighbors.subset`: per row of a candidate list (``ptr``
+    """Pass 1 of :func:`hctsweep.mps.neighbors.subset`: per row of a candidate list (``ptr``
     uint64, ``idx`` uint32), the candidates j with ``|r_ij| < radius`` at the positions
     ``x``, ``y`` (minimum image in x when periodic; the same test as the cell list)."""
     for i in prange(x.shape[0]):
@@ -219,7 +219,7 @@ def count_within(ptr, idx, x, y, periodic, period, r2_cut, counts):
 
 @njit_parallel
 def fill_within(ptr, idx, x, y, periodic, period, r2_cut, out_ptr, out_idx, dx_out, dy_out, r_out):
-    """Pass 2 of :func:`hctsweep.neighbors.subset`: write the kept candidates of row i, in
+    """Pass 2 of :func:`hctsweep.mps.neighbors.subset`: write the kept candidates of row i, in
     the candidate list's order, from ``out_ptr[i]`` on (``idx``, ``dx``, ``dy``, ``r`` as
     :func:`fill_neighbors` writes them)."""
     for i in prange(x.shape[0]):

@@ -128,7 +128,7 @@ def open_channel(cfg: Config, *, initial: str = "poiseuille") -> tuple[State, Ch
         raise ConfigError(f"geometry.length: {L:g} m is not a whole number of lattice spacings {d0:g} m")
     yr = geo.rows_y
     xi, yi = _lattice((np.arange(nx) + 0.5) * d0, yr)
-    xb, yb = _lattice(-(np.arange(geo.n_buffer + 4) + 0.5) * d0, yr)  # 4 spare columns, see boundaries.py
+    xb, yb = _lattice(-(np.arange(geo.n_buffer + 4) + 0.5) * d0, yr)  # 4 spare columns, see scheme/boundaries.py
     xo, yo = _lattice(L + (np.arange(geo.n_buffer) + 0.5) * d0, yr)
     wall_cols = geo.x_min + (np.arange(int(round((geo.x_max - geo.x_min) / d0))) + 0.5) * d0
     xw, yw, kw = wall_particles(cfg, geo, wall_cols)

@@ -41,8 +41,8 @@ import numpy as np
 
 from ..config import Config
 from ..errors import UserError
-from ..io import read_shape
-from ..membrane import Rings, polygon_area
+from ..io.netcdf import read_shape
+from ..physics.membrane import Rings, polygon_area
 from ..state import INNER, INTERIOR, MEMBRANE, PLASMA, State
 from .channel import ChannelGeometry, lattice_spacing, periodic_channel, poiseuille
 
@@ -70,7 +70,7 @@ def rbc_pitch(cfg: Config, hct: float) -> float:
 @lru_cache(maxsize=8)
 def _relaxed(cfg_json: str):
     from ..config import config_from_dict
-    from ..shape import relax_shape
+    from ..physics.shape import relax_shape
 
     res = relax_shape(config_from_dict(json.loads(cfg_json)), method="minimize")
     return res.x, res.y
@@ -102,7 +102,7 @@ def rest_shape(cfg: Config, path=None) -> tuple[np.ndarray, np.ndarray]:
 
     From the rest-shape file at ``path`` when given (it must have
     ``membrane.n_particles`` nodes), else relaxed here (L-BFGS route of
-    :mod:`hctsweep.shape`, ~1 s, cached per membrane config).
+    :mod:`hctsweep.physics.shape`, ~1 s, cached per membrane config).
     """
     m = cfg.membrane
     if path is not None:
@@ -167,7 +167,7 @@ def _relax_packing(st: State, geo: ChannelGeometry, iterations: int, polygons, r
     """
     if iterations <= 0:
         return 0
-    from .. import neighbors
+    from ..mps import neighbors
 
     d0 = geo.d0
     re = 2.1 * d0
@@ -229,7 +229,7 @@ class Carving:
 def pressure_jump(cfg: Config, xs, ys) -> float:
     """Pressure jump p_inside - p_outside (Pa) that balances the membrane forces of the rest
     shape (xs, ys): the least-squares multiplier of the area gradient, F_i = -dp dA/dr_i."""
-    from ..membrane import MembraneParams, single_ring, total_energy_forces
+    from ..physics.membrane import MembraneParams, single_ring, total_energy_forces
 
     _, fx, fy = total_energy_forces(xs, ys, single_ring(xs.size), MembraneParams.from_config(cfg))
     # dA/dr_i of the CCW polygon: 0.5 * (y_{i+1} - y_{i-1}, x_{i-1} - x_{i+1})

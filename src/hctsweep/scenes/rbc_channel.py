@@ -9,7 +9,7 @@ removal line.  Every inner particle gets the rest shape's pressure jump on top o
 channel pressure (:func:`hctsweep.scenes.rbc.pressure_jump`, ~4 Pa at the paper's constants),
 so that the relaxed RBCs start in equilibrium.
 
-During the run the RBCs enter and leave through :class:`hctsweep.rbc_flow.RBCFlow`.
+During the run the RBCs enter and leave through :class:`hctsweep.scheme.rbc_flow.RBCFlow`.
 
 Units: SI.
 """
@@ -21,15 +21,15 @@ import logging
 
 from ..config import Config, ConfigError
 from ..errors import UserError
-from ..membrane import polygon_area
+from ..physics.membrane import polygon_area
 from ..state import INNER, MEMBRANE, PLASMA
 from .channel import open_channel
 from .rbc import RBCScene, carve_rbcs, pressure_jump, scene_shape
-from ..rbc_flow import RBCFlow
+from ..scheme.rbc_flow import RBCFlow
 
 log = logging.getLogger(__name__)
 
-__all__ = ["RBCFlow", "open_rbc_channel", "REMOVAL_LINE"]  # (RBCFlow re-exported from hctsweep.rbc_flow)
+__all__ = ["RBCFlow", "open_rbc_channel", "REMOVAL_LINE"]  # (RBCFlow re-exported from hctsweep.scheme.rbc_flow)
 
 #: an RBC is turned into plasma when its foremost membrane particle passes REMOVAL_LINE * L
 #: (the middle of the last third; measured at d0 = 0.5 um, Hct 0.49: with the line at L - D/2

@@ -1,0 +1,335 @@
+"""Explicit (paper) vs implicit (production) membrane integrators on a shared window.
+
+``hctsweep compare-integrators`` (formerly ``benchmarks/compare_integrators.py``); the
+``benchmark`` target of the workflow runs it at two Hct values.
+
+One RBC per pitch in a short periodic channel, flow-rate driven at the mean velocity u0
+from rest, run with both integrators over the same window (default 0.05 T0, T0 = L/u0 =
+8.18 ms); printed at the end of the window: the deformation index eps = |h - h0|/h0, the
+RBC centroid velocity (mean velocity of its membrane and inner particles), the equivalent
+pressure drop rho g L/3 (L = 90 µm) and the RBC area drift, their relative differences,
+dt, step counts and wall times.
+
+Resolution: ``--resolution coarse`` (default) is d0 = l0 = 0.5 µm with a 38-node membrane
+relaxed with the continuum-equivalent constants k_l = 2 x 5e-8 = 1e-7 N m and
+k_b = 5e-10 / 2 = 2.5e-10 N m (same stretch modulus k_l/l0 and bending modulus k_b l0/4 as
+the paper's model at l0 = 0.25 µm), where the explicit reference costs ~3 ms a step;
+``paper`` is d0 = 0.25 µm, 76 nodes, the paper's constants (the reference then needs
+~1e5 steps: use a shorter ``--window``).
+
+The same continuous model for both runs: the density-error relaxation of the mixed PPE
+source acts on the time scale tau = dt/alpha, so both runs use alpha = dt/tau with one
+``--relaxation-time`` tau (default 12.5 µs: alpha = 0.2 at dt = 2.5 µs, 0.001 at the
+reference's 1.25e-8 s; ``mps.relaxation_time``, the project default since 2026-12-17, does
+the same in every run).  With the former default, a fixed alpha = 0.01 (tau = 250 µs at 2.5 µs),
+the small-dt runs, explicit or implicit alike, develop a membrane kink after ~40 µs (the
+two integrators agree step for step at equal dt until then), so no reference exists there.
+
+eps, u_RBC and dp are printed at the end of the window and as means over its last tenth
+(the flow-rate drive sets g from the velocity deficit of each step, which is noisy at
+small dt); the relative differences use the means.
+
+Caveat (measured, coarse, Hct 0.245, window 0.05 T0): the explicit reference is not
+converged in its own dt -- halving it from 1.25e-8 to 6.25e-9 s changes eps_mean from
+0.123 to 0.086, u_RBC_mean from 0.01205 to 0.01113 m/s and dp_mean from 80.7 to 66.8 Pa,
+more than the targets; ``--reference-dt`` reruns it at another dt to show that spread.
+
+    hctsweep compare-integrators [--threads 1]
+        [--resolution coarse|paper] [--window 0.05] [--dt 2.5e-6] [--hct 0.245 0.49]
+        [--relaxation-time 12.5e-6] [--reference-dt DT] [--drive flow_rate|body_force]
+        [--stability] [--solver-stats] [--dt-series DT ...] [--set KEY=VALUE ...]
+        [--reference-set KEY=VALUE ...] [--shape results/shape/rbc_shape.nc]
+
+The printed table goes to stdout; the paper resolution uses the rest shape ``--shape`` if
+that file exists (relative to the working directory), else relaxes one.
+
+Measured 2026-12-16 with the `min` gradient that periodic scenes now use (coarse, Hct
+0.49): in the default (incremental) pressure form the explicit reference is not usable --
+flow-rate drive: dp_mean 677 Pa (g from the velocity deficit / dt is noise at 1.25e-8 s),
+or the CFL guard at step 5 854 with the renormalised divergence.  In Koshizuka-Oka's
+non-incremental form it runs: ``--reference-set numerics.pressure=full`` compares the
+production integrator (defaults) with the paper's scheme; ``--reference-dt 6.25e-9``
+(the reference's eps moves 27 % from 1.25e-8 to 6.25e-9 s and 1.2 % from there to
+3.125e-9 s; u_RBC 0.5 % and 0.4 %; dp -1.8 % and +6 %, dp being g from the velocity
+deficit).  Production vs reference, means over the last tenth, coarse, 0.05 T0 from rest:
+Hct 0.245: eps -6.1 %, u_RBC -0.43 %, dp +23 %; Hct 0.49: eps +7.4 %, u_RBC +0.92 %, dp
++9.8 %; with ``--set numerics.divergence=corrected`` (both): -2.7 %, -0.52 %, +25 % and
+-17 %, +0.07 %, +5.5 %.  Over ``--window 0.3`` (392 727 reference steps, 16-21 min):
+Hct 0.245: eps -20 %, u_RBC -1.75 %, dp -20 %; Hct 0.49: +5.5 %, +0.64 %, -1.6 %; but
+over that window the reference is not dt-converged (Hct 0.245, dt 1.25e-8 / 6.25e-9 /
+3.125e-9 s: eps 0.178 / 0.190 / 0.216, dp 59.6 / 66.3 / 59.4 Pa), nor is the incremental
+production integrator (``--dt-series``).  (These numbers are with
+``numerics.density_correction = velocity``, the default until 2026-12-16.)  With
+``position``, the default since, over ``--window 0.3`` against the 6.25e-9-s reference:
+Hct 0.245 eps +1.75 %, u_RBC +0.34 %, dp +1.01 %; Hct 0.49 +5.7 %, +0.74 %, +0.89 %; the
+reference moves by 2.3-3.7 % in eps, <= 0.5 % in u_RBC and 0.1-2.3 % in dp from 1.25e-8 s,
+and the production integrator's ``--dt-series`` converges in eps and u_RBC.  See README
+"The numerical method (RBCs)".
+
+``--stability`` measures the explicit limits instead (bisection on dt: stable = no guard
+tripped in the first ``--probe`` seconds of the same flow): springs explicit with
+implicit viscosity, and the paper's fully explicit scheme; ``--solver-stats`` times the
+coupled viscous-spring solve at the paper's resolution.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import metrics
+from ..config import load_config
+from ..scheme.coupling import explicit_spring_dt_limit
+from ..errors import SimulationError
+from ..scenes.rbc import periodic_rbc_channel
+from ..scheme.solver import Simulation
+from ..state import DUMMY, INNER, MEMBRANE, PLASMA
+
+__all__ = ["RESOLUTIONS", "DRIVES", "Setup", "compare_integrators"]
+
+RESOLUTIONS = {
+    "coarse": ["geometry.spacing=0.5e-6", "membrane.n_particles=38", "membrane.rest_length=0.5e-6",
+               "membrane.k_l=1.0e-7", "membrane.k_b=2.5e-10"],
+    "paper": [],
+}
+DRIVES = ("flow_rate", "body_force")
+#: rest shape of the paper resolution, if the workflow made it (relative to the working directory)
+DEFAULT_SHAPE = os.path.join("results", "shape", "rbc_shape.nc")
+
+
+@dataclass(frozen=True)
+class Setup:
+    """What every run of a comparison shares.
+
+    ``extra``: config overrides (``--set``) of every run of both integrators;
+    ``extra_reference``: those (``--reference-set``) of the explicit reference only;
+    ``drive``: flow_rate or body_force; ``shape``: rest-shape file of the paper resolution
+    (used if it exists).
+    """
+
+    extra: tuple[str, ...] = ()
+    extra_reference: tuple[str, ...] = ()
+    drive: str = "flow_rate"
+    shape: str | None = DEFAULT_SHAPE
+
+
+def config(setup, resolution, integrator, extra=(), dt=None, tau=None):
+    visc = "implicit" if integrator == "implicit" else "explicit"
+    ov = RESOLUTIONS[resolution] + [f"numerics.integrator={integrator}", f"numerics.viscosity={visc}",
+                                    "numerics.ppe_solver=cg"] + list(extra) + list(setup.extra)
+    if integrator == "explicit":
+        ov += list(setup.extra_reference)
+    if dt is not None and tau is not None:
+        ov += [f"mps.relaxation={min(dt / tau, 1.0):.6g}", f"mps.relaxation_time={tau:.6g}"]
+    return load_config(overrides=ov)
+
+
+def build(setup, cfg, resolution, hct):
+    use_shape = resolution == "paper" and setup.shape and os.path.exists(setup.shape)
+    st, geo, info = periodic_rbc_channel(cfg, hct, shape_path=setup.shape if use_shape else None)
+    if setup.drive == "body_force":  # the plasma's Poiseuille driving acceleration, held fixed
+        f = cfg.fluid
+        g0 = 12.0 * f.viscosity * f.inlet_velocity / (f.density * cfg.geometry.gap**2)
+        return Simulation(cfg, st, geo, drive="body_force", body_force=g0), info
+    return Simulation(cfg, st, geo, drive="flow_rate"), info
+
+
+def run(setup, cfg, resolution, hct, dt, t_end, pressure_stats=False):
+    sim, info = build(setup, cfg, resolution, hct)
+    n = int(round(t_end / dt))
+    t0 = time.perf_counter()
+    tail, stats = [], []
+    for k in range(n):
+        in_tail = k >= n - max(n // 10, 1)
+        p_old = sim.state.p.copy() if pressure_stats and in_tail else None
+        sim.step(dt)
+        if in_tail:
+            tail.append(summary(sim, info, cfg, full=False))
+            if p_old is not None:
+                stats.append(pressure_noise(sim, p_old))
+    wall = time.perf_counter() - t0
+    out = summary(sim, info, cfg)
+    for key in ("eps", "u_rbc", "dp", "flux"):
+        out[key + "_mean"] = float(np.mean([r[key] for r in tail]))
+    if stats:
+        out.update({key: float(np.mean([r[key] for r in stats])) for key in stats[0]})
+    out.update(steps=n, dt=dt, wall=wall, coupled_it=sim.counters["visc_iterations"] / max(n, 1))
+    return out
+
+
+def pressure_noise(sim, p_old):
+    """Per-step pressure increment and left-over divergence (``--pressure-stats``).
+
+    rms of p^{n+1} - p^n over the plasma, membrane and inner particles (Pa), the standard
+    deviation of the plasma pressure (Pa; periodic: no mean gradient, so this is its
+    fluctuation), and the rms of the discrete divergence of the corrected velocity u^{n+1}
+    at r^{n+1} (the divergence the next PPE source starts from), in units of u0/d0.
+    """
+    s, cfg = sim.state, sim.cfg
+    dp = s.p - p_old
+    plasma = s.fluid & (s.kind == PLASMA)
+    nl = sim._build(s.x, s.y)
+    div = sim._div(nl, s.u, s.v, s.kind != DUMMY)
+    scale = cfg.fluid.inlet_velocity / cfg.geometry.spacing
+
+    def rms(a, m):
+        return float(np.sqrt((a[m] ** 2).mean())) if m.any() else float("nan")
+
+    return {"dp_plasma": rms(dp, plasma), "dp_membrane": rms(dp, s.kind == MEMBRANE), "dp_inner": rms(dp, s.kind == INNER),
+            "p_std": float(s.p[plasma].std()), "div_fluid": rms(div, s.fluid) / scale}
+
+
+def summary(sim, info, cfg, full=True):
+    s = sim.state
+    flux = float(s.u[s.fluid].mean())  # mean velocity (fixed at u0 by the flow-rate drive)
+    if not full:
+        ym = s.y[s.rings.idx[: s.rings.ptr[1]]]
+        return dict(eps=abs(ym.max() - ym.min() - info.h0) / info.h0, u_rbc=float(s.u[s.rbc == 0].mean()),
+                    dp=cfg.fluid.density * sim.g * cfg.geometry.length / 3.0, flux=flux)
+    m = metrics.rbc_measures(s, info.h0, sim.geo.length)
+    return dict(t=s.t, eps=float(m["eps"].mean()), u_rbc=float(m["u"].mean()), flux=flux,
+                dp=cfg.fluid.density * sim.g * cfg.geometry.length / 3.0,
+                area_drift=float(np.abs(m["area"] / info.area0 - 1.0).max()))
+
+
+def compare(args, setup):
+    T0 = load_config().T0
+    t_end = args.window * T0
+    for hct in args.hct:
+        tau = args.relaxation_time
+        cfg_i = config(setup, args.resolution, "implicit", dt=args.dt, tau=tau)
+        probe = config(setup, args.resolution, "explicit")
+        sim, _ = build(setup, probe, args.resolution, hct)
+        dt_ref = args.reference_dt or min(sim.choose_dt()[0], args.dt)
+        cfg_e = config(setup, args.resolution, "explicit", dt=dt_ref, tau=tau)
+        print(f"\n== Hct {hct}, {args.resolution} resolution, window {args.window} T0 = {t_end * 1e3:.4g} ms, from rest, "
+              f"flow rate u0 = {cfg_i.fluid.inlet_velocity} m/s, density relaxation time {tau:.3g} s "
+              f"(alpha {cfg_i.mps.relaxation:.3g} / {cfg_e.mps.relaxation:.3g})")
+        res = {}
+        for name, cfg, dt in (("implicit", cfg_i, args.dt), ("explicit", cfg_e, dt_ref)):
+            try:
+                res[name] = run(setup, cfg, args.resolution, hct, dt, t_end)
+            except SimulationError as exc:
+                print(f"{name}: stopped: {exc}")
+                res[name] = None
+        print(f"{'integrator':10s} {'dt (s)':>9s} {'steps':>6s} {'wall (s)':>8s} {'eps':>8s} {'eps_mean':>8s} "
+              f"{'u_RBC':>9s} {'u_RBC_mean':>10s} {'dp (Pa)':>8s} {'dp_mean':>8s} {'area drift':>10s} {'CG it':>6s}")
+        for name in ("explicit", "implicit"):
+            r = res[name]
+            if r is None:
+                continue
+            print(f"{name:10s} {r['dt']:9.3g} {r['steps']:6d} {r['wall']:8.1f} {r['eps']:8.5f} {r['eps_mean']:8.5f} "
+                  f"{r['u_rbc']:9.6f} {r['u_rbc_mean']:10.6f} {r['dp']:8.2f} {r['dp_mean']:8.2f} "
+                  f"{r['area_drift']:10.2e} {r['coupled_it']:6.1f}")
+        if res["explicit"] and res["implicit"]:
+            e, i = res["explicit"], res["implicit"]
+            d = {k: i[k + "_mean"] / e[k + "_mean"] - 1 for k in ("eps", "u_rbc", "dp", "flux")}
+            third = (f"dp {d['dp']:+.2%}" if setup.drive == "flow_rate" else
+                     f"mean velocity (flux; at fixed g the stand-in for dp) {d['flux']:+.2%}")
+            print("relative difference implicit vs explicit (means over the last tenth): "
+                  f"eps {d['eps']:+.2%} (target 5 %), u_RBC {d['u_rbc']:+.2%} (target 1 %), {third} "
+                  f"(target 1 %); {e['steps'] / i['steps']:.0f}x fewer steps, {e['wall'] / max(i['wall'], 1e-9):.0f}x "
+                  "less wall time")
+
+
+def dt_series(args, setup):
+    """The production (implicit) integrator alone at each dt of ``--dt-series`` (same tau)."""
+    T0 = load_config().T0
+    print(f"production integrator, {args.resolution}, window {args.window} T0 from rest, tau "
+          f"{args.relaxation_time:.3g} s; means over the last tenth")
+    head = f"{'Hct':>5s} {'dt (s)':>9s} {'steps':>6s} {'wall (s)':>8s} {'eps_mean':>9s} {'u_RBC_mean':>10s} {'dp_mean':>8s}"
+    if args.pressure_stats:
+        print("pressure stats: rms per-step increment p^{n+1} - p^n (Pa) on plasma / membrane / inner particles, "
+              "std of the plasma pressure (Pa), rms divergence of u^{n+1} at r^{n+1} (u0/d0)")
+        head += f" {'dp_plasma':>9s} {'dp_membr':>9s} {'dp_inner':>9s} {'p_std':>6s} {'div_u':>7s}"
+    print(head)
+    for hct in args.hct:
+        for dt in args.dt_series:
+            cfg = config(setup, args.resolution, "implicit", dt=dt, tau=args.relaxation_time)
+            r = run(setup, cfg, args.resolution, hct, dt, args.window * T0, pressure_stats=args.pressure_stats)
+            line = (f"{hct:5.3g} {dt:9.3g} {r['steps']:6d} {r['wall']:8.1f} {r['eps_mean']:9.5f} {r['u_rbc_mean']:10.6f} "
+                    f"{r['dp_mean']:8.2f}")
+            if args.pressure_stats:
+                line += (f" {r['dp_plasma']:9.4f} {r['dp_membrane']:9.4f} {r['dp_inner']:9.4f} {r['p_std']:6.2f} "
+                         f"{r['div_fluid']:7.4f}")
+            print(line, flush=True)
+
+
+def is_stable(setup, resolution, integrator_mode, dt, probe_time, hct):
+    if integrator_mode == "springs":  # explicit springs, implicit viscosity
+        cfg = config(setup, resolution, "explicit", ["numerics.viscosity=implicit"])
+    elif integrator_mode == "paper":  # explicit springs and viscosity
+        cfg = config(setup, resolution, "explicit")
+    else:  # implicit springs and viscosity
+        cfg = config(setup, resolution, "implicit")
+    alpha = cfg.mps.relaxation * dt / 2.5e-6
+    cfg = load_config(data=cfg.to_dict(), overrides=[f"mps.relaxation={alpha:.6g}"])
+    sim, _ = build(setup, cfg, resolution, hct)
+    try:
+        for _ in range(int(np.ceil(probe_time / dt))):
+            sim.step(dt)
+    except SimulationError as exc:
+        return False, str(exc).split(":", 2)[-1].strip()[:70]
+    return True, ""
+
+
+def stability(args, setup):
+    cfg = config(setup, args.resolution, "explicit")
+    d0 = cfg.geometry.spacing
+    m = cfg.fluid.density * d0**2
+    bound = explicit_spring_dt_limit(cfg.membrane.k_l, cfg.membrane.k_b, cfg.membrane.rest_length, m)
+    visc = d0**2 / (cfg.fluid.viscosity / cfg.fluid.density)
+    print(f"{args.resolution}: symplectic-Euler spring bound l0 sqrt(m/(k_l+k_b)) = {bound:.3g} s; d0²/nu = {visc:.3g} s")
+    for mode in ("springs", "paper"):
+        lo, hi = 0.25 * bound, 8.0 * bound
+        while not is_stable(setup, args.resolution, mode, lo, args.probe, args.hct[0])[0]:
+            lo, hi = 0.5 * lo, lo
+        while is_stable(setup, args.resolution, mode, hi, args.probe, args.hct[0])[0]:
+            lo, hi = hi, 2 * hi
+        for _ in range(args.bisect):
+            mid = np.sqrt(lo * hi)
+            ok, why = is_stable(setup, args.resolution, mode, mid, args.probe, args.hct[0])
+            lo, hi = (mid, hi) if ok else (lo, mid)
+        _, why = is_stable(setup, args.resolution, mode, hi, args.probe, args.hct[0])
+        print(f"  {mode:8s}: stable at {lo:.3g} s ({lo / bound:.2f} x bound), unstable at {hi:.3g} s "
+              f"({hi / bound:.2f} x bound; {why})")
+    ok, why = is_stable(setup, args.resolution, "implicit", 2.5e-6, args.probe * 10, args.hct[0])
+    print(f"  implicit at dt = 2.5e-6 s over {args.probe * 10:.3g} s: {'stable' if ok else 'unstable: ' + why}")
+
+
+def solver_stats(args, setup):
+    for hct in args.hct:
+        cfg = config(setup, "paper", "implicit", ["numerics.ppe_solver=amg"])
+        sim, _ = build(setup, cfg, "paper", hct)
+        for _ in range(10):
+            sim.step(args.dt)
+        its, ms, setup_ms = [], [], []
+        for _ in range(30):
+            sim.step(args.dt)
+            info = sim.membrane.last_info
+            its.append(info["iterations"])
+            ms.append(1e3 * info["solve_s"])
+            setup_ms.append(1e3 * info["setup_s"])
+        plain = sim.visc
+        print(f"paper resolution, Hct {hct}: {int(sim.state.fluid.sum())} fluid particles "
+              f"({len(sim.state.rings.idx)} membrane), dt = {args.dt:g} s: coupled solve "
+              f"{np.mean(its):.0f} iterations (rtol {plain.rtol:g}), {np.mean(ms):.1f} ms + {np.mean(setup_ms):.2f} ms "
+              f"setup (stiffness, ring factors); whole step {1e3 * sum(sim.timers.values()) / sim.counters['steps']:.1f} ms")
+
+
+def compare_integrators(args) -> None:
+    """``hctsweep compare-integrators``: the comparison, or ``--stability``, ``--solver-stats``
+    or ``--dt-series`` instead (``args``: the parsed command line; tables to stdout)."""
+    setup = Setup(extra=tuple(args.overrides), extra_reference=tuple(args.reference_set), drive=args.drive,
+                  shape=args.shape)
+    if args.stability:
+        stability(args, setup)
+    elif args.solver_stats:
+        solver_stats(args, setup)
+    elif args.dt_series:
+        dt_series(args, setup)
+    else:
+        compare(args, setup)
