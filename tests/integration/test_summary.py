@@ -122,8 +122,12 @@ def test_run_refuses_hct_for_plasma_and_missing_hct(tmp_path):
     assert p.returncode == 2 and "has no RBCs" in p.stderr
     p = run_cli("run", "periodic", "--out", tmp_path / "x.nc")
     assert p.returncode == 2 and "--hct" in p.stderr
-    p = run_cli("run", "periodic", "--hct", "0.7", *_sets(*COARSE), "--out", tmp_path / "x.nc")
+    # a box hematocrit that does not fit: refused by the builder, naming the largest
+    p = run_cli("run", "periodic", "--box-hct", "0.7", *_sets(*COARSE), "--out", tmp_path / "x.nc")
     assert p.returncode == 2 and "largest Hct" in p.stderr
+    # a discharge hematocrit no box delivers: refused by the search, naming the largest
+    p = run_cli("run", "periodic", "--hct", "0.7", *_sets(*COARSE), "--out", tmp_path / "x.nc")
+    assert p.returncode == 2 and "request at most that" in p.stderr
     assert not (tmp_path / "x.nc").exists()
 
 
