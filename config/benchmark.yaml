@@ -66,3 +66,25 @@ variants:
     mps.relaxation_time: 5.0e-6
   softened_kl_0.1:  # a labelled approximation: k_l / 10
     membrane.k_l: 5.0e-9
+  # the convergence study of the production scheme (each against `production`): kernel radii x0.8 / x1.2,
+  # density relaxation time x2 / x0.5, solver tolerances x0.01 (dt halved: cfl_0.1 above)
+  re_density_0.8:
+    mps.re_density: 1.68
+  re_density_1.2:
+    mps.re_density: 2.52
+  re_laplacian_0.8:
+    mps.re_laplacian: 2.48
+  re_laplacian_1.2:
+    mps.re_laplacian: 3.72
+  re_pressure_0.8:
+    mps.re_pressure: 1.68
+  re_pressure_1.2:
+    mps.re_pressure: 2.52
+  tau_x2:
+    mps.relaxation_time: 2.5e-5
+  tau_x0.5:
+    mps.relaxation_time: 6.25e-6
+  rtol_x0.01:
+    numerics.ppe_rtol: 1.0e-8
+    numerics.visc_rtol: 1.0e-10
+    numerics.density_rtol: 1.0e-8
