@@ -72,8 +72,8 @@ def test_quick_workflow_makes_every_output(quick):
     for name in ("sweep.nc", "sweep.csv", "comparison.csv", "comparison.md"):
         assert (res / "summary" / name).stat().st_size > 0
     # every rule left a benchmark record
-    bench = {p.relative_to(res / "benchmarks").parts[0].split("_")[0].removesuffix(".tsv")
-             for p in (res / "benchmarks").rglob("*.tsv")}
+    bench = {p.relative_to(res / "rule_usage").parts[0].split("_")[0].removesuffix(".tsv")
+             for p in (res / "rule_usage").rglob("*.tsv")}
     assert {"warmup", "shape", "plasma", "rbc", "summarize", "figure"} <= bench
     # checkpoints are removed once a run's dataset is written (wherever they were written)
     assert not list(res.rglob("*.ckpt"))

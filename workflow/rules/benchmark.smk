@@ -186,7 +186,7 @@ rule stress:
     log:
         f"{LOGS}/stress.log",
     benchmark:
-        f"{RESULTS}/benchmarks/stress.tsv"
+        f"{RESULTS}/rule_usage/stress.tsv"
     threads: 1
     resources:
         mem_mb=3000,

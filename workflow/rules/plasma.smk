@@ -9,7 +9,7 @@ rule warmup:
     log:
         f"{LOGS}/warmup.log",
     benchmark:
-        f"{RESULTS}/benchmarks/warmup.tsv"
+        f"{RESULTS}/rule_usage/warmup.tsv"
     threads: 1
     resources:
         mem_mb=1000,
@@ -37,7 +37,7 @@ rule plasma:
     log:
         f"{LOGS}/{{sub}}plasma.log",
     benchmark:
-        f"{RESULTS}/benchmarks/{{sub}}plasma.tsv"
+        f"{RESULTS}/rule_usage/{{sub}}plasma.tsv"
     threads: 1
     resources:
         mem_mb=2000,
@@ -61,7 +61,7 @@ rule plot_plasma:
     log:
         f"{LOGS}/{{sub}}plot_plasma.log",
     benchmark:
-        f"{RESULTS}/benchmarks/{{sub}}plot_plasma.tsv"
+        f"{RESULTS}/rule_usage/{{sub}}plot_plasma.tsv"
     threads: 1
     resources:
         mem_mb=1000,

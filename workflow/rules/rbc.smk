@@ -51,7 +51,7 @@ rule rbc:
     log:
         f"{LOGS}/rbc_{{scene}}/{{sub}}{{tag}}.log",
     benchmark:
-        f"{RESULTS}/benchmarks/rbc_{{scene}}/{{sub}}{{tag}}.tsv"
+        f"{RESULTS}/rule_usage/rbc_{{scene}}/{{sub}}{{tag}}.tsv"
     threads: 1
     resources:
         mem_mb=2000,
@@ -82,7 +82,7 @@ rule summarize:
     log:
         f"{LOGS}/{{sub}}summarize.log",
     benchmark:
-        f"{RESULTS}/benchmarks/{{sub}}summarize.tsv"
+        f"{RESULTS}/rule_usage/{{sub}}summarize.tsv"
     threads: 1
     resources:
         mem_mb=1000,
@@ -108,7 +108,7 @@ if GRID:  # without a grid, summarize writes results/summary/sweep.nc itself
         log:
             f"{LOGS}/combine.log",
         benchmark:
-            f"{RESULTS}/benchmarks/combine.tsv"
+            f"{RESULTS}/rule_usage/combine.tsv"
         threads: 1
         resources:
             mem_mb=1000,
@@ -136,7 +136,7 @@ rule figure:
     log:
         f"{LOGS}/{{sub}}figure_{{name}}.log",
     benchmark:
-        f"{RESULTS}/benchmarks/{{sub}}figure_{{name}}.tsv"
+        f"{RESULTS}/rule_usage/{{sub}}figure_{{name}}.tsv"
     threads: 1
     resources:
         mem_mb=1000,

@@ -16,7 +16,7 @@ rule shape:
     log:
         f"{LOGS}/{{sub}}shape.log",
     benchmark:
-        f"{RESULTS}/benchmarks/{{sub}}shape.tsv"
+        f"{RESULTS}/rule_usage/{{sub}}shape.tsv"
     threads: 1
     resources:
         mem_mb=500,
