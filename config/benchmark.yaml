@@ -88,3 +88,9 @@ variants:
     numerics.ppe_rtol: 1.0e-8
     numerics.visc_rtol: 1.0e-10
     numerics.density_rtol: 1.0e-8
+  d0_0.18:  # the finer spacing alone (the continuum-equivalent membrane as in d0_0.18_fine)
+    geometry.spacing: 1.8e-7
+    membrane.n_particles: 106
+    membrane.rest_length: 1.8e-7
+    membrane.k_l: 3.6e-8
+    membrane.k_b: 6.9444e-10
