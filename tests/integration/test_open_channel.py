@@ -10,7 +10,8 @@ from hctsweep.config import load_config
 from hctsweep.errors import SimulationError
 from hctsweep.scheme.projection import gradient_masks, ppe_roles
 from hctsweep.scenes.channel import open_channel
-from hctsweep.scheme.solver import Simulation, resolve_density_correction, resolve_inlet_pressure
+from hctsweep.scheme.options import resolve_density_correction, resolve_inlet_pressure
+from hctsweep.scheme.solver import Simulation
 from hctsweep.state import DUMMY, INFLOW, INTERIOR, OUTFLOW, WALL
 
 

@@ -294,7 +294,7 @@ def test_area_is_conserved_over_a_short_run():
 
 
 def test_density_correction_auto_is_position_in_periodic_rbc_scenes_only():
-    from hctsweep.scheme.solver import resolve_density_correction
+    from hctsweep.scheme.options import resolve_density_correction
     assert resolve_density_correction("auto", True) == "position"
     assert resolve_density_correction("auto", False) == "velocity"
     assert resolve_density_correction("velocity", True) == "velocity"

@@ -22,38 +22,36 @@ def test_invalid_config_stops_the_workflow(root, tmp_path):
     assert "geometry.spacing" in proc.stdout + proc.stderr
 
 
-def test_every_rule_has_a_log(root):
+def _command_rules(root):
+    """(file name, rule name, body) of every rule in workflow/rules/ that runs a command
+    (targets with only inputs have no shell:)."""
     import re
 
-    checked = []
     for smk in (root / "workflow" / "rules").glob("*.smk"):
-        text = smk.read_text()
-        # every rule that runs a command has log:, benchmark-free targets (input only) are exempt
-        for m in re.finditer(r"^( *)rule (\w+):\n(.*?)(?=^\1rule |^\S|\Z)", text, re.S | re.M):
-            body = m.group(3)
-            if "shell:" in body:
-                assert "log:" in body, f"{smk.name}: rule {m.group(2)} runs a command without log:"
-                assert "threads:" in body and "resources:" in body, f"{smk.name}: rule {m.group(2)}"
-                checked.append(m.group(2))
+        for m in re.finditer(r"^( *)rule (\w+):\n(.*?)(?=^\1rule |^\S|\Z)", smk.read_text(), re.S | re.M):
+            if "shell:" in m.group(3):
+                yield smk.name, m.group(2), m.group(3)
+
+
+def test_every_rule_has_a_log(root):
+    checked = []
+    for name, rule, body in _command_rules(root):
+        assert "log:" in body, f"{name}: rule {rule} runs a command without log:"
+        assert "threads:" in body and "resources:" in body, f"{name}: rule {rule}"
+        checked.append(rule)
     assert {"shape", "rbc"} <= set(checked), checked  # (the pattern found the rules)
 
 
 def test_rules_call_only_the_cli_in_their_conda_environment(root):
-    import re
-
     assert (root / "workflow" / "envs" / "hctsweep.yaml").is_file()
     checked = []
-    for smk in (root / "workflow" / "rules").glob("*.smk"):
-        text = smk.read_text()
-        for m in re.finditer(r"^( *)rule (\w+):\n(.*?)(?=^\1rule |^\S|\Z)", text, re.S | re.M):
-            body = m.group(3)
-            if "shell:" in body:
-                shell = body.split("shell:", 1)[1]
-                assert "hctsweep " in shell and "python" not in shell, f"{smk.name}: rule {m.group(2)}"
-                assert '"../envs/hctsweep.yaml"' in body, f"{smk.name}: rule {m.group(2)} has no conda:"
-                if "--threads" in shell:  # Snakemake's threads, explicitly
-                    assert "--threads {threads}" in shell, f"{smk.name}: rule {m.group(2)}"
-                checked.append(m.group(2))
+    for name, rule, body in _command_rules(root):
+        shell = body.split("shell:", 1)[1]
+        assert "hctsweep " in shell and "python" not in shell, f"{name}: rule {rule}"
+        assert '"../envs/hctsweep.yaml"' in body, f"{name}: rule {rule} has no conda:"
+        if "--threads" in shell:  # Snakemake's threads, explicitly
+            assert "--threads {threads}" in shell, f"{name}: rule {rule}"
+        checked.append(rule)
     assert {"shape", "rbc"} <= set(checked), checked  # (the pattern found the rules)
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..physics.membrane import polygon_area
 from ..state import INTERIOR, MEMBRANE, State
 
 __all__ = ["slab_mean_pressure", "pressure_drop", "flow_rate", "velocity_profile", "poiseuille_dp", "rbc_measures"]
@@ -152,11 +153,16 @@ def block_sem(x: np.ndarray, min_blocks: int = 4) -> float:
     return best
 
 
-def window_values(t_T0: np.ndarray, x: np.ndarray, start: float, end: float) -> np.ndarray:
-    """The finite records of ``x`` with ``start <= t/T0 <= end`` (1e-9 T0 slack at both ends)."""
+def window_mask(t_T0: np.ndarray, start: float, end: float) -> np.ndarray:
+    """The records with ``start <= t/T0 <= end`` (1e-9 T0 slack at both ends)."""
     t_T0 = np.asarray(t_T0, float)
+    return (t_T0 >= start - 1e-9) & (t_T0 <= end + 1e-9)
+
+
+def window_values(t_T0: np.ndarray, x: np.ndarray, start: float, end: float) -> np.ndarray:
+    """The finite records of ``x`` in the window (:func:`window_mask`)."""
     x = np.asarray(x, float)
-    return x[(t_T0 >= start - 1e-9) & (t_T0 <= end + 1e-9) & np.isfinite(x)]
+    return x[window_mask(t_T0, start, end) & np.isfinite(x)]
 
 
 def time_mean(t_T0: np.ndarray, x: np.ndarray, start: float, end: float) -> tuple[float, float, int]:
@@ -197,7 +203,8 @@ def transit_window(t: np.ndarray, u_rbc: np.ndarray, length: float, iterations: 
     return lo, hi
 
 
-__all__ += ["membrane_lengths", "force_rms", "middle_mean", "block_sem", "time_mean", "window_values", "transit_window"]
+__all__ += ["membrane_lengths", "force_rms", "middle_mean", "block_sem", "time_mean", "window_mask", "window_values",
+            "transit_window"]
 
 
 # ----------------------------------------------------------------------------- hematocrits
@@ -213,9 +220,7 @@ def clipped_area(x: np.ndarray, y: np.ndarray, lo: float, hi: float) -> float:
         x, y = _clip_vertical(x, y, lo, keep_right=True)
     if x.size and x.max() > hi:
         x, y = _clip_vertical(x, y, hi, keep_right=False)
-    if x.size < 3:
-        return 0.0
-    return abs(0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)))
+    return abs(polygon_area(x, y)) if x.size >= 3 else 0.0
 
 
 def _clip_vertical(x, y, c, keep_right):
@@ -236,7 +241,7 @@ def _clip_vertical(x, y, c, keep_right):
 
 
 def hematocrit_record(s: State, xm: np.ndarray, ym: np.ndarray, u_rbc: np.ndarray, x_lo: float, x_hi: float,
-                      gap: float, clip: bool = True) -> tuple[float, float, float]:
+                      gap: float, clip: bool = True, areas=None) -> tuple[float, float, float]:
     """One record of the hematocrit measures over the region ``x_lo <= x <= x_hi``
     (docs/method.md#hematocrit), per unit depth:
 
@@ -251,14 +256,19 @@ def hematocrit_record(s: State, xm: np.ndarray, ym: np.ndarray, u_rbc: np.ndarra
 
     The discharge hematocrit is ``<rbc_flux> / <total_flux>`` over a window.  ``xm``,
     ``ym``: (ring, node) unwrapped membrane coordinates; ``u_rbc``: (ring,) velocities;
-    ``clip = False`` takes each ring's whole area (the periodic box is one region).
+    ``clip = False`` takes each ring's whole area (the periodic box is one region);
+    ``areas``: those whole areas (m², either sign) when the caller has them
+    (:func:`rbc_measures`), else computed here.
     """
     length = x_hi - x_lo
+    nr = xm.shape[0]
+    whole = np.abs(np.asarray(areas, float)) if areas is not None else \
+        np.array([abs(polygon_area(xm[r], ym[r])) for r in range(nr)])
     if clip:
-        areas = np.array([clipped_area(xm[r], ym[r], x_lo, x_hi) for r in range(xm.shape[0])])
+        inside = (xm.min(axis=1) >= x_lo) & (xm.max(axis=1) <= x_hi) if nr else np.zeros(0, bool)
+        areas = np.array([whole[r] if inside[r] else clipped_area(xm[r], ym[r], x_lo, x_hi) for r in range(nr)])
     else:
-        areas = np.array([abs(0.5 * float(np.sum(xm[r] * np.roll(ym[r], -1) - np.roll(xm[r], -1) * ym[r])))
-                          for r in range(xm.shape[0])])
+        areas = whole
     fl = _fluid_interior(s) & (s.x >= x_lo) & (s.x <= x_hi)
     if not fl.any():
         raise ValueError(f"hematocrit: no fluid particle in x = {x_lo:g} ... {x_hi:g} m")

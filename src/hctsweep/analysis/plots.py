@@ -121,15 +121,18 @@ def _gap_um(sweep: xr.Dataset) -> float:
     return float(json.loads(sweep.attrs["run_config"])["geometry"]["gap"]) * UM
 
 
+def _measured_hd(s: xr.Dataset):
+    """(H_D, its SEM, attributes, D in µm) of a sweep dataset: the x axis of the H_D figures."""
+    return s.hct_discharge.values, s.hct_discharge_sem.values, dict(s.attrs), _gap_um(s)
+
+
 def plot_fahraeus(sweep_nc, out) -> None:
     """H_T/H_D against H_D (measured per run) with the Pries et al. (1990) in-vitro relation."""
     from ..physics.pries import tube_discharge_ratio
 
     with xr.open_dataset(sweep_nc) as s:
-        hd, hd_se = s.hct_discharge.values, s.hct_discharge_sem.values
+        hd, hd_se, a, gap_um = _measured_hd(s)
         ht, ht_se = s.hct_tube.values, s.hct_tube_sem.values
-        a = s.attrs
-        gap_um = _gap_um(s)
     q = ht / hd
     q_se = q * np.hypot(hd_se / hd, ht_se / ht)
     hh = np.linspace(0.01, 0.6, 119)
@@ -189,10 +192,8 @@ def plot_dp_vs_hct(sweep_nc, out) -> None:
     from .summary import PAPER_DP_RATIO
 
     with xr.open_dataset(sweep_nc) as s:
-        h, hse = s.hct_discharge.values, s.hct_discharge_sem.values
+        h, hse, a, gap_um = _measured_hd(s)
         r, se = s.dp_ratio.values, s.dp_ratio_sem.values
-        a = s.attrs
-        gap_um = _gap_um(s)
     hh = np.linspace(0.0, 0.6, 121)
     fig, ax = plt.subplots(figsize=(5, 3.8))
     ax.plot(hh, [relative_viscosity(gap_um, x) for x in hh], ":", color="k",

@@ -113,7 +113,7 @@ def hematocrit_summary(ds: xr.Dataset, t_start: float, t_end: float) -> dict:
                         "hematocrit measures); rerun it")
     t = ds.t_T0.values
     ht, ht_sem, _ = metrics.time_mean(t, ds.hct_tube.values, t_start, t_end)
-    w = (t >= t_start - 1e-9) & (t <= t_end + 1e-9)
+    w = metrics.window_mask(t, t_start, t_end)
     hd, hd_sem = metrics.ratio_of_means(ds.rbc_flux.values[w], ds.total_flux.values[w])
     ratio = hd / ht if ht > 0 else float("nan")
     ratio_sem = abs(ratio) * float(np.hypot(hd_sem / hd, ht_sem / ht)) if hd > 0 and ht > 0 else float("nan")

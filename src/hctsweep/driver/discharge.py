@@ -121,6 +121,7 @@ def run_at_discharge(cfg, target: float, *, t_end=None, shape_path=None, checkpo
         if saved.get("target") == target and saved.get("config") == cfg.to_json():
             done = [Iterate(**d) for d in saved["iterates"]]
     kept: dict = {}
+    finished = list(done)  # the iterates the side file holds
 
     def one(box_hct: float) -> Iterate:
         res = run_scene(cfg, "periodic", t_end=t_end, hct=box_hct, shape_path=shape_path, checkpoint=checkpoint,
@@ -138,9 +139,10 @@ def run_at_discharge(cfg, target: float, *, t_end=None, shape_path=None, checkpo
         kept["ds"] = ds
         if checkpoint is not None:  # the next iterate is another box: its run starts afresh
             Path(checkpoint).unlink(missing_ok=True)
+        finished.append(it)
         if side is not None:
-            prev = json.loads(side.read_text())["iterates"] if side.exists() else []
-            side.write_text(json.dumps(dict(target=target, config=cfg.to_json(), iterates=prev + [asdict(it)])))
+            side.write_text(json.dumps(dict(target=target, config=cfg.to_json(),
+                                            iterates=[asdict(i) for i in finished])))
         return it
 
     # the builders' own limits (pitch and box), with room for round-off

@@ -124,7 +124,8 @@ def _measure_rbc(sim: Simulation, res: RunResult) -> None:
     rec["F_pressure_rbc"] = scale * metrics.force_rms(rec["fp_x"], rec["fp_y"], xm, ym)
     rec["F_viscous_rbc"] = scale * metrics.force_rms(rec["fv_x"], rec["fv_y"], xm, ym)
     rec["F_total_rbc"] = scale * metrics.force_rms(rec["fp_x"] + rec["fv_x"], rec["fp_y"] + rec["fv_y"], xm, ym)
-    area, flux, total = metrics.hematocrit_record(s, xm, ym, m["u"], h_lo, h_hi, geo.gap, clip=not geo.periodic)
+    area, flux, total = metrics.hematocrit_record(s, xm, ym, m["u"], h_lo, h_hi, geo.gap, clip=not geo.periodic,
+                                                  areas=m["area"])
     rec.update(rbc_area_middle=np.asarray(area), rbc_flux=np.asarray(flux), total_flux=np.asarray(total))
     if geo.periodic:
         rec["rbc_in_middle"] = np.ones(nr, np.int8)

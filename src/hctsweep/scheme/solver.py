@@ -62,8 +62,7 @@ from .hooks import StepHook, scene_hooks
 from ..kernels import walls as _walls
 from ..mps.operators import corrected_divergence, corrected_gradient, has_neighbour
 from ..mps.neighbors import uidx, uptr
-from .options import (resolve_density_correction, resolve_divergence, resolve_gradient, resolve_inlet_pressure,  # noqa: F401
-                      resolve_options)
+from .options import resolve_options
 from .predictor import advect, flow_rate_correction, predict_velocity, predictor_pressure_gradient, wrap_x
 from ..linalg.pressure import PressureSolver, laplacian_coefficient
 from .projection import (correct_density, correct_velocity, equilibrium_pressure, gradient_masks, ppe_roles,
@@ -74,8 +73,7 @@ from .timestep import courant_speed, dt_candidates, select_dt
 from ..linalg.viscosity import ViscousSolver, explicit_viscous_acceleration
 
 
-__all__ = ["Simulation", "StepInfo", "resolve_gradient", "resolve_divergence", "resolve_density_correction",
-           "resolve_inlet_pressure", "corrected_gradient", "corrected_divergence"]
+__all__ = ["Simulation", "StepInfo", "PHASES"]
 
 PHASES = ("neighbours", "membrane", "viscous", "ppe_assembly", "ppe_solve", "rest")
 
