@@ -107,12 +107,6 @@ def _open_runs(run_ncs):
     return runs
 
 
-def _window(ax, sweep_or_run):
-    a = sweep_or_run.attrs
-    if "t_start" in a:
-        ax.axvspan(a["t_start"], a["t_end"], color="0.92", zorder=0, label="averaging window")
-
-
 HD_LABEL = "discharge hematocrit $H_D$ (measured) [-]"
 
 
