@@ -1,4 +1,4 @@
-"""The paper's open channel with RBCs (scene ``channel``): builder, RBC inflow/outflow, a short run."""
+"""The paper's channel with RBCs (scene ``channel``, its fluid recirculating): builder, RBC inflow/outflow, a short run."""
 
 from __future__ import annotations
 
@@ -10,12 +10,12 @@ from hctsweep.mps import operators as mps
 from hctsweep.mps import neighbors
 from hctsweep.config import load_config
 from hctsweep.errors import SimulationError, UserError
-from hctsweep.scenes.channel import open_channel
+from hctsweep.scenes.channel import periodic_channel
 from hctsweep.scenes.rbc import pressure_jump, rest_shape
-from hctsweep.scenes.rbc_channel import open_rbc_channel
-from hctsweep.state import DUMMY, INNER, INTERIOR, MEMBRANE, PLASMA
+from hctsweep.scenes.rbc_channel import rbc_channel
+from hctsweep.state import INNER, MEMBRANE, PLASMA
 
-from conftest import record_calls, run_cli
+from conftest import run_cli
 
 COARSE = ["geometry.spacing=0.5e-6", "membrane.n_particles=38", "membrane.rest_length=0.5e-6",
           "membrane.k_l=1.0e-7", "membrane.k_b=2.5e-10"]
@@ -28,8 +28,8 @@ def coarse(*extra):
 @pytest.mark.parametrize("hct", [0.1, 0.49])
 def test_channel_builder_places_rbcs_at_the_pitch_without_holes(hct):
     cfg = coarse()
-    st, geo, info, flow = open_rbc_channel(cfg, hct)
-    plain, _ = open_channel(cfg)
+    st, geo, info, flow = rbc_channel(cfg, hct)
+    plain, _ = periodic_channel(cfg, cfg.geometry.length)
     # area carving keeps the lattice's particle count
     assert st.fluid.sum() == plain.fluid.sum()
     # RBC centroids d_RBC apart on the centre line, all inside the channel before the removal line
@@ -39,8 +39,8 @@ def test_channel_builder_places_rbcs_at_the_pitch_without_holes(hct):
     # as many as fit: one more pitch would put the last one past the removal line
     assert st.n_rbc == len(flow.ids) >= 1
     assert st.x[st.kind == MEMBRANE].max() + info.d_rbc >= flow.x_out - geo.d0
-    # number density of the interior fluid (buffers excluded: the inflow buffer's upstream end
-    # lacks neighbours by construction).  Measured at d0 = 0.5 um: 0.91-1.20 at Hct 0.10,
+    # number density of the fluid away from the seam x = 0 = L (the neighbour search here is
+    # not periodic).  Measured at d0 = 0.5 um: 0.91-1.20 at Hct 0.10,
     # 0.79-1.20 at Hct 0.49 (the pitch is not a whole number of spacings, so each RBC meets
     # the lattice at another phase; the low values are plasma pairs on the centre line at
     # the dimples of closely spaced RBCs); the periodic builder, one lattice phase: 0.91-1.19
@@ -63,7 +63,7 @@ def test_channel_builder_places_rbcs_at_the_pitch_without_holes(hct):
 
 def test_channel_refuses_a_hematocrit_it_cannot_hold():
     with pytest.raises(UserError, match="largest Hct"):
-        open_rbc_channel(coarse(), 0.8)
+        rbc_channel(coarse(), 0.8)
 
 
 def _shift_ring(st, r, dx):
@@ -73,7 +73,7 @@ def _shift_ring(st, r, dx):
 
 def test_rbc_flow_inserts_on_time_waits_when_blocked_and_removes_at_the_outlet():
     cfg = coarse()
-    st, geo, info, flow = open_rbc_channel(cfg, 0.3)
+    st, geo, info, flow = rbc_channel(cfg, 0.3)
     n0, ids0 = st.n_rbc, list(flow.ids)
     n_fluid = int(st.fluid.sum())
     # not yet due: nothing happens
@@ -108,8 +108,8 @@ def test_membrane_coupling_follows_an_rbc_leaving_and_one_entering_at_the_same_s
     from hctsweep.scheme.solver import Simulation
 
     cfg = coarse()
-    st, geo, info, flow = open_rbc_channel(cfg, 0.3)
-    sim = Simulation(cfg, st, geo, drive="open", rbc_flow=flow)
+    st, geo, info, flow = rbc_channel(cfg, 0.3)
+    sim = Simulation(cfg, st, geo, drive="flow_rate", rbc_flow=flow)
     n0 = st.n_rbc
     flow._remove(st, [0], geo.d0)  # clear the inlet, then: one out, one in, in one update
     sim.sync_membrane()
@@ -131,9 +131,9 @@ def test_springs_fade_out_before_the_removal_line():
     from hctsweep.scheme.solver import Simulation
 
     cfg = coarse("membrane.k_area=0")
-    st, geo, info, flow = open_rbc_channel(cfg, 0.3)
+    st, geo, info, flow = rbc_channel(cfg, 0.3)
     assert flow.fade == cfg.geometry.rbc_removal_fade == pytest.approx(0.5 * cfg.geometry.gap)
-    sim = Simulation(cfg, st, geo, drive="open", rbc_flow=flow)
+    sim = Simulation(cfg, st, geo, drive="flow_rate", rbc_flow=flow)
     # the first RBC's front half-way into the fade zone, the last one's just past it
     for r, depth in ((0, 0.5), (st.n_rbc - 1, 1.25)):
         front = st.x[st.rings.idx[st.rings.ptr[r]:st.rings.ptr[r + 1]]].max()
@@ -177,9 +177,9 @@ def test_springs_fade_out_before_the_removal_line():
             sim.check_guards(1e-9)
         st.x[ring] = x0
     # off, and out of the middle part only
-    assert open_rbc_channel(coarse("geometry.rbc_removal_fade=0"), 0.3)[3].stiffness_scale(st) is None
+    assert rbc_channel(coarse("geometry.rbc_removal_fade=0"), 0.3)[3].stiffness_scale(st) is None
     with pytest.raises(ConfigError, match="rbc_removal_fade"):
-        open_rbc_channel(coarse("geometry.rbc_removal_fade=16e-6"), 0.3)
+        rbc_channel(coarse("geometry.rbc_removal_fade=16e-6"), 0.3)
 
 
 @pytest.mark.slow
@@ -191,7 +191,7 @@ def test_channel_run_short_window(tmp_path):
             "--set", "analysis.window=time", "--t-end", "0.15", "--out", out, check=True)
     with xr.open_dataset(out) as ds:
         assert ds.attrs["scene"] == "channel" and ds.attrs["gradient"] == "min"
-        assert ds.attrs["divergence"] == "corrected"
+        assert ds.attrs["divergence"] == "plain"
         assert ds.attrs["rbc_inserted"] >= 1 and ds.attrs["rbc_left"] >= 1
         present = ds.rbc_present.values > 0
         assert not present.all() and present.any(axis=0).all()
@@ -201,73 +201,10 @@ def test_channel_run_short_window(tmp_path):
         assert np.isfinite(ds.eps_M.values).all() and (ds.eps_M.values[1:] > 0).all()
         assert ds.attrs["max_area_drift"] < 1e-3
         assert np.isfinite(ds.dp.values).all()
-        # records at the first step past each output time (output.align_steps = auto: off
-        # in the channel): not on the 0.01-T0 grid, but within one step after it
-        t = ds.t_T0.values[1:]
-        off = t - np.floor(t / 0.01 + 1e-6) * 0.01
-        assert (off > 1e-6).any() and off.max() < 0.01 and np.all(np.diff(np.floor(t / 0.01 + 1e-6)) == 1)
+        # records on the 0.01-T0 output grid (output.align_steps = auto: on)
+        assert np.allclose(np.diff(ds.t_T0.values), 0.01, atol=1e-9)
     # the figures that read RBC records take the channel's absent RBCs
     for what in ("snapshots", "force-vectors"):
         fig = tmp_path / f"{what}.png"
         run_cli("plot", what, out, "--out", fig, check=True)
         assert fig.stat().st_size > 1000
-
-
-def _channel_sim(*extra):
-    from hctsweep.scheme.solver import Simulation
-
-    cfg = coarse("numerics.gradient=min", *extra)
-    st, geo, info, flow = open_rbc_channel(cfg, 0.49)
-    return Simulation(cfg, st, geo, drive="open", rbc_flow=flow), geo
-
-
-@pytest.mark.parametrize("cap", [0.1, 0.0])
-def test_position_correction_is_capped_per_step_in_the_open_channel(cap):
-    # density_correction = position (auto is velocity in the open channel), the first step
-    # of the coarse Hct 0.49 channel (alpha = dt / tau ~ 0.5): uncapped, the
-    # density part would move particles by more than a spacing (then the CFL guard at step 2);
-    # numerics.density_max_shift scales the whole correction down to that displacement
-    sim, geo = _channel_sim("numerics.density_correction=position", f"numerics.density_max_shift={cap}")
-    seen = record_calls(sim, "_correction")
-    dt, limit = sim.choose_dt()
-    sim.step(dt, limit)
-    assert len(seen) == 2  # the projection, then the density part
-    (_, _, _, dt), (cu, cv) = seen[-1]  # the last call is the density part (scaled in place)
-    mobile = sim.state.fluid[: cu.shape[0]]
-    big = dt * np.hypot(cu, cv)[mobile].max() / geo.d0
-    if cap > 0:
-        assert big == pytest.approx(cap, rel=1e-9)
-        assert sim.counters["density_capped"] == 1
-    else:
-        assert big > 1.0  # (measured: 1.6 d0)
-        assert sim.counters["density_capped"] == 0
-
-
-@pytest.mark.parametrize("mode", ["position", "velocity"])
-def test_open_channel_position_correction_acts_on_the_error_about_its_mean(mode):
-    # position form: the density source of the fluid unknowns has the mean of the lattice
-    # (as the periodic scenes' projection gives it), the velocity form keeps n* itself
-    import hctsweep.scheme.projection as projection_mod  # (assembles the PPE of the step)
-
-    sim, _ = _channel_sim(f"numerics.density_correction={mode}")
-    got = {}
-    assemble = projection_mod.assemble_ppe
-
-    def spy(nl, kind, dirichlet, re, n0, lam, rho, dt, n_star, **kw):
-        got.update(kind=np.asarray(kind).copy(), dirichlet=np.asarray(dirichlet).copy(), n_star=n_star.copy())
-        return assemble(nl, kind, dirichlet, re, n0, lam, rho, dt, n_star, **kw)
-
-    projection_mod.assemble_ppe = spy
-    try:
-        s = sim.state
-        fluid_interior = s.fluid & (s.zone == INTERIOR)
-        dt, limit = sim.choose_dt()
-        sim.step(dt, limit)
-    finally:
-        projection_mod.assemble_ppe = assemble
-    cand = fluid_interior & (got["kind"] != DUMMY) & ~got["dirichlet"]
-    mean = got["n_star"][cand].mean() / sim.n0_n - 1.0
-    if mode == "position":
-        assert abs(mean) < 1e-12
-    else:
-        assert abs(mean) > 1e-4  # (the disordered fluid's mean number density is not the lattice's)

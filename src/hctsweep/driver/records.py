@@ -16,7 +16,7 @@ import numpy as np
 from ..analysis import metrics
 from ..scheme.solver import Simulation
 
-__all__ = ["RunResult", "RBC_VARS", "measure", "snapshot", "hct_region"]
+__all__ = ["RunResult", "RBC_VARS", "measure", "snapshot", "hct_region", "whole_box"]
 
 
 @dataclass
@@ -44,7 +44,7 @@ def measure(sim: Simulation, res: RunResult, info) -> None:
     s, geo, cfg = sim.state, sim.geo, sim.cfg
     width = cfg.analysis.slab_width * geo.d0
     period = geo.length if geo.periodic else None
-    if geo.periodic and sim.membrane is not None:
+    if whole_box(sim) and sim.membrane is not None:
         # the mean pressure gradient of a periodic channel is -rho g exactly; over the paper's
         # L/3 (the short RBC channel's own thirds would be a fraction of a pitch)
         dp = cfg.fluid.density * sim.g * cfg.geometry.length / 3.0
@@ -101,7 +101,7 @@ def _measure_rbc(sim: Simulation, res: RunResult) -> None:
     s, geo, cfg = sim.state, sim.geo, sim.cfg
     period = (geo.x_max - geo.x_min) if geo.periodic else 0.0
     rings = s.rings
-    h_lo, h_hi = hct_region(geo)
+    h_lo, h_hi = hct_region(sim)
     if rings is None or rings.n_rings == 0:  # an open channel between two RBCs
         rec = _empty_rbc_record(sim)
         rec["total_flux"] = np.asarray(metrics.hematocrit_record(s, np.zeros((0, 1)), np.zeros((0, 1)), np.zeros(0),
@@ -124,10 +124,10 @@ def _measure_rbc(sim: Simulation, res: RunResult) -> None:
     rec["F_pressure_rbc"] = scale * metrics.force_rms(rec["fp_x"], rec["fp_y"], xm, ym)
     rec["F_viscous_rbc"] = scale * metrics.force_rms(rec["fv_x"], rec["fv_y"], xm, ym)
     rec["F_total_rbc"] = scale * metrics.force_rms(rec["fp_x"] + rec["fv_x"], rec["fp_y"] + rec["fv_y"], xm, ym)
-    area, flux, total = metrics.hematocrit_record(s, xm, ym, m["u"], h_lo, h_hi, geo.gap, clip=not geo.periodic,
+    area, flux, total = metrics.hematocrit_record(s, xm, ym, m["u"], h_lo, h_hi, geo.gap, clip=not whole_box(sim),
                                                   areas=m["area"])
     rec.update(rbc_area_middle=np.asarray(area), rbc_flux=np.asarray(flux), total_flux=np.asarray(total))
-    if geo.periodic:
+    if whole_box(sim):
         rec["rbc_in_middle"] = np.ones(nr, np.int8)
         x_lo, x_hi = -np.inf, np.inf
     else:
@@ -144,10 +144,18 @@ def _measure_rbc(sim: Simulation, res: RunResult) -> None:
         res.rbc.setdefault(k, []).append(np.asarray(v))
 
 
-def hct_region(geo) -> tuple[float, float]:
+def whole_box(sim) -> bool:
+    """True for the periodic box, where every cross-section is alike and a run measures over
+    the whole box; False for the channel (RBCs entering and leaving), which measures over its
+    middle part."""
+    return bool(sim.geo.periodic and sim.rbc_flow is None)
+
+
+def hct_region(sim) -> tuple[float, float]:
     """x-range (m) over which a run measures its hematocrits: the middle part [L/3, 2L/3] of
-    the open channel, the whole box of a periodic one (every cross-section alike)."""
-    if geo.periodic:
+    the channel, the whole box of the periodic scene (:func:`whole_box`)."""
+    geo = sim.geo
+    if whole_box(sim):
         return float(geo.x_min), float(geo.x_max)
     return geo.length / 3.0, 2.0 * geo.length / 3.0
 

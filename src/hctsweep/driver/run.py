@@ -81,12 +81,12 @@ def _build_rbc_periodic(cfg: Config, hct=None, shape_path=None):
 
 
 def _build_rbc_channel(cfg: Config, hct=None, shape_path=None):
-    from ..scenes.rbc_channel import open_rbc_channel
+    from ..scenes.rbc_channel import rbc_channel
 
     if hct is None:
         raise UserError("scene channel: give the hematocrit (--hct)")
-    st, geo, info, flow = open_rbc_channel(cfg, hct, shape_path=shape_path)
-    return Simulation(cfg, st, geo, drive="open", rbc_flow=flow), info
+    st, geo, info, flow = rbc_channel(cfg, hct, shape_path=shape_path)
+    return Simulation(cfg, st, geo, drive="flow_rate", rbc_flow=flow), info
 
 
 @dataclass(frozen=True)

@@ -152,7 +152,7 @@ def _add_rbc_vars(ds: xr.Dataset, res: RunResult, cfg: Config) -> None:
         ds[f"F_{part}"] = ("time", metrics.middle_mean(ds[f"F_{part}_rbc"].values, ds.rbc_in_middle.values),
                            dict(units="1", long_name=f"Eq. 8 {part} fluid force F l0**2/k_l, mean over the RBCs "
                                                      "in the middle part", **none))
-    h_lo, h_hi = hct_region(res.sim.geo)
+    h_lo, h_hi = hct_region(res.sim)
     ds["hct_tube"] = ("time", ds.rbc_area_middle.values / (res.sim.geo.gap * (h_hi - h_lo)),
                       dict(units="1", long_name="tube hematocrit H_T: RBC area fraction of the middle part (periodic: "
                                                 "the whole box)"))
@@ -172,7 +172,7 @@ def _rbc_attrs(ds: xr.Dataset, res: RunResult, cfg: Config) -> dict:
         drift = area / area[first, np.arange(area.shape[1])][None, :] - 1.0
         extra = dict(rbc_inserted=int(flow.inserted), rbc_left=int(flow.removed), rbc_insertion_delays=int(flow.delayed),
                      rbc_interval=float(flow.interval))
-    h_lo, h_hi = hct_region(res.sim.geo)
+    h_lo, h_hi = hct_region(res.sim)
     return dict(hct=info.hct, d_rbc=info.d_rbc, hct_region_start=h_lo, hct_region_end=h_hi, n_rbc=int(ds.sizes["rbc"]), h0=info.h0, rbc_area0=info.area0,
                 max_area_drift=float(np.nanmax(np.abs(drift))) if np.isfinite(drift).any() else 0.0,
                 k_l=cfg.membrane.k_l, l0=cfg.membrane.rest_length, **extra)

@@ -23,13 +23,13 @@ from ..config import Config, ConfigError
 from ..errors import UserError
 from ..physics.membrane import polygon_area
 from ..state import INNER, MEMBRANE, PLASMA
-from .channel import open_channel
+from .channel import periodic_channel
 from .rbc import RBCScene, carve_rbcs, pressure_jump, scene_shape
 from ..scheme.rbc_flow import RBCFlow
 
 log = logging.getLogger(__name__)
 
-__all__ = ["RBCFlow", "open_rbc_channel", "REMOVAL_LINE"]  # (RBCFlow re-exported from hctsweep.scheme.rbc_flow)
+__all__ = ["RBCFlow", "rbc_channel", "REMOVAL_LINE"]  # (RBCFlow re-exported from hctsweep.scheme.rbc_flow)
 
 #: an RBC is turned into plasma when its foremost membrane particle passes REMOVAL_LINE * L
 #: (the middle of the last third; measured at d0 = 0.5 um, Hct 0.49: with the line at L - D/2
@@ -39,15 +39,15 @@ __all__ = ["RBCFlow", "open_rbc_channel", "REMOVAL_LINE"]  # (RBCFlow re-exporte
 REMOVAL_LINE = 5.0 / 6.0
 
 
-def open_rbc_channel(cfg: Config, hct: float, *, shape_path=None, shape=None):
-    """The open channel with RBCs at pitch d_RBC (module docstring).
+def rbc_channel(cfg: Config, hct: float, *, shape_path=None, shape=None):
+    """The channel with RBCs at pitch d_RBC, its fluid recirculating (module docstring).
 
     Returns (state, geometry, RBCScene, RBCFlow).
     """
     g = cfg.geometry
     D, L = g.gap, g.length
     d_rbc, xs, ys, h0 = scene_shape(cfg, hct, shape, shape_path)
-    st, geo = open_channel(cfg, initial="poiseuille")
+    st, geo = periodic_channel(cfg, L, initial="poiseuille")
     d0 = geo.d0
     x_in = 2.0 * d0 - float(xs.min())  # the RBC's upstream edge 2 d0 inside x = 0
     x_out = REMOVAL_LINE * L
