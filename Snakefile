@@ -2,6 +2,7 @@
 #   snakemake --cores 2                          # default target (see rule all)
 #   snakemake --cores 2 --configfile config/quick.yaml
 #   snakemake --cores 2 benchmark                # run time against error (config/benchmark.yaml)
+#   snakemake --cores 2 validate                 # scenes against each other, convergence (results/validation)
 # Rules call the hctsweep CLI; no physics lives in the .smk files.
 
 configfile: "config/config.yaml"
@@ -12,6 +13,7 @@ include: "workflow/rules/shape.smk"
 include: "workflow/rules/plasma.smk"
 include: "workflow/rules/rbc.smk"
 include: "workflow/rules/benchmark.smk"
+include: "workflow/rules/validate.smk"
 
 
 rule all:

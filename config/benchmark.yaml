@@ -8,8 +8,10 @@
 # `reference` variant, the finest affordable one. Wall times come from Snakemake's benchmark
 # files of the RBC runs. The membrane model is the same continuum model at every spacing:
 # l0 = d0, N = 19 um / l0 nodes, k_l = 5e-8 * (l0 / 0.25 um) N m, k_b = 5e-10 * (0.25 um / l0) N m.
-hct: [0.10, 0.49]
+hct: [0.10, 0.30, 0.49]
 reference: d0_0.18_fine
+# the validation target's convergence table (each against `production`): spacing, dt, kernel radii, density relaxation time, tolerances
+convergence: [d0_0.18, cfl_0.1, re_density_0.8, re_density_1.2, re_laplacian_0.8, re_laplacian_1.2, re_pressure_0.8, re_pressure_1.2, tau_x2, tau_x0.5, rtol_x0.01]
 variants:
   production: {}  # the defaults: d0 = 0.25 um, implicit integrator, CFL 0.2, ppe_rtol 1e-6, visc_rtol 1e-8, density relaxation time 12.5 us
   d0_0.50:

@@ -156,11 +156,28 @@ def cmd_summarize(args) -> int:
 def cmd_compare_scenes(args) -> int:
     import xarray as xr
 
-    from .analysis.summary import write_scene_comparison
+    from .analysis.validation import scenes_dataset, write_scenes
 
-    with xr.open_dataset(args.fast) as fast, xr.open_dataset(args.reference) as ref:
-        print(write_scene_comparison(fast.load(), ref.load(), args.out), end="")
-    log.info("wrote %s.csv and %s.md", args.out, args.out)
+    with xr.open_dataset(args.periodic) as per, xr.open_dataset(args.channel) as ch:
+        print(write_scenes(scenes_dataset(per.load(), ch.load()), args.out_dir), end="")
+    log.info("wrote scenes.nc, scenes.md and scenes.png in %s", args.out_dir)
+    return 0
+
+
+def cmd_convergence(args) -> int:
+    import xarray as xr
+
+    from .analysis.validation import convergence_dataset, write_convergence
+
+    sweeps = {}
+    for spec in args.sweeps:
+        name, sep, path = spec.partition("=")
+        if not sep or not name or not path:
+            raise UserError(f"convergence: {spec!r} is not NAME=SWEEP_NC")
+        with xr.open_dataset(path) as ds:
+            sweeps[name] = ds.load()
+    print(write_convergence(convergence_dataset(sweeps, args.reference), args.out_dir), end="")
+    log.info("wrote convergence.nc, convergence.md and convergence.png in %s", args.out_dir)
     return 0
 
 
@@ -399,15 +416,25 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--table", metavar="STEM", help="comparison table: writes STEM.csv and STEM.md and prints it")
     s.set_defaults(func=cmd_summarize)
 
-    s = sub.add_parser("compare-scenes", help="relative differences of two sweep datasets (periodic vs channel)",
-                       description="Per Hct and summary metric (eps_M_mean, F parts, dp_ratio): FAST / REFERENCE - 1 "
-                                   "with the combined SEM, e.g. the periodic scene's sweep against the channel "
-                                   "scene's; writes STEM.csv and STEM.md and prints the table.")
-    s.add_argument("fast", metavar="FAST_NC", help="sweep dataset of the fast path (results/summary/sweep.nc)")
-    s.add_argument("reference", metavar="REF_NC", help="sweep dataset of the reference "
-                   "(results/channel/summary/sweep.nc)")
-    s.add_argument("--out", required=True, metavar="STEM", help="output stem (STEM.csv, STEM.md)")
+    s = sub.add_parser("compare-scenes", help="the periodic box against the channel at the same H_D",
+                       description="Per requested H_D: both scenes' measured H_D and H_T, Δp/Δp0, eps_M and the "
+                                   "forces, periodic / channel - 1 with the combined SEM, and whether Δp/Δp0 (3 %%) "
+                                   "and eps_M (5 %%) agree; writes DIR/scenes.nc, scenes.md, scenes.png and prints "
+                                   "the table.")
+    s.add_argument("periodic", metavar="PERIODIC_NC", help="sweep dataset of the periodic scene")
+    s.add_argument("channel", metavar="CHANNEL_NC", help="sweep dataset of the channel scene")
+    s.add_argument("--out-dir", required=True, metavar="DIR", help="output directory (results/validation)")
     s.set_defaults(func=cmd_compare_scenes)
+
+    s = sub.add_parser("convergence", help="the production scheme against its numerical variants",
+                       description="Per variant and H_D: the change of Δp/Δp0 (absolute) and of eps_M (relative) "
+                                   "against the reference (production) sweep, and whether both are within 0.02 and "
+                                   "5 %%; writes DIR/convergence.nc, convergence.md, convergence.png and prints the "
+                                   "table.")
+    s.add_argument("sweeps", nargs="+", metavar="NAME=NC", help="variant name and its sweep dataset")
+    s.add_argument("--reference", default="production", help="the reference variant (default: production)")
+    s.add_argument("--out-dir", required=True, metavar="DIR", help="output directory (results/validation)")
+    s.set_defaults(func=cmd_convergence)
 
     s = sub.add_parser("combine", help="combine per-combination sweep datasets of a sweep.grid",
                        description="Stack the sweep datasets of the sweep.grid combinations into one dataset "

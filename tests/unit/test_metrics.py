@@ -6,10 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import xarray as xr
 
 from hctsweep.analysis import metrics
-from hctsweep.errors import UserError
 
 
 # ----------------------------------------------------------------------------- metrics
@@ -56,26 +54,3 @@ def test_time_mean_window():
     x = np.where(t < 1, 100.0, 2.0)
     mean, sem, n = metrics.time_mean(t, x, 1.0, 3.0)
     assert mean == 2.0 and sem == 0.0 and n == 201
-
-
-# ------------------------------------------------------------------ scene comparison
-
-
-def test_scene_comparison_relative_differences_on_shared_hct():
-    from hctsweep.analysis.summary import SCENE_METRICS, scene_comparison
-
-    def sweep(hct, scale, scene):
-        data = {}
-        for m in SCENE_METRICS:
-            data[m] = ("hct", scale * np.ones(len(hct)))
-            data[m + "_sem"] = ("hct", 0.01 * np.ones(len(hct)))
-        return xr.Dataset(data, coords={"hct": hct}, attrs={"scene": scene})
-
-    fast = sweep([0.1, 0.3, 0.49], 1.1, "periodic")
-    ref = sweep([0.1, 0.49], 1.0, "channel")
-    df = scene_comparison(fast, ref)
-    assert sorted(set(df.hct)) == [0.1, 0.49] and len(df) == 2 * len(SCENE_METRICS)
-    assert np.allclose(df.rel_diff, 0.1)
-    assert np.allclose(df.rel_sem, np.hypot(0.01, 1.1 * 0.01))
-    with pytest.raises(UserError, match="share no Hct"):
-        scene_comparison(sweep([0.2], 1.0, "a"), ref)

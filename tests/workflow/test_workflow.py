@@ -130,3 +130,28 @@ def test_channel_config_runs_under_results_channel_with_the_open_plasma_run(root
     # (Δp)0 from the open channel, with the RBC runs' pressure gradient pinned to min for both
     assert "hctsweep run plasma --config-json" in out
     assert out.count('"gradient": "min"') >= 2 and '"gradient": "auto"' not in out
+
+
+def test_validate_target_dry_run(root):
+    """`validate` runs the channel at every sweep Hct beside the periodic sweep, and the
+    benchmark's convergence variants (config/benchmark.yaml: convergence) at its Hct."""
+    proc = snakemake("-n", "-p", "--forceall", "--cores", "2", "validate", cwd=root)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 0, out[-3000:]
+    import yaml
+
+    bench = yaml.safe_load((root / "config" / "benchmark.yaml").read_text())
+    assert bench["convergence"] and set(bench["convergence"]) <= set(bench["variants"])
+    for h in (0.10, 0.20, 0.30, 0.40, 0.49):
+        assert f"results/runs/channel/hct{h:.2f}.nc" in out and f"results/runs/periodic/hct{h:.2f}.nc" in out
+    for v in ["production"] + bench["convergence"]:
+        assert f"results/benchmark/summary/{v}/sweep.nc" in out
+    assert "hctsweep compare-scenes results/validation/periodic_sweep.nc results/validation/channel_sweep.nc" in out
+    assert '"window": "time"' in out  # the channel's summary averages over t/T0 in [t_start, t_end]
+    for f in ("scenes", "convergence"):
+        for ext in ("nc", "md", "png"):
+            assert f"results/validation/{f}.{ext}" in out
+    # one configuration only: a sweep.grid is refused with a message
+    proc = snakemake("-n", "--cores", "1", "validate", "--config", "sweep={'grid': {'membrane.k_b': [5e-10, 1e-9]}}",
+                     cwd=root)
+    assert proc.returncode != 0 and "validate: runs without sweep.grid" in proc.stdout + proc.stderr

@@ -170,3 +170,25 @@ def _plasma_key(name):
 
 def bench_plasma_path(variant):
     return f"{BDIR}/plasma/{_plasma_key(variant)}.nc"
+
+
+# the validation target (validate.smk)
+
+
+def validation_inputs(files):
+    """Input function of the validation rules (validate.smk): ``files``, or an error with a
+    sweep.grid, since validation compares one configuration."""
+
+    def inputs(wildcards):
+        if GRID:
+            raise WorkflowError("validate: runs without sweep.grid (it compares one configuration); "
+                                "drop the grid, or validate each combination with its own --config")
+        return files
+
+    return inputs
+
+
+def validation_analysis_json(window):
+    """The analysis section as JSON for `hctsweep summarize`, with its averaging window set."""
+    cfg = dict(config["analysis"], window=window)
+    return json.dumps({"analysis": cfg}, sort_keys=True)

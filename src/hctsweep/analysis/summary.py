@@ -35,7 +35,7 @@ from ..errors import UserError
 from ..physics.pries import relative_viscosity, tube_discharge_ratio
 
 __all__ = ["METRICS", "PAPER_DP_RATIO", "run_summary", "sweep_dataset", "combine_sweeps", "comparison_table",
-           "write_table", "scene_comparison", "write_scene_comparison"]
+           "write_table"]
 
 #: summary metric -> (time-series variable of the run dataset, units, long_name)
 METRICS = {
@@ -316,54 +316,5 @@ def write_table(sweep: xr.Dataset, csv_path, md_path) -> str:
                   f"(Δp)0 = {sweep.attrs['dp0']:.4g} Pa; scene {sweep.attrs['scene']}; " + _window_text(sweep)]
     text = "\n".join(lines) + "\n"
     with atomic_path(md_path) as tmp:
-        tmp.write_text(text, encoding="utf-8")
-    return text
-
-
-#: metrics of the periodic-vs-channel comparison (sweep variables)
-SCENE_METRICS = ("eps_M_mean", "F_pressure", "F_viscous", "F_total", "dp_ratio", "hct_discharge", "hct_tube")
-
-
-def scene_comparison(fast: xr.Dataset, reference: xr.Dataset) -> pd.DataFrame:
-    """Per Hct and metric: the fast path's value (e.g. the periodic scene), the reference's
-    (the channel scene), their SEMs and the relative difference fast/reference - 1.
-
-    Only the hematocrits both sweeps hold are compared."""
-    h_f, h_r = np.round(fast.hct.values, 6), np.round(reference.hct.values, 6)
-    common = np.intersect1d(h_f, h_r)
-    if not common.size:
-        raise UserError(f"the two sweeps share no Hct ({h_f.tolist()} vs {h_r.tolist()})")
-    rows = []
-    for h in common:
-        i, j = int(np.flatnonzero(h_f == h)[0]), int(np.flatnonzero(h_r == h)[0])
-        for m in SCENE_METRICS:
-            a, b = float(fast[m].values[i]), float(reference[m].values[j])
-            sa, sb = float(fast[m + "_sem"].values[i]), float(reference[m + "_sem"].values[j])
-            rows.append(dict(hct=float(h), metric=m, fast=a, fast_sem=sa, reference=b, reference_sem=sb,
-                             rel_diff=a / b - 1.0, rel_sem=float(np.hypot(sa / b, a * sb / b**2))))
-    return pd.DataFrame(rows)
-
-
-def write_scene_comparison(fast: xr.Dataset, reference: xr.Dataset, stem) -> str:
-    """Write :func:`scene_comparison` as STEM.csv and STEM.md; returns the Markdown."""
-    from ..io.netcdf import atomic_path
-
-    df = scene_comparison(fast, reference)
-    Path(str(stem)).parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(str(stem) + ".csv") as tmp:
-        df.to_csv(tmp, index=False, float_format="%.6g")
-    names = {"fast": fast.attrs.get("scene", "fast"), "reference": reference.attrs.get("scene", "reference")}
-    lines = [f"Relative difference {names['fast']} / {names['reference']} - 1 (± combined SEM), per Hct:", "",
-             "| Hct | " + " | ".join(SCENE_METRICS) + " |", "|---:|" + "---:|" * len(SCENE_METRICS)]
-    for h, g in df.groupby("hct"):
-        cells = [f"{r.rel_diff * 100:+.1f} % ± {r.rel_sem * 100:.1f}" for r in g.itertuples()]
-        lines.append(f"| {h:.2f} | " + " | ".join(cells) + " |")
-    lines += ["", "Values (" + names["fast"] + " / " + names["reference"] + "):", "",
-              "| Hct | " + " | ".join(SCENE_METRICS) + " |", "|---:|" + "---:|" * len(SCENE_METRICS)]
-    for h, g in df.groupby("hct"):
-        cells = [f"{r.fast:.4g} / {r.reference:.4g}" for r in g.itertuples()]
-        lines.append(f"| {h:.2f} | " + " | ".join(cells) + " |")
-    text = "\n".join(lines) + "\n"
-    with atomic_path(str(stem) + ".md") as tmp:
         tmp.write_text(text, encoding="utf-8")
     return text
