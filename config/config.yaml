@@ -10,7 +10,8 @@ geometry:  # Channel between parallel plates (paper Sec. 2.2, Fig. 3).
   wall_layers: 1  # wall particle layers that take part in the pressure solve [1]
   dummy_layers: 3  # dummy particle layers behind the wall (number density only) [1]
   rbc_packing_iterations: 100  # RBC scenes: smoothing iterations of the carved lattice near the membranes (0: none) [1]
-  rbc_pitches: 1  # periodic RBC scene: number of RBC pitches d_RBC in the periodic channel (one RBC each; the channel is rbc_pitches * d_RBC long) [1]
+  rbc_pitches: 1  # periodic RBC scene: fewest RBC pitches d_RBC in the periodic box (one RBC each) [1]
+  rbc_box_length: 1.5  # periodic RBC scene: shortest box; it holds the fewest whole pitches (at least rbc_pitches) that reach this length; docs/decisions.md#box-length [D]
   rbc_removal_fade: 4.5e-6  # channel scene: distance before the removal line 5L/6 over which a leaving RBC's stretch and bending springs fade out linearly (0: off; must not reach into the middle part); docs/decisions.md#rbc-removal-fade [m]
   rbc_arrangement: single-file  # periodic RBC scene: single-file (the paper: long axis across the flow, on the centre line) or random (random rotation and offset per RBC, geometry.seed)
   jitter: 0.0  # random initial displacement of the lattice fluid particles, uniform in +-jitter*d0 per coordinate (0: none; stress tests) [d0]

@@ -70,7 +70,8 @@ class Geometry:
     wall_layers: int = param(1, "1", "wall particle layers that take part in the pressure solve", ge=1, le=3)
     dummy_layers: int = param(3, "1", "dummy particle layers behind the wall (number density only)", ge=1, le=6)
     rbc_packing_iterations: int = param(100, "1", "RBC scenes: smoothing iterations of the carved lattice near the membranes (0: none)", ge=0)
-    rbc_pitches: int = param(1, "1", "periodic RBC scene: number of RBC pitches d_RBC in the periodic channel (one RBC each; the channel is rbc_pitches * d_RBC long)", ge=1, le=64)
+    rbc_pitches: int = param(1, "1", "periodic RBC scene: fewest RBC pitches d_RBC in the periodic box (one RBC each)", ge=1, le=64)
+    rbc_box_length: float = param(1.5, "D", "periodic RBC scene: shortest box; it holds the fewest whole pitches (at least rbc_pitches) that reach this length; docs/decisions.md#box-length", ge=0.0, le=20.0)
     rbc_removal_fade: float = param(4.5e-6, "m", "channel scene: distance before the removal line 5L/6 over which a leaving RBC's stretch and bending springs fade out linearly (0: off; must not reach into the middle part); docs/decisions.md#rbc-removal-fade", ge=0.0)
     rbc_arrangement: str = param("single-file", "", "periodic RBC scene: single-file (the paper: long axis across the flow, on the centre line) or random (random rotation and offset per RBC, geometry.seed)",
                                  choices=("single-file", "random"))

@@ -109,7 +109,7 @@ def run_at_discharge(cfg, target: float, *, t_end=None, shape_path=None, checkpo
     over full runs; returns the accepted run's dataset, whose attribute ``hct`` is the
     target, ``hct_box`` the box hematocrit and ``hct_search`` every iterate (JSON)."""
     from .run import run_dataset, run_scene
-    from ..scenes.rbc import max_hct, rest_shape
+    from ..scenes.rbc import box_pitches, max_hct, rest_shape
     from ..analysis.summary import averaging_window, hematocrit_summary
 
     side = _sidecar(checkpoint)
@@ -145,8 +145,11 @@ def run_at_discharge(cfg, target: float, *, t_end=None, shape_path=None, checkpo
                                             iterates=[asdict(i) for i in finished])))
         return it
 
-    # the builders' own limits (pitch and box), with room for round-off
-    h_max = max_hct(cfg, rest_shape(cfg, shape_path), n_pitch=cfg.geometry.rbc_pitches) * (1.0 - 1e-9)
+    # the builders' own limits (pitch and box), with room for round-off; the box's pitch count
+    # (scenes.rbc.box_pitches) only grows with the hematocrit, so its count at the target
+    # bounds the box's column limit
+    n_pitch = box_pitches(cfg, min(target, 0.999))
+    h_max = max_hct(cfg, rest_shape(cfg, shape_path), n_pitch=n_pitch) * (1.0 - 1e-9)
     history = search(target, one, h_max=h_max, tol=cfg.analysis.hd_tolerance, done=done)
     if "ds" not in kept:  # the accepted iterate came from the side file: rerun it for its dataset
         one(history[-1].box_hct)

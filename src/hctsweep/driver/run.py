@@ -16,7 +16,8 @@ Scenes handled here:
     pressure difference between the slabs.
 
 ``periodic``
-    RBCs in a periodic channel of ``geometry.rbc_pitches`` pitches d_RBC = s0/(D Hct), one
+    RBCs in a periodic channel of whole pitches d_RBC = s0/(D Hct), at least
+    ``geometry.rbc_box_length`` D long (:func:`hctsweep.scenes.rbc.box_pitches`), one
     relaxed RBC per pitch on the centre line (:mod:`hctsweep.scenes.rbc`), flow-rate driven
     at u0 from rest; runs to ``analysis.t_end`` (RBC flows are not steady in the sense above:
     the averages are over ``analysis.window``: ``transit``, the default, the RBC ages at which
@@ -72,11 +73,11 @@ def _build_plasma_periodic(cfg: Config, hct=None, shape_path=None):
 
 
 def _build_rbc_periodic(cfg: Config, hct=None, shape_path=None):
-    from ..scenes.rbc import periodic_rbc_channel
+    from ..scenes.rbc import box_pitches, periodic_rbc_channel
 
     if hct is None:
         raise UserError("scene periodic: give the hematocrit (--hct)")
-    st, geo, info = periodic_rbc_channel(cfg, hct, n_pitch=cfg.geometry.rbc_pitches, shape_path=shape_path)
+    st, geo, info = periodic_rbc_channel(cfg, hct, n_pitch=box_pitches(cfg, hct), shape_path=shape_path)
     return Simulation(cfg, st, geo, drive="flow_rate"), info
 
 

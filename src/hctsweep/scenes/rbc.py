@@ -362,6 +362,16 @@ def _arrangement(rng, n_pitch, xs, ys, d_rbc, D, d0, tries: int = 500):
     return out
 
 
+def box_pitches(cfg: Config, hct: float) -> int:
+    """Pitches of the periodic box at box hematocrit ``hct``: the fewest whole pitches
+    d_RBC = s0/(D hct), at least ``geometry.rbc_pitches``, whose length reaches
+    ``geometry.rbc_box_length`` D (docs/decisions.md#box-length)."""
+    g = cfg.geometry
+    d_rbc = rbc_pitch(cfg, hct)
+    need = int(np.ceil(g.rbc_box_length * g.gap / d_rbc * (1.0 - 1e-9)))
+    return max(int(g.rbc_pitches), need)
+
+
 def periodic_rbc_channel(cfg: Config, hct: float, *, n_pitch: int = 1, shape=None, shape_path=None,
                          initial: str = "rest", arrangement: str | None = None, jitter: float | None = None,
                          seed: int | None = None) -> tuple[State, ChannelGeometry, RBCScene]:

@@ -1,13 +1,21 @@
-"""The paper's channel with RBCs: open channel, one RBC entering every d_RBC/u0, RBCs leaving
-turned into plasma (paper Sec. 2.2, Fig. 3).
+"""The paper's channel with RBCs (scene ``channel``): one RBC entering every d_RBC/u0 near
+x = 0, RBCs leaving turned into plasma at 5L/6 (paper Sec. 2.2, Fig. 3); the fluid recirculates.
 
-Builder (:func:`open_rbc_channel`): the plasma channel of :func:`hctsweep.scenes.channel.open_channel`
-(developed Poiseuille flow and its pressure), with RBCs carved in (:func:`hctsweep.scenes.rbc.carve_rbcs`)
-on the centre line, long axis across the flow, at the pitch d_RBC = s0/(D Hct) from the
-insertion point ``x_in`` (the RBC's upstream edge 2 d0 inside x = 0) on, as far as they fit before the
-removal line.  Every inner particle gets the rest shape's pressure jump on top of the
-channel pressure (:func:`hctsweep.scenes.rbc.pressure_jump`, ~4 Pa at the paper's constants),
-so that the relaxed RBCs start in equilibrium.
+Builder (:func:`rbc_channel`): the periodic plasma channel of length L of
+:func:`hctsweep.scenes.channel.periodic_channel` (developed Poiseuille flow), driven at the flow
+rate u0 D like the periodic box, with RBCs carved in (:func:`hctsweep.scenes.rbc.carve_rbcs`)
+on the centre line, long axis across the flow, at the pitch d_RBC = s0/(D H_D) from the
+insertion point ``x_in`` (the RBC's upstream edge 2 d0 inside x = 0) on, as far as they fit
+before the removal line.  Every inner particle gets the rest shape's pressure jump on top of
+the channel pressure (:func:`hctsweep.scenes.rbc.pressure_jump`, ~4 Pa at the paper's
+constants), so that the relaxed RBCs start in equilibrium.
+
+The fluid that leaves at x = L enters at x = 0: the plasma between the removal line and the
+next insertion carries no RBC, and the channel has no inflow or outflow boundary.  (The paper's
+open inflow/outflow boundaries were built first; they lost 3-10 % of the fluid particles in
+the start-up and left the RBC-laden fluid under-dense, which inflated Δp: docs/decisions.md#channel-fluid.)
+The RBC flux is the paper's (RBC area s0 every d_RBC/u0, so H_D = s0/(D d_RBC)); the run
+measures H_D, H_T and every metric over the middle part [L/3, 2L/3].
 
 During the run the RBCs enter and leave through :class:`hctsweep.scheme.rbc_flow.RBCFlow`.
 
@@ -31,11 +39,9 @@ log = logging.getLogger(__name__)
 
 __all__ = ["RBCFlow", "rbc_channel", "REMOVAL_LINE"]  # (RBCFlow re-exported from hctsweep.scheme.rbc_flow)
 
-#: an RBC is turned into plasma when its foremost membrane particle passes REMOVAL_LINE * L
-#: (the middle of the last third; measured at d0 = 0.5 um, Hct 0.49: with the line at L - D/2
-#: the converted particles reached the Dirichlet outlet still unevenly packed, the fluid
-#: there flowed back and the CFL guard fired at t/T0 = 0.32; with it at 5L/6 the run is
-#: stable to t/T0 = 3, 60 RBCs entering and 63 leaving)
+#: an RBC is turned into plasma when its foremost membrane particle passes REMOVAL_LINE * L:
+#: the middle of the last third, past the middle part, so that the converted fluid has L/6
+#: (1.7 D) to even out before it comes round to the insertion point
 REMOVAL_LINE = 5.0 / 6.0
 
 

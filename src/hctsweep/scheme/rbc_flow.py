@@ -1,9 +1,9 @@
-"""RBC inflow and outflow of the paper's open channel, while it runs (paper Sec. 2.2).
+"""RBC inflow and outflow of the paper's channel, while it runs (paper Sec. 2.2).
 
 The solver calls :meth:`RBCFlow.update` after each step (the scene's hook):
 
 - **inflow**: at t = k d_RBC/u0 (k = 1, 2, ...) a new relaxed RBC is carved into the plasma
-  at (x_in, D/2) — the fluid there has just left the inflow buffer.  If a membrane particle
+  at (x_in, D/2) into the plasma that has come round from x = L.  If a membrane particle
   is still within ``w + 3 d0`` of x = 0 (the previous RBC has not moved on: RBCs slower than
   u0), the insertion waits and is logged; delays are counted.  So the RBC flux is the
   paper's (the discharge hematocrit), while the RBCs' own speed sets how many are in the
@@ -11,7 +11,8 @@ The solver calls :meth:`RBCFlow.update` after each step (the scene's hook):
 - **outflow**: an RBC whose foremost membrane particle passes 5L/6 (:data:`REMOVAL_LINE`,
   past the middle part) is turned into plasma: membrane and inner particles change kind and
   take the surrounding plasma's pressure; no particle is deleted, so no hole is left (the
-  carving kept the lattice's particle count); the outlet then removes them as plasma.
+  carving kept the lattice's particle count); they flow on as plasma through x = L and
+  round to the inlet.
   Before that, over the last ``geometry.rbc_removal_fade`` (default D/2) upstream of the
   line, the RBC's stretch and bending springs fade out linearly in the position of its
   foremost particle (:meth:`RBCFlow.stiffness_scale`), so that the spring force does not
@@ -53,7 +54,7 @@ def _fronts(st: State) -> np.ndarray:
 
 @dataclass
 class RBCFlow:
-    """RBC inflow and outflow of the open channel (module docstring); checkpoints store its bookkeeping
+    """RBC inflow and outflow of the channel (module docstring); checkpoints store its bookkeeping
     (:meth:`export_state`)."""
 
     xs: np.ndarray  # rest shape, relative to its centroid, long axis along y (m)
@@ -76,7 +77,7 @@ class RBCFlow:
     fade: float = 0.0  # the springs fade out over this distance before x_out (m); 0: off
 
     def update(self, cfg: Config, st: State, geo: ChannelGeometry) -> bool:
-        """Remove RBCs past the outlet line and insert the one due; True if the rings changed."""
+        """Remove RBCs past the removal line and insert the one due; True if the rings changed."""
         changed = False
         if st.rings is not None and st.n_rbc:
             gone = np.flatnonzero(_fronts(st) >= self.x_out)
@@ -153,8 +154,7 @@ class RBCFlow:
         """Give the particles of a leaving RBC the surrounding plasma's pressure (a linear fit
         in x over the plasma within 3 spacings of its bounding box): without its membrane the
         inner fluid's pressure jump (the rest shape's and the deformation's) would be released
-        at once as a pressure step inside the plasma.  (The outlet blow-up seen with the
-        removal line at L - d0 persisted with this at L - D/2; the line at 5L/6 cured it.)"""
+        at once as a pressure step inside the plasma."""
         xs, ys = st.x[part], st.y[part]
         near = st.fluid & (st.kind == PLASMA) & (st.rbc < 0) & (st.x > xs.min() - pad) & (st.x < xs.max() + pad) & \
             (st.y > ys.min() - pad) & (st.y < ys.max() + pad)
