@@ -100,5 +100,4 @@ output:  # What a run writes, and how often.
   checkpoint_interval: 0.25  # interval of run checkpoints (with --checkpoint; --resume continues from the last), in units of T0 (0: none) [T0]
 
 workflow:  # Choices of the Snakemake workflow (which scenes its rules run).
-  plasma_scene: plasma-periodic  # scene of the plasma run that gives (Δp)0: plasma-periodic or plasma (the open channel); docs/decisions.md#plasma-scene
-  rbc_scene: periodic  # scene of the RBC runs: periodic (the fast path) or channel (the paper's open channel, config/channel.yaml); docs/decisions.md#rbc-scene
+  rbc_scene: periodic  # scene of the RBC runs: periodic (the fast path) or channel (the paper's channel, RBCs entering and leaving, config/channel.yaml); docs/decisions.md#rbc-scene

@@ -20,7 +20,7 @@ from .errors import UserError
 log = logging.getLogger("hctsweep")
 
 #: the scenes of `hctsweep run` (hctsweep.driver.run.SCENES; listed here so that --help stays fast)
-SCENE_NAMES = ("plasma", "plasma-periodic", "periodic", "channel")
+SCENE_NAMES = ("plasma-periodic", "periodic", "channel")
 #: `hctsweep plot` figures -> what they show and from which datasets
 PLOTS = {
     "shape": "Fig. 13, rest-shape relaxation (shape dataset)",
@@ -361,10 +361,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_shape)
 
     s = sub.add_parser("run", help="run a flow scene and write its dataset",
-                       description="Run a scene (plasma: the paper's channel without RBCs; plasma-periodic: "
-                                   "periodic channel at fixed flow rate; periodic: RBCs in a periodic channel "
-                                   "at fixed flow rate, --hct; channel: the paper's open channel with a new RBC every "
-                                   "d_RBC/u0, --hct) and write the run dataset (netCDF).")
+                       description="Run a scene (plasma-periodic: the channel without RBCs at fixed flow rate; "
+                                   "periodic: RBCs in a periodic box at fixed flow rate, --hct; channel: the paper's "
+                                   "channel (its fluid recirculating) with a new RBC every d_RBC/u0, --hct) and write "
+                                   "the run dataset (netCDF).")
     s.add_argument("scene", choices=SCENE_NAMES, help="scene name")
     _add_config_args(s)
     _add_threads(s)

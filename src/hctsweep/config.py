@@ -214,9 +214,7 @@ class Output:
 class Workflow:
     """Choices of the Snakemake workflow (which scenes its rules run)."""
 
-    plasma_scene: str = param("plasma-periodic", "", "scene of the plasma run that gives (Δp)0: plasma-periodic or plasma (the open channel); docs/decisions.md#plasma-scene",
-                              choices=("plasma", "plasma-periodic"))
-    rbc_scene: str = param("periodic", "", "scene of the RBC runs: periodic (the fast path) or channel (the paper's open channel, config/channel.yaml); docs/decisions.md#rbc-scene",
+    rbc_scene: str = param("periodic", "", "scene of the RBC runs: periodic (the fast path) or channel (the paper's channel, RBCs entering and leaving, config/channel.yaml); docs/decisions.md#rbc-scene",
                            choices=("periodic", "channel"))
 
 

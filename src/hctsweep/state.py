@@ -1,8 +1,8 @@
 """Particle state as a struct of arrays, and the particle kinds.
 
-One array per quantity over all particles (fluid, membrane, walls, buffers); no object per
-particle.  Particles are added (inflow) and removed (outflow) by rebuilding the arrays with
-:meth:`State.append` and :meth:`State.keep`.
+One array per quantity over all particles (fluid, membrane, walls); no object per
+particle.  Particles are added and removed (carving RBCs into the lattice) by rebuilding the
+arrays with :meth:`State.append` and :meth:`State.keep`.
 
 Membrane topology (``rings``, a :class:`hctsweep.physics.membrane.Rings` or None): the particle
 indices of each RBC's membrane in counter-clockwise order; :meth:`State.keep`,
@@ -20,8 +20,8 @@ import numpy as np
 
 from .physics.membrane import Rings
 
-__all__ = ["PLASMA", "INNER", "MEMBRANE", "WALL", "DUMMY", "FLUID_KINDS", "WALL_KINDS", "INTERIOR", "INFLOW",
-           "OUTFLOW", "KIND_NAMES", "State"]
+__all__ = ["PLASMA", "INNER", "MEMBRANE", "WALL", "DUMMY", "FLUID_KINDS", "WALL_KINDS", "INTERIOR", "KIND_NAMES",
+           "State"]
 
 # kinds (the ``kind`` array, int8)
 PLASMA, INNER, MEMBRANE, WALL, DUMMY = 0, 1, 2, 3, 4
@@ -30,11 +30,9 @@ FLUID_KINDS = (PLASMA, INNER, MEMBRANE)
 #: kinds that are fixed-velocity neighbours in the viscous term: the wall and dummy layers
 WALL_KINDS = (WALL, DUMMY)
 KIND_NAMES = {PLASMA: "plasma", INNER: "inner fluid", MEMBRANE: "membrane", WALL: "wall", DUMMY: "dummy"}
-# zones (the ``zone`` array, int8): where a fluid particle is with respect to the channel's
-# open ends.  Inflow-buffer particles move with the prescribed inlet velocity and become
-# interior fluid when they cross x = 0; outflow-buffer particles (x >= L) hold p = 0 and
-# are deleted when they leave the buffer.
-INTERIOR, INFLOW, OUTFLOW = 0, 1, 2
+#: the one zone (the ``zone`` array, int8): the channel is periodic, so every particle is
+#: interior; the array stays for the run records, which select by it
+INTERIOR = 0
 
 
 @dataclass
@@ -45,20 +43,17 @@ class State:
     v: np.ndarray
     p: np.ndarray
     kind: np.ndarray  # int8, see PLASMA ... DUMMY
-    zone: np.ndarray  # int8, see INTERIOR, INFLOW, OUTFLOW
+    zone: np.ndarray  # int8, INTERIOR everywhere
     rbc: np.ndarray  # int32, RBC id of inner/membrane particles, -1 otherwise
     t: float = 0.0
     step: int = 0
-    # bookkeeping of the open boundaries (mass balance)
-    n_spawned: int = 0
-    n_removed: int = 0
     # membrane topology: ring r owns particles rings.idx[rings.ptr[r]:rings.ptr[r+1]] (CCW); None: no RBCs
     rings: Rings | None = None
 
     ARRAYS = ("x", "y", "u", "v", "p", "kind", "zone", "rbc")
 
     @classmethod
-    def from_arrays(cls, x, y, kind, u=None, v=None, zone=None, rbc=None, rings: Rings | None = None) -> "State":
+    def from_arrays(cls, x, y, kind, u=None, v=None, rbc=None, rings: Rings | None = None) -> "State":
         n = len(x)
         z = np.zeros(n)
         return cls(
@@ -66,7 +61,7 @@ class State:
             u=z.copy() if u is None else np.asarray(u, np.float64).copy(),
             v=z.copy() if v is None else np.asarray(v, np.float64).copy(),
             p=z.copy(), kind=np.asarray(kind, np.int8).copy(),
-            zone=np.zeros(n, np.int8) if zone is None else np.asarray(zone, np.int8).copy(),
+            zone=np.full(n, INTERIOR, np.int8),
             rbc=np.full(n, -1, np.int32) if rbc is None else np.asarray(rbc, np.int32).copy(),
             rings=rings,
         )

@@ -8,7 +8,7 @@ import numpy as np
 from hctsweep.scheme import hooks
 from hctsweep.scheme import solver as solver_mod
 from hctsweep.config import load_config
-from hctsweep.scenes.channel import open_channel, periodic_channel
+from hctsweep.scenes.channel import periodic_channel
 from hctsweep.scheme.solver import Simulation
 
 COARSE = ["geometry.spacing=0.5e-6", "membrane.n_particles=38", "membrane.rest_length=0.5e-6",
@@ -21,39 +21,30 @@ def _plasma_periodic(*extra):
     return Simulation(cfg, st, geo, drive="flow_rate")
 
 
-def test_scene_hooks_follow_the_parts_of_the_simulation():
-    sim = _plasma_periodic()
-    assert sim.hooks == ()
-    cfg = load_config(overrides=["geometry.spacing=0.5e-6"])
-    st, geo = open_channel(cfg)
-    open_sim = Simulation(cfg, st, geo)
-    assert [type(h) for h in open_sim.hooks] == [hooks.OpenBoundaryHook]
-    first = open_sim.hooks
-    assert open_sim.hooks is first  # (cached)
-    open_sim.bounds = None  # (e.g. replaced by a checkpoint)
-    assert open_sim.hooks == ()
-
-
 def test_rbc_scenes_plug_in_the_membrane_and_the_ring_topology():
     from hctsweep.scenes.rbc import periodic_rbc_channel
 
+    assert _plasma_periodic().hooks == ()
     cfg = load_config(overrides=COARSE)
     st, geo, _ = periodic_rbc_channel(cfg, 0.3, n_pitch=1)
     sim = Simulation(cfg, st, geo, drive="flow_rate")
     assert [type(h) for h in sim.hooks] == [hooks.MembraneHook, hooks.RingTopologyHook]
     limits = sim.membrane.dt_limits()  # (through the membrane hook)
     assert sim.choose_dt()[0] <= min(limits.values(), default=np.inf)
+    first = sim.hooks
+    assert sim.hooks is first  # (cached)
+    sim.membrane = None  # (e.g. replaced by a checkpoint): the list follows
+    assert [type(h) for h in sim.hooks] == [hooks.RingTopologyHook]
 
 
-def test_periodic_plasma_run_never_enters_membrane_or_open_boundary_code(monkeypatch):
+def test_periodic_plasma_run_never_enters_membrane_code(monkeypatch):
     def forbidden(*a, **k):
         raise AssertionError("entered")
 
-    for cls in (hooks.OpenBoundaryHook, hooks.MembraneHook, hooks.RBCFlowHook, hooks.RingTopologyHook):
+    for cls in (hooks.MembraneHook, hooks.RBCFlowHook, hooks.RingTopologyHook):
         for name, member in vars(cls).items():
             if callable(member) and not name.startswith("__"):
                 monkeypatch.setattr(cls, name, forbidden)
-    monkeypatch.setattr(hooks, "transport_pressure", forbidden)
     monkeypatch.setattr(solver_mod.Simulation, "sync_membrane", forbidden)
     monkeypatch.setattr(solver_mod.Simulation, "fade_springs", forbidden)
     monkeypatch.setattr(solver_mod.Simulation, "equilibrium_pressure", forbidden)
@@ -83,7 +74,7 @@ class _Recorder(hooks.StepHook):
 
 def test_step_runs_the_stages_in_the_order_of_the_scheme(monkeypatch):
     """The recipe of Simulation.step, stage by stage and hook by hook (a periodic plasma
-    channel with one recording hook; the open channel's and the membranes' hooks run at the
+    channel with one recording hook; the membranes' and the RBC flow's hooks run at the
     same points)."""
     log = []
     monkeypatch.setattr(solver_mod, "scene_hooks", lambda sim: (_Recorder(log),))
@@ -97,17 +88,16 @@ def test_step_runs_the_stages_in_the_order_of_the_scheme(monkeypatch):
                             lambda self, *a, _f=meth, _n=name, **k: (log.append(_n), _f(self, *a, **k))[1])
     sim = _plasma_periodic()
     sim.step()
-    log = [e for e in log if e not in ("gradient_masks", "ppe_roles", "min_gradient_mask")]  # (role queries)
+    log = [e for e in log if e != "min_gradient_mask"]  # (a role query)
     assert log == [
-        "begin_step", "choose_dt", "dt_limits", "impose_velocities",  # start: dt, prescribed velocities
+        "begin_step", "choose_dt", "dt_limits",  # start: dt
         "_build",  # neighbours at r^n
         "predictor_pressure_gradient", "predict_velocity", "accelerations", "solve_viscous",  # predictor (Eq. 7)
         "flow_rate_correction",  # (drive flow_rate)
         "advect", "_star_list",  # r* and its neighbours
-        "solve_pressure", "density_source", "after_projection",  # PPE at r*
+        "solve_pressure",  # PPE at r*
         "correct_velocity", "filter_correction",  # u^{n+1}, r^{n+1}
-        "correct_density",  # density error by position (velocity form here: nothing to do)
-        "after_correction",  # (the open channel's pressure transport)
+        "correct_density",  # density error by position
         "shift_exclusion", "_shift",  # particle shifting
         "wrap_x",  # periodic channel
         "after_step",  # topology changes

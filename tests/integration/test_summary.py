@@ -129,14 +129,3 @@ def test_run_refuses_hct_for_plasma_and_missing_hct(tmp_path):
     p = run_cli("run", "periodic", "--hct", "0.7", *_sets(*COARSE), "--out", tmp_path / "x.nc")
     assert p.returncode == 2 and "request at most that" in p.stderr
     assert not (tmp_path / "x.nc").exists()
-
-
-@pytest.mark.slow
-def test_sweep_refuses_a_plasma_run_with_another_resolved_gradient(runs, tmp_path):
-    paths, _ = runs
-    # the open channel resolves numerics.gradient = auto to "corrected"; the RBC runs to "min"
-    op = tmp_path / "open.nc"
-    run_cli("run", "plasma", *_sets(*COARSE, "analysis.t_start=0.05", "analysis.t_end=0.1"), "--t-end", "0.02",
-            "--out", op, check=True)
-    with pytest.raises(UserError, match="gradient 'min' differs"):
-        sweep_dataset([paths[0.49]], op, 0.05, 0.1)

@@ -1,5 +1,5 @@
 """The stages of ``Simulation.step`` (hctsweep.scheme.timestep, predictor, projection, shifting,
-guards, boundaries.transport_pressure), one function at a time (their order in the step and
+guards), one function at a time (their order in the step and
 the hooks: tests/integration/test_step_hooks.py)."""
 
 from __future__ import annotations
@@ -11,13 +11,12 @@ from hctsweep import state
 from hctsweep.scheme import guards
 from hctsweep.mps import neighbors
 from hctsweep.linalg import pressure, viscosity
-from hctsweep.scheme.boundaries import transport_pressure
 from hctsweep.config import load_config
 from hctsweep.errors import SimulationError
 from hctsweep.scheme.predictor import advect, flow_rate_correction, wrap_x
 from hctsweep.scheme.projection import cap_displacement
 from hctsweep.scheme.shifting import MAX_SHIFT, carry_to_shifted, shift_displacement
-from hctsweep.state import INFLOW, INTERIOR, PLASMA, WALL, State
+from hctsweep.state import PLASMA, WALL, State
 from hctsweep.scheme.timestep import courant_speed, dt_candidates, select_dt
 
 # ----------------------------------------------------------------------- kinds
@@ -133,21 +132,6 @@ def test_shift_carries_linear_fields_exactly():
     assert p == pytest.approx(10.0 * 3.0 * sx)  # p += rho grad p / rho . dr
 
 
-# --------------------------------------------------------- pressure transport
-def test_transport_pressure_moves_a_linear_pressure_drop_with_the_particles():
-    class Geo:
-        length, gap = 40.0, 4.0
-
-    x = np.arange(-3.75, 40.0, 0.5)  # (slab means at the slab centres)
-    n = x.size
-    zone = np.where(x < 0.0, INFLOW, INTERIOR).astype(np.int8)
-    st = State.from_arrays(x, np.full(n, 2.0), np.full(n, PLASMA, dtype=np.int8), zone=zone)
-    st.p[:] = 100.0 - 2.0 * x
-    xs = x + 0.25
-    transport_pressure(st, Geo, xs)
-    assert st.p == pytest.approx(100.0 - 2.0 * xs, rel=1e-12, abs=1e-9)  # p(x*) of the standing field
-
-
 # --------------------------------------------------------------------- guards
 def test_guards_name_the_step_the_check_and_the_particle():
     n = 4
@@ -159,8 +143,8 @@ def test_guards_name_the_step_the_check_and_the_particle():
     st.u[3] = 10.0  # (a wall: not checked)
     guards.check_cfl(st, 1.0, 0.5, 1.0)
     st.u[1] = 1.0
-    with pytest.raises(SimulationError, match=r"step 7, t = 0.001 s: CFL exceeded, particle 1 .*hint 1"):
-        guards.check_cfl(st, 1.0, 0.5, 1.0, hint=lambda j: f"; hint {j}")
+    with pytest.raises(SimulationError, match=r"step 7, t = 0.001 s: CFL exceeded, particle 1 moved 1.00 d0"):
+        guards.check_cfl(st, 1.0, 0.5, 1.0)
     st.y[2] = 5.0
     with pytest.raises(SimulationError, match="fluid particle 2 crossed a wall"):
         guards.check_walls(st, 1.0, 2.0)

@@ -123,7 +123,7 @@ def test_moving_wall_rhs_matches_explicit():
     au, _ = _explicit(s, u, v, nu)
     np.testing.assert_allclose(A @ u[unk] - bu - u[unk], -dt * au[unk], rtol=0, atol=1e-12 * 1e-2)
     assert not bv.any()
-    # prescribed fluid particles (an inflow buffer: the first columns) act like walls
+    # prescribed fluid particles (the first columns) act like walls
     nu = np.where(s.iy % 3 == 0, 4 * NU, NU)
     pres = (s.kind < 3) & (s.ix < 3)
     A, unk = assemble_viscous(s.nl, s.kind, s.re, s.n0, s.lam, nu, dt, prescribed=pres)

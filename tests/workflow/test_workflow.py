@@ -107,26 +107,28 @@ def test_benchmark_and_stress_targets_dry_run(root):
     assert "results/benchmark/integrators/hct0.245.txt" in out and "results/benchmark/integrators/hct0.49.txt" in out
     assert "hctsweep compare-integrators --hct 0.49 --window 0.3 --reference-set numerics.pressure=full " \
         "--threads 1" in out
-    # a variant that sets workflow.rbc_scene = channel runs the open channel, and its (Δp)0
-    # comes from the open plasma channel, both with the gradient pinned to min
+    # a variant that sets workflow.rbc_scene = channel runs the channel scene; every (Δp)0
+    # comes from the periodic plasma channel, one run per distinct plasma config
     runs = [ln for ln in out.splitlines() if "hctsweep run " in ln]
     channel = [ln for ln in runs if "hctsweep run channel " in ln]
     assert any(bench["variants"][v].get("workflow.rbc_scene") == "channel" for v in bench["variants"])
-    assert channel and all("d0_0.50_channel" in ln and '"gradient": "min"' in ln for ln in channel)
-    open_plasma = [ln for ln in runs if "hctsweep run plasma " in ln]
-    assert len(open_plasma) == 1 and '"gradient": "min"' in open_plasma[0]
+    assert channel and all("d0_0.50_channel" in ln for ln in channel)
+    plasma = [ln for ln in runs if "hctsweep run plasma" in ln]
+    assert plasma and all("hctsweep run plasma-periodic " in ln for ln in plasma)
+    assert len(plasma) < len(bench["variants"])  # (variants that change only the RBC runs share one)
     assert sum("hctsweep run periodic " in ln for ln in runs) == 2 * (len(bench["variants"]) - 1)
     proc = snakemake("-n", "--forceall", "--cores", "2", "stress", cwd=root)
     assert proc.returncode == 0 and "results/stress/stability_map.png" in proc.stdout + proc.stderr
 
 
-def test_channel_config_runs_under_results_channel_with_the_open_plasma_run(root):
+def test_channel_config_runs_under_results_channel_with_the_periodic_plasma_run(root):
     proc = snakemake("-n", "-p", "--forceall", "--cores", "2", "--configfile", "config/quick.yaml",
                      "config/channel.yaml", cwd=root)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     out = proc.stdout
     assert "results/channel/runs/channel/hct0.49.nc" in out and "results/channel/summary/sweep.nc" in out
     assert " results/summary/sweep.nc" not in out  # the periodic sweep is left alone
-    # (Δp)0 from the open channel, with the RBC runs' pressure gradient pinned to min for both
-    assert "hctsweep run plasma --config-json" in out
-    assert out.count('"gradient": "min"') >= 2 and '"gradient": "auto"' not in out
+    # (Δp)0 from the periodic plasma channel, under results/channel/ as well
+    assert "results/channel/runs/plasma.nc" in out
+    plasma = [ln for ln in out.splitlines() if "hctsweep run plasma" in ln]
+    assert plasma and all("hctsweep run plasma-periodic --config-json" in ln for ln in plasma)

@@ -19,8 +19,8 @@ for _v in BENCH_VARIANTS:  # fail at parse time (variant_config and the other he
 if BENCH["reference"] not in BENCH["variants"]:
     raise WorkflowError(f"{BENCH_FILE}: reference {BENCH['reference']!r} is not a variant")
 
-# one plasma run per distinct plasma scene and config (most variants only change the RBC runs)
-BENCH_PLASMA = {_plasma_key(v): (variant_plasma_scene(v), variant_json(v, PLASMA_SECTIONS)) for v in BENCH_VARIANTS}
+# one plasma run per distinct plasma config (most variants only change the RBC runs)
+BENCH_PLASMA = {_plasma_key(v): variant_json(v, PLASMA_SECTIONS) for v in BENCH_VARIANTS}
 
 
 rule bench_rbc:
@@ -59,8 +59,7 @@ rule bench_plasma:
     wildcard_constraints:
         phash="[0-9a-f]{12}",
     params:
-        cfg=lambda w: BENCH_PLASMA[w.phash][1],
-        scene=lambda w: BENCH_PLASMA[w.phash][0],
+        cfg=lambda w: BENCH_PLASMA[w.phash],
         version=VERSION,
     log:
         f"{LOGS}/benchmark/plasma_{{phash}}.log",
@@ -73,7 +72,7 @@ rule bench_plasma:
     conda:
         "../envs/hctsweep.yaml"
     shell:
-        "OPENBLAS_NUM_THREADS=1 hctsweep run {params.scene} --config-json {params.cfg:q} --threads {threads} "
+        "OPENBLAS_NUM_THREADS=1 hctsweep run plasma-periodic --config-json {params.cfg:q} --threads {threads} "
         "--out {output.nc} > {log} 2>&1"
 
 

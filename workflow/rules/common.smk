@@ -19,23 +19,11 @@ validate(config, schema="../schemas/config.schema.yaml")
 VERSION = hctsweep.__version__
 
 
-def pin_channel_gradient(cfg):
-    """The open-channel sweep's config dict with numerics.gradient pinned as its RBC runs
-    resolve it (hctsweep.scheme.options.pin_channel_gradient; in place)."""
-    from hctsweep.scheme.options import pin_channel_gradient as _pin
-
-    return _pin(cfg)
-
-
-# the plasma run: workflow.plasma_scene (periodic channel by default)
-PLASMA_SCENE = config["workflow"]["plasma_scene"]
 if config["workflow"]["rbc_scene"] == "channel":
-    # The paper's open channel (config/channel.yaml): every file under results/channel/ (and
-    # logs/channel/), so that it sits beside the periodic sweep; (Δp)0 from the open plasma
-    # channel, the gradient pinned as above.
+    # The paper's channel with RBCs entering and leaving (config/channel.yaml): every file
+    # under results/channel/ (and logs/channel/), so that it sits beside the periodic sweep;
+    # (Δp)0 from the periodic plasma channel, as in the periodic sweep.
     RESULTS, LOGS = "results/channel", "logs/channel"
-    PLASMA_SCENE = "plasma"
-    pin_channel_gradient(config)
 else:
     RESULTS, LOGS = "results", "logs"
 
@@ -155,17 +143,12 @@ def variant_scene(name):
 
 
 def variant_json(name, sections):
-    cfg = pin_channel_gradient(variant_config(name))  # a channel variant as the channel sweep
+    cfg = variant_config(name)
     return json.dumps({s: cfg[s] for s in sections}, sort_keys=True)
 
 
-def variant_plasma_scene(name):
-    """(Δp)0 of a variant: the periodic plasma channel, or the open one for a channel variant."""
-    return "plasma" if variant_scene(name) == "channel" else "plasma-periodic"
-
-
 def _plasma_key(name):
-    return short_hash(variant_plasma_scene(name) + variant_json(name, PLASMA_SECTIONS))
+    return short_hash(variant_json(name, PLASMA_SECTIONS))
 
 
 def bench_plasma_path(variant):

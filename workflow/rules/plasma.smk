@@ -32,7 +32,6 @@ rule plasma:
         sub=SUB,
     params:
         cfg=lambda w: config_json(*PLASMA_SECTIONS, combo=combo_of(w.sub, PLASMA_SECTIONS)),
-        scene=lambda w: PLASMA_SCENE,
         version=VERSION,
     log:
         f"{LOGS}/{{sub}}plasma.log",
@@ -45,7 +44,7 @@ rule plasma:
     conda:
         "../envs/hctsweep.yaml"
     shell:
-        "OPENBLAS_NUM_THREADS=1 hctsweep run {params.scene} --config-json {params.cfg:q} --threads {threads} "
+        "OPENBLAS_NUM_THREADS=1 hctsweep run plasma-periodic --config-json {params.cfg:q} --threads {threads} "
         "--out {output.nc} > {log} 2>&1"
 
 

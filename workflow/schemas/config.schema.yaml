@@ -576,19 +576,11 @@ properties:
     additionalProperties: false
     default: {}
     properties:
-      plasma_scene:
-        type: string
-        enum:
-        - plasma
-        - plasma-periodic
-        default: plasma-periodic
-        description: 'scene of the plasma run that gives (Δp)0: plasma-periodic or plasma (the open channel);
-          docs/decisions.md#plasma-scene'
       rbc_scene:
         type: string
         enum:
         - periodic
         - channel
         default: periodic
-        description: 'scene of the RBC runs: periodic (the fast path) or channel (the paper''s open channel,
-          config/channel.yaml); docs/decisions.md#rbc-scene'
+        description: 'scene of the RBC runs: periodic (the fast path) or channel (the paper''s channel,
+          RBCs entering and leaving, config/channel.yaml); docs/decisions.md#rbc-scene'

@@ -12,17 +12,17 @@ from __future__ import annotations
 import numpy as np
 
 from ..physics.membrane import polygon_area
-from ..state import INTERIOR, MEMBRANE, State
+from ..state import MEMBRANE, State
 
 __all__ = ["slab_mean_pressure", "pressure_drop", "flow_rate", "velocity_profile", "poiseuille_dp", "rbc_measures"]
 
 
-def _fluid_interior(s: State) -> np.ndarray:
-    return (s.kind <= MEMBRANE) & (s.zone == INTERIOR)
+def _fluid(s: State) -> np.ndarray:
+    return s.kind <= MEMBRANE
 
 
 def slab_mean_pressure(s: State, x_c: float, width: float, period: float | None = None) -> float:
-    m = _fluid_interior(s)
+    m = _fluid(s)
     dx = s.x[m] - x_c
     if period:
         dx = (dx + 0.5 * period) % period - 0.5 * period
@@ -39,7 +39,7 @@ def pressure_drop(s: State, length: float, width: float, period: float | None = 
 
 
 def _middle(s: State, length: float) -> np.ndarray:
-    m = _fluid_interior(s)
+    m = _fluid(s)
     return m & (s.x >= length / 3) & (s.x < 2 * length / 3)
 
 
@@ -174,7 +174,7 @@ def time_mean(t_T0: np.ndarray, x: np.ndarray, start: float, end: float) -> tupl
 
 
 def transit_window(t: np.ndarray, u_rbc: np.ndarray, length: float, iterations: int = 20) -> tuple[float, float]:
-    """RBC-age window (s) during which an RBC of the open channel is in its middle part.
+    """RBC-age window (s) during which an RBC of the paper's channel is in its middle part.
 
     An RBC entering the paper's channel at x = 0 is inside the middle part [L/3, 2L/3]
     from age ``L/(3 u)`` to ``2L/(3 u)``, ``u`` its mean axial velocity over that span.  In
@@ -269,7 +269,7 @@ def hematocrit_record(s: State, xm: np.ndarray, ym: np.ndarray, u_rbc: np.ndarra
         areas = np.array([whole[r] if inside[r] else clipped_area(xm[r], ym[r], x_lo, x_hi) for r in range(nr)])
     else:
         areas = whole
-    fl = _fluid_interior(s) & (s.x >= x_lo) & (s.x <= x_hi)
+    fl = _fluid(s) & (s.x >= x_lo) & (s.x <= x_hi)
     if not fl.any():
         raise ValueError(f"hematocrit: no fluid particle in x = {x_lo:g} ... {x_hi:g} m")
     total = gap * float(s.u[fl].mean())

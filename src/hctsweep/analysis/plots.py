@@ -272,7 +272,7 @@ def plot_rbc_snapshots(run_ncs, out, t_T0=1.0) -> None:
         x, y = ds.rbc_x.values[k] * UM, ds.rbc_y.values[k] * UM
         xc = ds.rbc_xc.values[k] * UM
         channel = ds.attrs.get("scene") == "channel"
-        if channel:  # the open channel: the RBCs in the channel, shown over the middle part
+        if channel:  # the channel scene: the RBCs in the channel, shown over the middle part
             x0, reps, period = width, (0,), 0.0
         else:
             x0, period = 0.0, ds.attrs["d_rbc"] * ds.attrs["n_rbc"] * UM
@@ -293,7 +293,7 @@ def plot_rbc_snapshots(run_ncs, out, t_T0=1.0) -> None:
         ax.set_title(f"Hct {ds.attrs['hct']:.2f}, t/T0 = {ds.t_T0.values[k]:.2f}, "
                      f"ε_M = {float(ds.eps_M.values[k]):.3f} (flow to the right)", fontsize=8)
         ax.tick_params(labelsize=7)
-    label = ("x [µm] (the middle part [L/3, 2L/3] of the open channel)" if runs[-1].attrs.get("scene") == "channel"
+    label = ("x [µm] (the middle part [L/3, 2L/3] of the channel)" if runs[-1].attrs.get("scene") == "channel"
              else "x [µm] (periodic channel of period d_RBC: the RBC and its images over L/3)")
     axes[-1, 0].set_xlabel(label, fontsize=8)
     fig.tight_layout(rect=(0, 0, 1, 0.96))

@@ -82,9 +82,8 @@ def run_summary(ds: xr.Dataset, t_start: float, t_end: float, window: str = "tim
     out.update(hematocrit_summary(ds, t_start, t_end))
     if "flow_rate" in ds and "config" in ds.attrs:
         # the flow rate Q / (u0 D) over the window (metrics.flow_rate, the middle part),
-        # mean and standard deviation of the records: the periodic scenes drive the mean
-        # particle velocity to u0; in the open channel it is free, and Δp follows its
-        # swings (docs/stability.md#flow-rate-surge)
+        # mean and standard deviation of the records: every scene drives the mean particle
+        # velocity to u0, so this checks the drive where Δp is measured
         cfg = json.loads(ds.attrs["config"])
         q0 = cfg["fluid"]["inlet_velocity"] * cfg["geometry"]["gap"]
         q = metrics.window_values(t, ds.flow_rate.values, t_start, t_end) / q0
@@ -132,7 +131,6 @@ def sweep_dataset(run_paths, plasma_path, t_start: float, t_end: float, window: 
     with xr.open_dataset(plasma_path) as pl:
         dp0 = _plasma_dp0(pl)
         plasma_cfg = json.loads(pl.attrs["config"])
-        plasma_ops = {k: pl.attrs.get(k) for k in ("gradient", "divergence")}
     rows = []
     run_config = None
     for p in run_paths:
@@ -147,12 +145,6 @@ def sweep_dataset(run_paths, plasma_path, t_start: float, t_end: float, window: 
                     diff = sorted(k for k in cfg[sec] if cfg[sec][k] != plasma_cfg[sec].get(k))
                     raise UserError(f"{p}: {sec} differs from the plasma run's ({', '.join(diff)}); (Δp)0 must "
                                     "come from the same numerics")
-            for op, want in plasma_ops.items():
-                if want is not None and ds.attrs.get(op) not in (None, want):
-                    # numerics.gradient/divergence = auto resolve per scene (module solver)
-                    raise UserError(f"{p}: {op} {ds.attrs.get(op)!r} differs from the plasma run's {want!r} "
-                                    f"(numerics.{op} = auto picks per scene: set it explicitly for both runs); "
-                                    "(Δp)0 must come from the same numerics")
             s = run_summary(ds, t_start, t_end, window)
             s.update(hct=float(ds.attrs["hct"]), wall_time=float(ds.attrs["wall_time"]),
                      steps=int(ds.attrs["steps"]), max_area_drift=float(ds.attrs["max_area_drift"]),
@@ -172,12 +164,10 @@ def sweep_dataset(run_paths, plasma_path, t_start: float, t_end: float, window: 
     if all("flow_rate_ratio" in r for r in rows):
         data["flow_rate_ratio"] = ("hct", np.array([r["flow_rate_ratio"] for r in rows]),
                                    dict(units="1", long_name="time-mean flow rate through the middle part over u0 D "
-                                                             "(the periodic scenes drive the mean particle "
-                                                             "velocity to u0; the open channel's is free)"))
+                                                             "(every scene drives the mean particle velocity to u0)"))
         data["flow_rate_ratio_std"] = ("hct", np.array([r["flow_rate_ratio_std"] for r in rows]),
                                        dict(units="1", long_name="standard deviation of the flow rate over u0 D "
-                                                                 "across the window's records (the open channel's "
-                                                                 "flow-rate swings, which Δp follows)"))
+                                                                 "across the window's records"))
     for name, (units, long_name) in HCT_METRICS.items():
         data[name] = ("hct", np.array([r[name] for r in rows]), dict(units=units, long_name=long_name))
         data[name + "_sem"] = ("hct", np.array([r[name + "_sem"] for r in rows]),

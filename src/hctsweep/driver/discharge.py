@@ -1,8 +1,8 @@
 """The periodic box that delivers a requested discharge hematocrit.
 
 The sweep coordinate is the discharge hematocrit H_D (RBC area flux over total flux) in
-every scene (docs/method.md#hematocrit).  The paper's open channel sets it at the inlet: RBCs
-of area s0 enter at pitch s0/(D H_D) with the inflow u0.  A periodic box of pitch d_RBC
+every scene (docs/method.md#hematocrit).  The paper's channel sets it where the RBCs enter:
+RBCs of area s0 enter at pitch s0/(D H_D) with the flow u0.  A periodic box of pitch d_RBC
 holds the *tube* hematocrit H_T = s0/(D d_RBC) instead, and delivers
 
     H_D = H_T u_RBC / ū                                                            (1)

@@ -3,24 +3,23 @@
 The records are :mod:`hctsweep.driver.records`, the dataset :mod:`hctsweep.io.dataset`, the
 checkpoints :mod:`hctsweep.driver.checkpoint`.
 
-Scenes handled here:
+Scenes handled here (every channel is periodic in x; the channel scene's fluid
+recirculates too):
 
-``plasma``
-    The paper's channel without RBCs (inlet velocity u0, outlet p = 0).  It is steady:
-    the run stops once the means of Δp and of the flow rate over the last
-    ``analysis.steady_window`` differ from those over the window before by less than
-    ``analysis.steady_tol`` (relative), or at ``analysis.t_end``.
 ``plasma-periodic``
-    A periodic channel of length L driven at the flow rate u0·D (body force controlled
-    every step); same stop rule.  Δp is then the equivalent drop ρ·g·L/3 plus the (small)
-    pressure difference between the slabs.
+    The channel without RBCs: a periodic channel of length L driven at the flow rate u0·D
+    (body force controlled every step).  It is steady: the run stops once the means of Δp
+    and of the flow rate over the last ``analysis.steady_window`` differ from those over
+    the window before by less than ``analysis.steady_tol`` (relative), or at
+    ``analysis.t_end``.  Δp is the equivalent drop ρ·g·L/3 plus the (small) pressure
+    difference between the slabs.
 
 ``periodic``
     RBCs in a periodic channel of ``geometry.rbc_pitches`` pitches d_RBC = s0/(D Hct), one
     relaxed RBC per pitch on the centre line (:mod:`hctsweep.scenes.rbc`), flow-rate driven
     at u0 from rest; runs to ``analysis.t_end`` (RBC flows are not steady in the sense above:
     the averages are over ``analysis.window``: ``transit``, the default, the RBC ages at which
-    an RBC of the paper's open channel is in its middle part, L/(3 u_RBC) to 2L/(3 u_RBC),
+    an RBC of the paper's channel is in its middle part, L/(3 u_RBC) to 2L/(3 u_RBC),
     and the run stops just after it; ``time``, t/T0 in [t_start, t_end], the long-time
     state; see docs/method.md#averaging-window).  The channel is homogeneous
     along x, so every RBC counts as "in the middle part" and Δp is the equivalent drop
@@ -49,7 +48,7 @@ from ..analysis import metrics
 from ..config import Config
 from ..errors import SimulationError, UserError
 from ..io.netcdf import write_netcdf
-from ..scenes.channel import open_channel, periodic_channel
+from ..scenes.channel import periodic_channel
 from .checkpoint import read_checkpoint, restore_checkpoint, write_checkpoint
 from ..io.dataset import run_dataset
 from .records import RunResult, measure, snapshot
@@ -58,11 +57,6 @@ from ..scheme.solver import PHASES, Simulation
 log = logging.getLogger(__name__)
 
 __all__ = ["SCENES", "RunResult", "run_scene", "run_dataset"]
-
-
-def _build_plasma(cfg: Config, hct=None, shape_path=None):
-    st, geo = open_channel(cfg)
-    return Simulation(cfg, st, geo, drive="open"), None
 
 
 def _build_plasma_periodic(cfg: Config, hct=None, shape_path=None):
@@ -96,12 +90,8 @@ class Scene:
     rbc: bool  # has RBCs (needs --hct)
 
 
-#: scene name -> Scene.  The open channel must first carry the fluid disturbed by the inlet
-#: through the middle third (measured at d0 = 0.5 µm: the 0.05-T0 window test fires at
-#: t/T0 = 0.1 with Δp -1.87 %, while the mean over t/T0 = 0.7-1.0 is -1.42 %); the periodic
-#: one is uniform.
+#: scene name -> Scene
 SCENES = {
-    "plasma": Scene(_build_plasma, 0.5, False),
     "plasma-periodic": Scene(_build_plasma_periodic, 0.0, False),
     "periodic": Scene(_build_rbc_periodic, None, True),
     "channel": Scene(_build_rbc_channel, None, True),
@@ -144,7 +134,7 @@ def run_scene(cfg: Config, scene: str, *, t_end: float | None = None, hct: float
     snap_dt = cfg.output.snapshot_interval * T0
     ckpt_dt = cfg.output.checkpoint_interval * T0 if checkpoint is not None else 0.0
     n_win = max(2, int(round(cfg.analysis.steady_window / cfg.output.output_interval)))
-    # the transit window stands in for the open channel's middle part; the channel has one
+    # the transit window stands in for the channel's middle part; the channel has one
     transit = spec.rbc and cfg.analysis.window == "transit" and scene != "channel"
     # (a foreign or broken checkpoint is refused before the scene is built)
     saved = read_checkpoint(checkpoint, cfg, scene, hct) if resume and Path(checkpoint).exists() else None

@@ -54,18 +54,14 @@ def warm_up() -> list[str]:
 def _warm_fluid() -> list[str]:
     """A few steps of tiny fluid scenes: compiles neighbour, operator, assembly and CG kernels."""
     from ..config import load_config
-    from ..scenes.channel import open_channel, periodic_channel
+    from ..scenes.channel import periodic_channel
     from ..scheme.solver import Simulation
 
-    cfg = load_config(overrides=["geometry.spacing=1.0e-6", "geometry.gap=9.0e-6", "geometry.length=20.0e-6"])
-    st, geo = periodic_channel(cfg, 10e-6)
-    sim = Simulation(cfg, st, geo, drive="flow_rate")
-    sim.step()
     for visc in ("implicit", "explicit"):
         c = load_config(overrides=["geometry.spacing=1.0e-6", "geometry.length=20.0e-6", "numerics.dt_max=1e-7",
                                    f"numerics.viscosity={visc}"])
-        st, geo = open_channel(c)
-        sim = Simulation(c, st, geo, drive="open")
+        st, geo = periodic_channel(c, 20e-6, initial="poiseuille")
+        sim = Simulation(c, st, geo, drive="flow_rate")
         sim.step()
     # RBC coupling kernels (kernels/coupling.py): one step of a coarse RBC scene per integrator
     from ..scenes.rbc import periodic_rbc_channel

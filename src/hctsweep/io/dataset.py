@@ -54,17 +54,13 @@ def run_dataset(res: RunResult, cfg: Config) -> xr.Dataset:
             pkind=("obs", cat("kind"), dict(units="1", long_name="particle kind",
                                             flag_values=np.arange(5, dtype=np.int8),
                                             flag_meanings="plasma inner_fluid membrane wall dummy")),
-            pzone=("obs", cat("zone"), dict(units="1", long_name="particle zone",
-                                            flag_values=np.arange(3, dtype=np.int8),
-                                            flag_meanings="interior inflow_buffer outflow_buffer")),
         ),
         coords=dict(
             time=("time", t, dict(units="s", long_name="simulated time")),
             y=("y", y_c, dict(units="m", long_name="distance from the lower plate (row centre)")),
         ),
     )
-    # final values: means over the second half of the run (at least one steady window), since
-    # the open channel's instantaneous Δp scatters by ~1 % (measured at d0 = 0.5 µm)
+    # final values: means over the second half of the run (at least one steady window)
     n_win = max(2, int(round(cfg.analysis.steady_window / cfg.output.output_interval)), len(res.t) // 2)
     dp_mean = float(np.mean(res.dp[-n_win:]))
     ua = ds.u_poiseuille.values
@@ -94,8 +90,6 @@ def run_dataset(res: RunResult, cfg: Config) -> xr.Dataset:
         snapshot_wall_time=res.snap_time,
         records=int(len(res.t)),
         fluid_particle_steps_per_s=c["fluid_particle_steps"] / max(res.wall_time, 1e-9),
-        n_spawned=int(sim.state.n_spawned),
-        n_removed=int(sim.state.n_removed),
         ms_per_step=json.dumps({k: round(v, 3) for k, v in sim.timing_table().items()}),
         mean_ppe_iterations=c["ppe_iterations"] / max(c["steps"], 1),
         mean_visc_iterations=c["visc_iterations"] / max(c["steps"], 1),
@@ -107,7 +101,6 @@ def run_dataset(res: RunResult, cfg: Config) -> xr.Dataset:
         gradient=sim.gradient,
         divergence=sim.divergence,
         density_correction=sim.density_correction,
-        inlet_pressure=sim.inlet_pressure or "none",
         resolved_options=json.dumps(sim.options),
         **extra,
         attrs_units=json.dumps(dict(dp0_poiseuille="Pa", dp_final="Pa", steady_time="s (-1: not steady)",

@@ -13,9 +13,9 @@ which is the identity only on a complete perfect lattice.  On a sheared or disor
 arrangement M_i has off-diagonal parts (|M_xy| ~ 0.01 when lattice rows slide past each
 other in shear flow), so the plain divergence of the divergence-free plane-Poiseuille field
 is O(|M_xy| du/dy) != 0 and the plain gradient of a pressure falling along x has a
-spurious y-component.  In a long open channel these errors are coherent along the whole
-channel (the rows slide in phase) and act as a global mass source (measured: +-1e-3 u0/d0,
-i.e. a flow-rate error of +-20 % at the outlet).  The renormalised operators
+spurious y-component.  In a long channel these errors are coherent along the whole
+channel (the rows slide in phase) and act as a global mass source (measured in the former
+open channel: +-1e-3 u0/d0, i.e. a flow-rate error of +-20 % at the outlet).  The renormalised operators
 
     grad phi_i = M_i^-1 G_i[phi],        div u_i = tr(M_i^-1 B_i),
     B_i = d/n0 * sum_j (u_j - u_i) r_ij^T w_ij / r_ij^2   (2 x 2),

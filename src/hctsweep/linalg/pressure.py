@@ -19,7 +19,7 @@ of the predicted velocity (both computed by the caller for every particle).
 
 Unknowns are the particles of kind 0-3 (plasma, RBC inner fluid, membrane, wall) that are
 not Dirichlet; wall particles get the same equation as fluid, with their own n*, as usual
-in MPS.  A Dirichlet neighbour (outlet buffer, p prescribed, 0 by default) adds to the
+in MPS.  A Dirichlet neighbour (p prescribed, 0 by default) adds to the
 diagonal only (its value to the right-hand side); dummy particles (kind 4) are excluded
 entirely.  The system ``A p = b`` has ``A = -lap`` restricted to the unknowns, symmetric
 positive definite when at least one Dirichlet particle is connected to every group of

@@ -10,8 +10,8 @@ and the usual choice for a viscosity jump such as plasma / RBC inner fluid).  Wh
 particles take part:
 
 - the velocity unknowns are the fluid particles (kinds 0, 1, 2: plasma, inner fluid,
-  membrane), less any ``prescribed`` ones (e.g. inflow-buffer particles moving with the
-  inlet velocity);
+  membrane), less any ``prescribed`` ones (fluid particles moving with a given velocity,
+  fixed neighbours like the walls);
 - particles whose kind is in ``wall_kinds`` (default :data:`WALL_KINDS`: the wall layer
   and the dummy layers, kinds 3 and 4) are neighbours with a fixed velocity (zero for the
   plates): they add ``nu_i w_ij`` to the diagonal (pair viscosity of a fluid-wall pair =

@@ -43,7 +43,7 @@ from ..config import Config
 from ..errors import UserError
 from ..io.netcdf import read_shape
 from ..physics.membrane import Rings, polygon_area
-from ..state import INNER, INTERIOR, MEMBRANE, PLASMA, State
+from ..state import INNER, MEMBRANE, PLASMA, State
 from .channel import MIN_COLUMNS, ChannelGeometry, lattice_spacing, periodic_channel, poiseuille
 
 log = logging.getLogger(__name__)
@@ -168,8 +168,7 @@ def _relax_packing(st: State, geo: ChannelGeometry, iterations: int, polygons, r
     included, is a fixed neighbour): a repulsion that spreads particles out of crowded spots
     into the gaps the carving left.  On a perfect lattice it is zero by symmetry.  A particle
     that would end up on the other side of its membrane (inner <-> plasma; ``polygons``: the
-    centre and shape of each RBC it may belong to) is put back where it started.  Only
-    interior fluid moves (open channel: not the buffers).
+    centre and shape of each RBC it may belong to) is put back where it started.
     """
     if iterations <= 0:
         return 0
@@ -177,8 +176,8 @@ def _relax_packing(st: State, geo: ChannelGeometry, iterations: int, polygons, r
 
     d0 = geo.d0
     re = 2.1 * d0
-    period = geo.x_max - geo.x_min if geo.periodic else 0.0
-    pkw = dict(periodic_x=True, x_min=geo.x_min, x_max=geo.x_max) if geo.periodic else {}
+    period = geo.x_max - geo.x_min
+    pkw = dict(periodic_x=True, x_min=geo.x_min, x_max=geo.x_max)
     nl = neighbors.build(st.x, st.y, 3.0 * d0, **pkw)
     rows = np.repeat(np.arange(st.n), np.diff(nl.ptr))
     mem = st.kind == MEMBRANE
@@ -187,7 +186,7 @@ def _relax_packing(st: State, geo: ChannelGeometry, iterations: int, polygons, r
         for r in rings:
             mem[st.rings.idx[st.rings.ptr[r]:st.rings.ptr[r + 1]]] = True
     near_mem = np.bincount(rows, weights=mem[nl.idx], minlength=st.n) > 0
-    mov = near_mem & ((st.kind == PLASMA) | (st.kind == INNER)) & (st.zone == INTERIOR)
+    mov = near_mem & ((st.kind == PLASMA) | (st.kind == INNER))
     # the working set: the movers and everything that can come within re of them
     reach = np.bincount(rows, weights=mov[nl.idx], minlength=st.n) > 0
     sub = np.flatnonzero(mov | reach)
@@ -258,8 +257,8 @@ def carve_rbcs(cfg: Config, st: State, geo: ChannelGeometry, polygons, *, jump: 
     """
     g = cfg.geometry
     d0 = geo.d0
-    period = geo.x_max - geo.x_min if geo.periodic else 0.0
-    cand_mask = st.fluid & (st.kind == PLASMA) & (st.zone == INTERIOR)
+    period = geo.x_max - geo.x_min
+    cand_mask = st.kind == PLASMA
     n_old = st.n_rbc
     dist_all = np.full(st.n, np.inf)  # distance of a lattice particle to the nearest new membrane (m)
     drop = np.zeros(st.n, bool)

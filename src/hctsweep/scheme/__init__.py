@@ -1,6 +1,6 @@
 """The time step: :class:`.solver.Simulation` and the stages it runs (time-step selection,
 predictor, projection, particle shifting, per-step guards), the step hooks through which
-open boundaries and RBC membranes plug in (:mod:`.hooks`, :mod:`.boundaries`,
-:mod:`.coupling`, :mod:`.rbc_flow`), the resolution of ``auto`` options (:mod:`.options`)
-and the simulation's checkpointable state (:mod:`.simstate`).
+the RBC membranes and the channel's RBC flow plug in (:mod:`.hooks`, :mod:`.coupling`,
+:mod:`.rbc_flow`), the resolution of ``auto`` options (:mod:`.options`) and the simulation's
+checkpointable state (:mod:`.simstate`).
 """

@@ -39,7 +39,7 @@ Integrators (config ``numerics.integrator``, registry :data:`INTEGRATORS`):
     membrane rows.  The pressure correction of the membrane particles then goes through
     ``(I + theta dt**2/m K)^-1`` too (``numerics.membrane_correction = filtered``,
     theta = ``numerics.membrane_filter_scale``, default 1e-3): with the plain correction an
-    alternating segment strain grows (the open channel stops within ~80 steps); with
+    alternating segment strain grows (the former open channel stopped within ~80 steps); with
     theta = 1 eps is 5-10 % off the paper's scheme (:meth:`MembraneCoupling.filter_correction`).
     Needs ``numerics.viscosity = implicit``.
 
@@ -252,8 +252,8 @@ class MembraneCoupling:
         particles the implicit springs make the stiff (stretch) directions ``1 + dt²/m K``
         heavier.  Without a filter the correction stretches segments that the next
         predictor pulls back, an alternating-strain feedback (measured: ~1.2 per step at
-        dt = 2.5 µs in the first periodic runs; the paper-resolution open channel at
-        Hct 0.49 stops at step 76 on the area guard).  With the full stiffness (theta = 1)
+        dt = 2.5 µs in the first periodic runs; the former paper-resolution open channel at
+        Hct 0.49 stopped at step 76 on the area guard).  With the full stiffness (theta = 1)
         the filter also holds back the membrane's smooth modes (at dt = 2.5 µs and the
         paper's constants dt²/m K is ~3e5 for the zig-zag and still ~500 for the ring's
         longest stretch mode, k_l q² with q = 2 pi / perimeter), which the PPE assumed to

@@ -39,17 +39,15 @@ def check_predicted(s, us, vs, fluid) -> None:
                               f"{np.abs(s.p).max():.3g} Pa)")
 
 
-def check_cfl(s, dt: float, guard_cfl: float, d0: float, hint=None) -> None:
-    """No fluid particle moved more than ``guard_cfl`` d0 in the step (``hint(j)``: text
-    appended to the message for particle j)."""
+def check_cfl(s, dt: float, guard_cfl: float, d0: float) -> None:
+    """No fluid particle moved more than ``guard_cfl`` d0 in the step."""
     fl = s.fluid
     speed = np.sqrt(s.u[fl] ** 2 + s.v[fl] ** 2)
     i = int(np.argmax(speed)) if speed.size else 0
     if speed.size and speed[i] * dt > guard_cfl * d0:
         j = int(np.flatnonzero(fl)[i])
         raise SimulationError(f"{where(s)}: CFL exceeded, particle {j} moved {speed[i] * dt / d0:.2f} d0 "
-                              f"in one step (|u| = {speed[i]:.3g} m/s at x = {s.x[j]:.4g}, y = {s.y[j]:.4g} m)"
-                              + (hint(j) if hint is not None else ""))
+                              f"in one step (|u| = {speed[i]:.3g} m/s at x = {s.x[j]:.4g}, y = {s.y[j]:.4g} m)")
 
 
 def check_walls(s, d0: float, gap: float) -> None:

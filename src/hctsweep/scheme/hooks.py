@@ -5,10 +5,6 @@ adds to it comes in through a :class:`StepHook`: each method is one point of the
 no-op in the base class.  :func:`scene_hooks` lists the plug-ins of a simulation from its
 parts, in the order they run:
 
-- :class:`OpenBoundaryHook` (``Simulation.bounds``, the open channel): prescribed buffer
-  velocities, the roles of the buffers in the pressure step (Dirichlet outlet; inflow
-  buffer as unknown or, with the Neumann inlet, left out), the pressure transport of
-  :func:`hctsweep.scheme.boundaries.transport_pressure`, zone changes, spawning and deletion;
 - :class:`MembraneHook` (``Simulation.membrane``, RBCs): the spring forces of Eq. 4 as the
   external force of Eq. 7 (explicit, or folded into a coupled implicit solve), the
   ``springs`` time-step limit, the minimum-pressure gradient and no shifting next to the
@@ -18,9 +14,9 @@ parts, in the order they run:
 - :class:`RingTopologyHook` (whenever the state has or may get rings): rebuild the
   membrane coupling when the rings changed.
 
-A periodic plasma run has no hook, so it never enters membrane or open-boundary code.
-The hooks keep no state of the run (the checkpoint restores ``bounds``, ``rbc_flow`` and the
-membrane; the list is rebuilt from them): each gets the simulation as its first argument.
+A periodic plasma run has no hook, so it never enters membrane code.  The hooks keep no
+state of the run (the checkpoint restores ``rbc_flow`` and the membrane; the list is
+rebuilt from them): each gets the simulation as its first argument.
 """
 
 from __future__ import annotations
@@ -29,11 +25,10 @@ import time
 
 import numpy as np
 
-from .boundaries import transport_pressure
 from ..mps.operators import has_neighbour
-from ..state import DUMMY, INFLOW, INTERIOR, MEMBRANE, OUTFLOW, WALL
+from ..state import MEMBRANE
 
-__all__ = ["StepHook", "OpenBoundaryHook", "MembraneHook", "RBCFlowHook", "RingTopologyHook", "scene_hooks"]
+__all__ = ["StepHook", "MembraneHook", "RBCFlowHook", "RingTopologyHook", "scene_hooks"]
 
 class StepHook:
     """One scene's plug-in into the step; every method is a no-op (or "nothing to say") here."""
@@ -44,17 +39,6 @@ class StepHook:
     def dt_limits(self, sim) -> dict:
         """Extra time-step limits ``{name: dt}`` (:func:`hctsweep.scheme.timestep.select_dt`)."""
         return {}
-
-    def impose_velocities(self, sim) -> None:
-        """After dt is chosen, before the neighbours: velocities the scene prescribes."""
-
-    def ppe_roles(self, sim, nl, kind, near):
-        """``(kind, dirichlet)`` of the pressure step, or None for the periodic roles."""
-        return None
-
-    def gradient_masks(self, sim, kind_ppe):
-        """``(grad, corr)`` masks of the pressure gradients, or None for ``kind_ppe != DUMMY``."""
-        return None
 
     def accelerations(self, sim):
         """External acceleration ``(ax, ay)`` of the predictor (Eq. 7's F/m), or None."""
@@ -68,18 +52,8 @@ class StepHook:
         """Particles that take the minimum-pressure gradient with ``gradient = corrected``, or None."""
         return None
 
-    def density_source(self, sim, n_star, kind_ppe, dirichlet, split):
-        """The number density n* of the PPE's density source (returned, possibly a copy)."""
-        return n_star
-
-    def after_projection(self, sim, p_old) -> None:
-        """After the pressure took the PPE solution (``p_old``: the pressure before)."""
-
     def filter_correction(self, sim, cu, cv) -> None:
         """The projection velocity -dt/rho grad phi, in place."""
-
-    def after_correction(self, sim, xs) -> None:
-        """After the corrected positions ``xs`` are known, before shifting."""
 
     def shift_exclusion(self, sim, nl):
         """Particles that are not shifted, or None."""
@@ -90,100 +64,6 @@ class StepHook:
 
     def check(self, sim, where: str) -> None:
         """The scene's guards (raise :class:`hctsweep.errors.SimulationError`)."""
-
-    def cfl_hint(self, sim, j: int) -> str:
-        """A hint appended to the CFL guard's message for particle ``j``."""
-        return ""
-
-
-class OpenBoundaryHook(StepHook):
-    """Inflow and outflow buffers of the open channel (``sim.bounds``, :mod:`hctsweep.scheme.boundaries`)."""
-
-    def impose_velocities(self, sim) -> None:
-        sim.bounds.impose_inflow(sim.state)
-        sim.bounds.impose_outflow(sim.state)
-
-    def ppe_roles(self, sim, nl, kind, near):
-        """Dirichlet p = 0: the outflow buffer and the walls past x = L next to interior fluid;
-        the inflow buffer an unknown (walls next to it as well; :meth:`Simulation._ppe_roles`)
-        or, with the Neumann inlet, excluded with the walls next to it alone.
-
-        ``numerics.inlet_pressure = neumann`` (auto with the uniform inlet): the inflow
-        buffer and the walls next to it alone are excluded as well, so the increment has a
-        zero-flux condition at x = 0 — the buffer's velocity is prescribed and never
-        corrected, so an increment that continued into it would ask for a flux through
-        x = 0 that nothing delivers.  With the uniform inlet, where the buffer's profile
-        does not match the interior's, that mismatch is a divergence source on the buffer
-        every step, which the continuation carries into a rising inlet pressure and a flow
-        rate that runs away (measured, d0 = 0.5 um: Q/Q0 1.10 after 10 steps, 6.0 after 63,
-        CFL guard at t/T0 = 0.036; smaller dt fails after as many steps).  The buffer keeps
-        its continuation pressure for the predictor's gradient of p^n
-        (:func:`hctsweep.scheme.boundaries.transport_pressure`); the increment's gradient leaves it out
-        (:meth:`Simulation._roles`).
-        """
-        s = sim.state
-        fluid = s.fluid
-        wall = s.kind == WALL
-        inflow = fluid & (s.zone == INFLOW)
-        near_any = near | has_neighbour(nl, inflow, sim.re_p)
-        out_wall = wall & (s.x >= sim.geo.length)
-        dirichlet = (fluid & (s.zone == OUTFLOW)) | (out_wall & near)
-        if sim.inlet_neumann:
-            kind[inflow] = DUMMY
-            kind[wall & ~near] = DUMMY
-        else:
-            kind[wall & ~near_any] = DUMMY
-        return kind, dirichlet
-
-    def gradient_masks(self, sim, kind_ppe):
-        """The gradient sees the inflow buffer; the increment's (Neumann inlet) does not."""
-        s = sim.state
-        grad = (kind_ppe != DUMMY) | (s.fluid & (s.zone == INFLOW))
-        corr = kind_ppe != DUMMY if sim.inlet_neumann else grad
-        return grad, corr
-
-    def density_source(self, sim, n_star, kind_ppe, dirichlet, split):
-        """No density-error source in the inflow buffer: its upstream end lacks neighbours
-        (n* < n0 there by construction), and its particles are not moved by the correction.
-
-        Position form (``split``): the error about its mean over the fluid unknowns, as the
-        periodic scenes have it (the projection of pin_mean).  The disordered fluid's mean
-        number density is not the lattice's n0; about n0 itself the open channel would move
-        that offset through the outlet at every step (measured, coarse, Hct 0.49, tau
-        12.5 us: a density-part displacement growing from the inlet to -0.066 d0 per step at
-        the outlet; -0.029 d0 about the mean)."""
-        s = sim.state
-        fluid = s.fluid
-        n_star = n_star.copy()
-        n_star[fluid & (s.zone == INFLOW)] = sim.n0_n
-        if split:
-            cand = fluid & (s.zone == INTERIOR) & (kind_ppe != DUMMY) & ~dirichlet
-            if cand.any():
-                n_star[cand] -= float(n_star[cand].mean()) - sim.n0_n
-        return n_star
-
-    def after_projection(self, sim, p_old) -> None:
-        """Neumann inlet: the buffer is not in the solve and keeps its pressure (no increment)."""
-        if sim.inlet_neumann:
-            s = sim.state
-            buf = s.fluid & (s.zone == INFLOW)
-            s.p[buf] = p_old[buf]
-
-    def after_correction(self, sim, xs) -> None:
-        transport_pressure(sim.state, sim.geo, xs)
-
-    def after_step(self, sim, dt) -> None:
-        """Zone changes, spawning and deletion (topology changes only at hierarchy rebuilds)."""
-        _, _, changed = sim.bounds.update(sim.state, dt,
-                                          topology=sim._since_rebuild >= sim.cfg.numerics.amg_reuse)
-        if changed:
-            sim._force_rebuild = True
-
-    def cfl_hint(self, sim, j: int) -> str:
-        if sim.bounds.profile == "uniform" and sim.state.x[j] < sim.geo.gap:
-            return ("; at the uniform inlet's corner: numerics.cfl = 0.1 runs at d0 = 0.25 um "
-                    "(README, The numerical method (fluid))")
-        return ""
 
 
 class MembraneHook(StepHook):
@@ -257,7 +137,7 @@ class MembraneHook(StepHook):
 
 
 class RBCFlowHook(StepHook):
-    """RBCs in and out of the open channel (``sim.rbc_flow``, :mod:`hctsweep.scenes.rbc_channel`)."""
+    """RBCs in and out of the channel (``sim.rbc_flow``, :mod:`hctsweep.scenes.rbc_channel`)."""
 
     def after_step(self, sim, dt) -> None:
         if sim.rbc_flow.update(sim.cfg, sim.state, sim.geo):
@@ -276,8 +156,6 @@ class RingTopologyHook(StepHook):
 def scene_hooks(sim) -> tuple[StepHook, ...]:
     """The plug-ins of ``sim`` from its parts (module docstring), in the order they run."""
     hooks: list[StepHook] = []
-    if sim.bounds is not None:
-        hooks.append(OpenBoundaryHook())
     if sim.membrane is not None:
         hooks.append(MembraneHook())
     if sim.rbc_flow is not None:

@@ -5,8 +5,7 @@ Explicit (the paper's scheme): ``u* = u + dt (nu lap u + g - grad p^n / rho + F/
 the Laplacian of Eq. 6 (pair viscosity, no-slip wall term).  Implicit (backward Euler):
 ``(I - dt nu lap) u* = u + dt (g - grad p^n / rho + F/m)``, one SPD solve per component,
 whose steady state is ``-nu lap u = g - grad p / rho`` exactly; the wall-distance term goes
-straight onto the diagonal.  Particles with a prescribed velocity (the open channel's
-buffers) are fixed neighbours.  With the incremental pressure the PPE then solves for
+straight onto the diagonal.  With the incremental pressure the PPE then solves for
 dp = p^{n+1} - p^n; ``numerics.pressure = full`` leaves grad p^n out.
 """
 
@@ -32,7 +31,7 @@ def predictor_pressure_gradient(sim, nl, grad_mask):
     return gpx, gpy
 
 
-def predict_velocity(sim, nl, gpx, gpy, dt: float, mobile, prescribed):
+def predict_velocity(sim, nl, gpx, gpy, dt: float, mobile):
     """``(u*, v*, viscous iterations)`` of Eq. 7 (module docstring) at the positions of ``nl``;
     the hooks add the external force (the membrane springs, Eq. 4) and may take over the
     implicit solve (springs folded into one coupled solve)."""
@@ -40,13 +39,13 @@ def predict_velocity(sim, nl, gpx, gpy, dt: float, mobile, prescribed):
     nu = sim.nu()
     us, vs = s.u.copy(), s.v.copy()
     visc_it = 0
-    g = sim.g if sim.drive != "open" else 0.0
+    g = sim.g
     forces = [f for f in (h.accelerations(sim) for h in sim.hooks) if f is not None]
     if num.viscosity == "implicit":
         A, unk = assemble_viscous(nl, s.kind, sim.re_l, sim.n0_l, sim.lam_l, nu, dt, wall_kinds=WALL_KINDS,
-                                  prescribed=prescribed, diag_add=dt * sim.coef_l * nu * sim._wall_extra(nl))
+                                  diag_add=dt * sim.coef_l * nu * sim._wall_extra(nl))
         bu, bv = viscous_boundary_rhs(nl, s.kind, s.u, s.v, sim.re_l, sim.n0_l, sim.lam_l, nu, dt,
-                                      wall_kinds=WALL_KINDS, prescribed=prescribed)
+                                      wall_kinds=WALL_KINDS)
         ru = s.u[unk] + bu + dt * (g - gpx[unk])
         rv = s.v[unk] + bv - dt * gpy[unk]
         for fax, fay in forces:
@@ -87,15 +86,14 @@ def flow_rate_correction(us, mobile, u0: float, dt: float) -> float:
 
 def advect(x, y, u, v, dt: float, move, geo):
     """Predicted positions r* = r + dt u* of the ``move`` particles (new arrays; wrapped
-    into the period when the channel is periodic)."""
+    into the period)."""
     xs, ys = x.copy(), y.copy()
     xs[move] += dt * u[move]
     ys[move] += dt * v[move]
-    if geo.periodic:
-        xs[move] = wrap_x(xs[move], geo)
+    xs[move] = wrap_x(xs[move], geo)
     return xs, ys
 
 
 def wrap_x(x, geo):
-    """x wrapped into [x_min, x_max) of a periodic channel."""
+    """x wrapped into [x_min, x_max) of the periodic channel."""
     return geo.x_min + np.mod(x - geo.x_min, geo.x_max - geo.x_min)

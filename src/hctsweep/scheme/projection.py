@@ -36,62 +36,38 @@ from ..mps import operators as mps
 from ..errors import SimulationError
 from ..linalg.pressure import SingularPPEError, assemble_ppe
 from ..mps.operators import has_neighbour
-from ..state import DUMMY, INTERIOR, WALL
+from ..state import DUMMY, WALL
 
 log = logging.getLogger(__name__)
 
-__all__ = ["ppe_roles", "gradient_masks", "Projection", "solve_pressure", "correct_velocity", "correct_density", "cap_displacement",
+__all__ = ["ppe_roles", "gradient_mask", "Projection", "solve_pressure", "correct_velocity", "correct_density", "cap_displacement",
            "equilibrium_pressure"]
 
 
-def ppe_roles(sim, nl) -> tuple[np.ndarray, np.ndarray]:
-    """Who takes part in the pressure step: (kind with excluded particles as DUMMY, dirichlet mask).
+def ppe_roles(sim, nl) -> np.ndarray:
+    """Who takes part in the pressure step: the kinds with the excluded particles as DUMMY.
 
-    Unknowns: interior fluid, the inflow buffer (open channel), and wall particles with an
-    interior or inflow-buffer neighbour within re (walls far from any fluid would form
-    blocks without a boundary condition).  The inflow buffer is solved for like the walls
-    (its velocity is prescribed and not corrected), so that the first interior columns
-    see a consistent Laplacian and gradient stencil, and a particle pushed back across
-    x = 0 (the corner of a uniform inlet) still has pressure neighbours; between
-    steps its pressure is the continuation of the interior one
-    (:func:`hctsweep.scheme.boundaries.transport_pressure`).  Dirichlet p = 0: the
-    outflow buffer and the walls past x = L next to interior fluid.  Excluded
-    (zero-flux, Neumann-like): dummies, walls without fluid; they carry p = 0 and
-    are left out of gradients.
+    Unknowns: the fluid and the wall particles with a fluid neighbour within re (walls far
+    from any fluid would form blocks without a boundary condition).  Excluded (zero-flux,
+    Neumann-like): dummies, walls without fluid; they carry p = 0 and are left out of
+    gradients.  No particle has a prescribed pressure: the channel is periodic, and the
+    solve pins the fluid mean (the projection of the constant null space).
 
     :meth:`Simulation._roles` recomputes them at rebuild steps only.  Between rebuilds the
-    particle set and zones are fixed (see boundaries.py), so the
-    roles change only through walls gaining or losing fluid neighbours, which the next
-    rebuild picks up; keeping them fixed keeps the AMG hierarchy valid (with the Neumann
-    inlet a buffer particle entering the channel forces a rebuild).  The gradient
-    sees PPE unknowns (the inflow buffer among them) and Dirichlet particles; the
-    gradient of the correction the same, except for the inflow buffer with the Neumann
-    inlet (the increment's zero flux at x = 0).
-
-    The open channel's roles come from its hook
-    (:meth:`hctsweep.scheme.hooks.OpenBoundaryHook.ppe_roles`, with the Neumann inlet).
+    particle set is fixed, so the roles change only through walls gaining or losing fluid
+    neighbours, which the next rebuild picks up; keeping them fixed keeps the AMG hierarchy
+    valid.
     """
     s = sim.state
-    interior = s.fluid & (s.zone == INTERIOR)
-    near = has_neighbour(nl, interior, sim.re_p)
+    near = has_neighbour(nl, s.fluid, sim.re_p)
     kind = s.kind.copy()
-    for h in sim.hooks:  # (the open channel's buffers)
-        roles = h.ppe_roles(sim, nl, kind, near)
-        if roles is not None:
-            return roles
     kind[(s.kind == WALL) & ~near] = DUMMY
-    return kind, np.zeros(s.n, bool)
+    return kind
 
 
-def gradient_masks(sim, kind_ppe) -> tuple[np.ndarray, np.ndarray]:
-    """(gradient mask, correction-gradient mask): the PPE's particles, unless a hook says
-    otherwise (the open channel's inflow buffer)."""
-    for h in sim.hooks:
-        masks = h.gradient_masks(sim, kind_ppe)
-        if masks is not None:
-            return masks
-    grad = kind_ppe != DUMMY
-    return grad, grad
+def gradient_mask(kind_ppe) -> np.ndarray:
+    """Neighbours of the pressure gradients (predictor and correction): the PPE's particles."""
+    return kind_ppe != DUMMY
 
 
 @dataclass
@@ -100,8 +76,7 @@ class Projection:
     A: object  # the PPE matrix (reused by the extra passes)
     unk: np.ndarray  # particle index of each unknown
     kind_ppe: np.ndarray  # kinds with the excluded particles as DUMMY
-    dirichlet: np.ndarray  # prescribed-pressure particles
-    corr_mask: np.ndarray  # neighbours of the correction gradient
+    grad_mask: np.ndarray  # neighbours of the correction gradient
     dp: np.ndarray  # the pressure increment per particle
     dens: np.ndarray | None  # the density part q per particle (density_correction = position) or None
     info: dict  # solver info (iterations summed over the solves)
@@ -110,23 +85,19 @@ class Projection:
 def solve_pressure(sim, nl2, us, vs, dt: float, rebuild: bool) -> Projection:
     """Assemble and solve the PPE at r* (module docstring) and update the pressure.
 
-    No density-error source or a Neumann inflow buffer come from the scene's hooks;
-    Dirichlet p = 0 and the excluded particles carry p = 0; periodic: the fluid mean is
-    pinned (the projection of the constant null space)."""
+    The excluded particles carry p = 0; the fluid mean is pinned (the projection of the
+    constant null space of the periodic channel)."""
     s, cfg = sim.state, sim.cfg
     with sim._phase("ppe_assembly"):
         solve_mask = s.kind != DUMMY
         n_star = mps.number_density(nl2, sim.re_n)
         div = sim._div(nl2, us, vs, solve_mask)
-        kind_ppe, dirichlet, _ = sim._roles(nl2, False)[:3]
+        kind_ppe, grad_mask = sim._roles(nl2, False)
         alpha = sim.relaxation_weight(dt)
         split = sim.density_by_position and alpha > 0.0
-        for h in sim.hooks:
-            n_star = h.density_source(sim, n_star, kind_ppe, dirichlet, split)
         try:
-            sys_ = assemble_ppe(nl2, kind_ppe, dirichlet, sim.re_p, sim.n0_p, sim.lam_p, sim.rho, dt,
-                                n_star, div_u=div, alpha=alpha, source="mixed",
-                                pin_mean=sim.geo.periodic, split=split)
+            sys_ = assemble_ppe(nl2, kind_ppe, np.zeros(s.n, bool), sim.re_p, sim.n0_p, sim.lam_p, sim.rho, dt,
+                                n_star, div_u=div, alpha=alpha, source="mixed", pin_mean=True, split=split)
         except SingularPPEError as exc:
             raise SimulationError(f"step {s.step}, t = {s.t:.6g} s: {exc}") from None
     with sim._phase("ppe_solve"):
@@ -154,17 +125,15 @@ def solve_pressure(sim, nl2, us, vs, dt: float, rebuild: bool) -> Projection:
         s.p = dpa
     else:
         s.p += dpa
-    s.p[dirichlet | (kind_ppe == DUMMY)] = 0.0
-    for h in sim.hooks:
-        h.after_projection(sim, p_old)
-    return Projection(A, unk, kind_ppe, dirichlet, sim._roles(nl2, False)[3], s.p - p_old, dens_a, info)
+    s.p[kind_ppe == DUMMY] = 0.0
+    return Projection(A, unk, kind_ppe, grad_mask, s.p - p_old, dens_a, info)
 
 
 def correct_velocity(sim, nl2, pr: Projection, us, vs, xs, ys, dt: float, mobile):
     """u^{n+1} = u* - dt/rho grad dp (full pressure: grad p^{n+1}) on the ``mobile``
     particles, and r^{n+1} = r* + dt (u^{n+1} - u*) (``xs``, ``ys`` in place).  Returns ``(u^{n+1}, v^{n+1})``."""
     s = sim.state
-    cu, cv = sim._correction(nl2, s.p if sim.full_pressure else pr.dp, pr.corr_mask, dt)
+    cu, cv = sim._correction(nl2, s.p if sim.full_pressure else pr.dp, pr.grad_mask, dt)
     un, vn = us.copy(), vs.copy()
     un[mobile] += cu[mobile]
     vn[mobile] += cv[mobile]
@@ -189,13 +158,11 @@ def correct_density(sim, nl2, pr: Projection, xs, ys, dt: float, mobile) -> None
     """``density_correction = position``: r^{n+1} += -dt²/rho grad q (``xs``, ``ys`` in place);
     the density-error part stays out of the velocity and the pressure.  At most
     ``numerics.density_max_shift`` d0 per step: the whole field is scaled (in effect a
-    smaller alpha for this step).  In the open channel a density error spread along the
-    channel is moved through the outlet, a displacement of order alpha * error * L (coarse,
-    Hct 0.49, first step: 1.6 d0)."""
+    smaller alpha for this step)."""
     if pr.dens is None:
         return
-    pr.dens[pr.dirichlet | (pr.kind_ppe == DUMMY)] = 0.0
-    cu, cv = sim._correction(nl2, pr.dens, pr.corr_mask, dt)
+    pr.dens[pr.kind_ppe == DUMMY] = 0.0
+    cu, cv = sim._correction(nl2, pr.dens, pr.grad_mask, dt)
     if cap_displacement(cu, cv, dt, sim.cfg.numerics.density_max_shift * sim.d0, mobile):
         sim.counters["density_capped"] += 1
     xs[mobile] += dt * cu[mobile]
@@ -214,7 +181,7 @@ def equilibrium_pressure(sim) -> None:
     s = sim.state
     nl = sim._build(s.x, s.y)
     ax, ay, _ = sim.membrane.accelerations(s)
-    kind_ppe, dirichlet, grad_mask = sim._roles(nl, True)[:3]
+    kind_ppe, grad_mask = sim._roles(nl, True)
     mask = s.kind != DUMMY
     fl = s.fluid
     s.p[:] = 0.0
@@ -235,9 +202,8 @@ def equilibrium_pressure(sim) -> None:
         best, best_res = s.p.copy(), res
         if k == sim.cfg.numerics.initial_pressure_iterations:
             break
-        A, b, unk = assemble_ppe(nl, kind_ppe, dirichlet, sim.re_p, sim.n0_p, sim.lam_p, sim.rho, 1.0,
-                                 np.full(s.n, sim.n0_p), div_u=div, alpha=0.0, source="mixed",
-                                 pin_mean=sim.geo.periodic)
+        A, b, unk = assemble_ppe(nl, kind_ppe, np.zeros(s.n, bool), sim.re_p, sim.n0_p, sim.lam_p, sim.rho, 1.0,
+                                 np.full(s.n, sim.n0_p), div_u=div, alpha=0.0, source="mixed", pin_mean=True)
         dp, _ = sim.ppe.solve(A, b)
         s.p[unk] += dp
         s.p[fl] -= s.p[fl].mean()

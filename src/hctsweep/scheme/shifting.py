@@ -10,8 +10,7 @@ resistance to particle pairing: the renormalised (and the plain difference) grad
 particles at the same pressure is zero whatever their distance, and the mixed source's
 density term (alpha = 0.01) is far too weak; a periodic channel started from a lattice
 jittered by 0.03 d0 clusters to 0.1 d0 pair distances and blows up within ~400 steps at
-d0 = 0.5 um, and in the open channel the particles entering near the walls do the same
-after t/T0 ~ 0.5.  beta C = 0.02 per step (beta = 0.1 at the default Courant number 0.2)
+d0 = 0.5 um.  beta C = 0.02 per step (beta = 0.1 at the default Courant number 0.2)
 keeps the jittered channel ordered (nearest neighbour >= 0.97 d0) at no cost in accuracy.
 """
 

@@ -15,7 +15,7 @@ from ..state import State
 __all__ = ["export_state", "import_state", "ROLE_NAMES"]
 
 #: the per-role arrays of the PPE role cache (Simulation._roles), in order
-ROLE_NAMES = ("kind_ppe", "dirichlet", "grad", "corr")
+ROLE_NAMES = ("kind_ppe", "grad")
 
 
 def export_state(sim) -> tuple[dict, dict]:
@@ -26,11 +26,10 @@ def export_state(sim) -> tuple[dict, dict]:
     hierarchy's age and the matrix it was built from (the pressure solver's state), the
     pending rebuild flag, the PPE roles of the last rebuild, the membranes' area
     references and area gradient (the explicit springs' time-step limit reads it before
-    the step recomputes it), the open boundaries' inflow fronts and the RBC flow's
-    bookkeeping.  The warm starts of the solves are the state's u, v and p.
+    the step recomputes it) and the RBC flow's bookkeeping.  The warm starts of the solves are the state's u, v and p.
     """
     s = sim.state
-    scal = dict(t=s.t, step=int(s.step), n_spawned=int(s.n_spawned), n_removed=int(s.n_removed), g=sim.g,
+    scal = dict(t=s.t, step=int(s.step), g=sim.g,
                 counters=dict(sim.counters), timers=dict(sim.timers), since_rebuild=int(sim._since_rebuild),
                 force_rebuild=bool(sim._force_rebuild), rings=s.rings is not None,
                 roles=sim._role_cache is not None, membrane=sim.membrane is not None)
@@ -43,8 +42,6 @@ def export_state(sim) -> tuple[dict, dict]:
     if sim.membrane is not None:
         arr["membrane.area0"] = sim.membrane.area0
         arr["membrane.gvec"] = sim.membrane._gvec
-    if sim.bounds is not None:
-        arr["bounds.x_front"] = sim.bounds.x_front
     if sim.rbc_flow is not None:
         fs, fa = sim.rbc_flow.export_state()
         scal["rbc_flow"] = fs
@@ -58,16 +55,13 @@ def import_state(sim, scal: dict, arr: dict) -> None:
     s = sim.state
     for k in State.ARRAYS:
         setattr(s, k, np.array(arr[f"state.{k}"]))
-    s.t, s.step, s.n_spawned, s.n_removed = float(scal["t"]), int(scal["step"]), int(scal["n_spawned"]), \
-        int(scal["n_removed"])
+    s.t, s.step = float(scal["t"]), int(scal["step"])
     s.rings = Rings(np.array(arr["state.rings_idx"]), np.array(arr["state.rings_ptr"])) if scal["rings"] else None
     sim.g = float(scal["g"])
     sim.counters.clear()
     sim.counters.update(scal["counters"])
     sim.timers.clear()
     sim.timers.update(scal["timers"])
-    if sim.bounds is not None:
-        sim.bounds.x_front = np.array(arr["bounds.x_front"])
     if sim.rbc_flow is not None:
         pre = "rbc_flow."
         sim.rbc_flow.import_state(scal["rbc_flow"], {k[len(pre):]: v for k, v in arr.items()

@@ -3,31 +3,25 @@
 The order of a step (Koshizuka & Oka 1996; paper Sec. 2.1, Eq. 7 without the membrane term
 here), readable as a recipe in :meth:`Simulation.step`; each stage is a function of its own
 module (:mod:`~hctsweep.scheme.timestep`, :mod:`~hctsweep.scheme.predictor`, :mod:`~hctsweep.scheme.projection`,
-:mod:`~hctsweep.scheme.shifting`, :mod:`~hctsweep.scheme.guards`), and what the open channel and the RBC
-membranes add comes in through the step hooks of :mod:`hctsweep.scheme.hooks`:
+:mod:`~hctsweep.scheme.shifting`, :mod:`~hctsweep.scheme.guards`), and what the RBC membranes and
+the channel's RBC flow add comes in through the step hooks of :mod:`hctsweep.scheme.hooks`:
 
 1. time step: dt = min(cfl d0 / max|u|, dt_max [, visc_safety d0²/nu if explicit]);
 2. neighbour list at the positions r^n;
 3. viscous (and body-force) predictor u* with the pressure gradient of step n: explicit
-   ``u + dt (nu lap u - grad p^n / rho)`` (the paper's scheme) or implicit
-   ``(I - dt nu lap) u* = u + dt (g - grad p^n / rho)`` (SPD solve); inflow/outflow-buffer
-   particles keep their prescribed velocity (inflow profile; outflow: the row profile of
-   the last interior columns);
+   ``u + dt (nu lap u + g - grad p^n / rho)`` (the paper's scheme) or implicit
+   ``(I - dt nu lap) u* = u + dt (g - grad p^n / rho)`` (SPD solve);
 4. predicted positions r* = r + dt u*, a neighbour list there, number density n*;
 5. pressure Poisson equation at r* for the increment dp = p^{n+1} - p^n (source: density
-   or mixed; the inflow buffer is an unknown, without density source, or, with the Neumann
-   inlet of ``numerics.inlet_pressure``, left out), Dirichlet p = 0
-   in the outflow buffer; solved by the named PPE solver with warm start and hierarchy
-   reuse;
+   or mixed; the fluid mean pinned), solved by the named PPE solver with warm start and
+   hierarchy reuse;
 6. correction u^{n+1} = u* - dt/rho grad dp, r^{n+1} = r* + dt (u^{n+1} - u*) (with
    ``numerics.density_correction = position`` the density-error term of the mixed source
    is solved for separately, q, and only moves the particles, r^{n+1} += -dt²/rho grad q:
-   p and u do not take it; :func:`hctsweep.scheme.projection.correct_density`); the pressure
-   carried to r^{n+1} (channel-scale gradient, open channel only; the inflow buffer takes
-   the linear continuation of the interior pressure; :func:`hctsweep.scheme.boundaries.transport_pressure`);
-   particle shifting of the interior plasma and inner fluid away from membranes
-   (``numerics.shift``, :mod:`hctsweep.scheme.shifting`);
-7. open boundaries: zone changes, spawning and deletion (batched with hierarchy rebuilds).
+   p and u do not take it; :func:`hctsweep.scheme.projection.correct_density`); particle
+   shifting of the plasma and inner fluid away from membranes (``numerics.shift``,
+   :mod:`hctsweep.scheme.shifting`);
+7. topology: RBCs in and out of the channel, ring changes (batched with hierarchy rebuilds).
 
 ``numerics.pressure = full`` (the non-incremental form) and why it is there:
 :mod:`hctsweep.scheme.projection`; the gradients and divergences of ``numerics.gradient`` and
@@ -35,8 +29,8 @@ their ``auto`` choice: :mod:`hctsweep.scheme.options`; what the RBC membranes ad
 (springs of Eq. 4 as Eq. 7's external force, explicit or in a coupled implicit solve):
 :class:`hctsweep.scheme.hooks.MembraneHook`.
 
-Drives: ``open`` (inlet velocity u0, outlet p = 0), ``body_force`` (periodic, a constant
-acceleration g along x) and ``flow_rate`` (periodic, g chosen every step so that the mean
+The channel is periodic in x (what leaves at x = L enters at x = 0).  Drives: ``body_force``
+(a constant acceleration g along x) and ``flow_rate`` (g chosen every step so that the mean
 fluid velocity after the predictor equals u0).
 
 Per-phase wall-clock timers and solver iteration counts are kept in :attr:`Simulation.timers`
@@ -55,7 +49,6 @@ import numpy as np
 from . import guards, simstate
 from ..mps import neighbors
 from ..mps import operators as mps
-from .boundaries import OpenBoundaries
 from ..config import Config
 from .coupling import MembraneCoupling
 from .hooks import StepHook, scene_hooks
@@ -65,10 +58,9 @@ from ..mps.neighbors import uidx, uptr
 from .options import resolve_options
 from .predictor import advect, flow_rate_correction, predict_velocity, predictor_pressure_gradient, wrap_x
 from ..linalg.pressure import PressureSolver, laplacian_coefficient
-from .projection import (correct_density, correct_velocity, equilibrium_pressure, gradient_masks, ppe_roles,
-                         solve_pressure)
+from .projection import correct_density, correct_velocity, equilibrium_pressure, gradient_mask, ppe_roles, solve_pressure
 from .shifting import carry_to_shifted, shift_displacement
-from ..state import DUMMY, INNER, INTERIOR, WALL, WALL_KINDS, State
+from ..state import DUMMY, INNER, WALL, WALL_KINDS, State
 from .timestep import courant_speed, dt_candidates, select_dt
 from ..linalg.viscosity import ViscousSolver, explicit_viscous_acceleration
 
@@ -92,12 +84,10 @@ class StepInfo:
 class Simulation:
     """Advance a particle state with the MPS method (module docstring)."""
 
-    def __init__(self, cfg: Config, state: State, geo, *, drive: str = "open", body_force: float = 0.0,
+    def __init__(self, cfg: Config, state: State, geo, *, drive: str = "flow_rate", body_force: float = 0.0,
                  rbc_flow=None):
-        if drive not in ("open", "body_force", "flow_rate"):
-            raise ValueError(f"unknown drive {drive!r}; allowed: open, body_force, flow_rate")
-        if (drive == "open") == geo.periodic:
-            raise ValueError("drive 'open' needs an open channel, body_force/flow_rate a periodic one")
+        if drive not in ("body_force", "flow_rate"):
+            raise ValueError(f"unknown drive {drive!r}; allowed: body_force, flow_rate")
         self.cfg, self.state, self.geo, self.drive = cfg, state, geo, drive
         self.g = float(body_force)
         d0 = geo.d0
@@ -124,14 +114,7 @@ class Simulation:
         self.visc = ViscousSolver(num.visc_rtol)
         has_rbc = state.rings is not None and state.rings.n_rings > 0
         #: every ``auto`` of the config resolved for this scene (hctsweep.scheme.options.resolve_options)
-        self.options = resolve_options(cfg, drive == "open", has_rbc)
-        #: numerics.inlet_pressure resolved (open channel only; None when periodic)
-        self.inlet_pressure = self.options["numerics.inlet_pressure"] if drive == "open" else None
-        self.inlet_neumann = self.inlet_pressure == "neumann"
-        # (Neumann inlet: buffer particles that enter the channel become pressure unknowns)
-        self.bounds = (OpenBoundaries.for_geometry(geo, cfg.fluid.inlet_velocity, state, cfg.fluid.inlet_profile,
-                                                   entry_changes_unknowns=self.inlet_neumann)
-                       if drive == "open" else None)
+        self.options = resolve_options(cfg, has_rbc)
         self.timers = defaultdict(float)
         self._phase_stack: list[float] = []  # (nested phases, see _phase)
         self.counters = defaultdict(int)
@@ -147,13 +130,13 @@ class Simulation:
         #: source is solved on its own and moves particles only (not part of p or of u)
         self.density_correction = self.options["numerics.density_correction"]
         self.density_by_position = self.density_correction == "position"
-        #: the gradient in use (numerics.gradient; auto: corrected in the open channel, min when periodic)
+        #: the gradient in use (numerics.gradient, resolved)
         self.gradient = self.options["numerics.gradient"]
         #: the divergence of the mixed PPE source in use (numerics.divergence, resolved)
         self.divergence = self.options["numerics.divergence"]
         # RBC membranes: spring forces (Eq. 4) as the external force of Eq. 7; None without RBCs
         self.membrane = MembraneCoupling.for_state(cfg, state, geo)
-        #: RBC inflow/outflow of the open channel (rbc_flow.RBCFlow) or None
+        #: RBC inflow/outflow of the channel scene (rbc_flow.RBCFlow) or None
         self.rbc_flow = rbc_flow
         if rbc_flow is not None and self.membrane is not None:
             self.membrane.area0 = rbc_flow.area_reference()
@@ -161,9 +144,9 @@ class Simulation:
     @property
     def hooks(self) -> tuple[StepHook, ...]:
         """The scene's step hooks (:func:`hctsweep.scheme.hooks.scene_hooks`), rebuilt whenever the
-        open boundaries, the membrane coupling, the RBC flow or the state are replaced."""
+        membrane coupling, the RBC flow or the state are replaced."""
         s = self.state
-        key = (self.bounds, self.membrane, self.rbc_flow, s, s.rings is None)
+        key = (self.membrane, self.rbc_flow, s, s.rings is None)
         if self._hook_key is None or any(a is not b for a, b in zip(key, self._hook_key)):
             self._hook_key, self._hooks = key, scene_hooks(self)
         return self._hooks
@@ -186,17 +169,15 @@ class Simulation:
     def _build(self, x, y, radius: float | None = None) -> neighbors.NeighborList:
         g = self.geo
         radius = self.radius if radius is None else radius
-        if g.periodic:
-            return neighbors.build(x, y, radius, periodic_x=True, x_min=g.x_min, x_max=g.x_max)
-        return neighbors.build(x, y, radius)
+        return neighbors.build(x, y, radius, periodic_x=True, x_min=g.x_min, x_max=g.x_max)
 
     def _subset(self, nl, x, y, radius: float, max_shift: float) -> neighbors.NeighborList:
         """The list at ``radius`` for ``x``, ``y`` out of the candidates of ``nl`` (built
         at other positions of the same particles, each moved by at most ``max_shift``), or
         a cell list when ``nl`` may lack a pair (:func:`neighbors.subset`)."""
         g = self.geo
-        kw = dict(periodic_x=True, x_min=g.x_min, x_max=g.x_max) if g.periodic else {}
-        out = neighbors.subset(nl, x, y, radius, max_shift * (1.0 + 1e-9), **kw)
+        out = neighbors.subset(nl, x, y, radius, max_shift * (1.0 + 1e-9), periodic_x=True, x_min=g.x_min,
+                               x_max=g.x_max)
         if out is None:
             self.counters["star_builds"] += 1
             return self._build(x, y, radius)
@@ -209,17 +190,13 @@ class Simulation:
                                    self.geo.gap, self.re_l, self.beta_max, out)
         return out
 
-    def _ppe_roles(self, nl) -> tuple[np.ndarray, np.ndarray]:
-        """(kind with excluded particles as DUMMY, dirichlet mask) (:func:`hctsweep.scheme.projection.ppe_roles`)."""
-        return ppe_roles(self, nl)
-
     def _roles(self, nl, refresh: bool):
-        """(kind for the PPE, Dirichlet mask, gradient mask, correction-gradient mask),
-        recomputed only at rebuild steps (:func:`hctsweep.scheme.projection.ppe_roles`)."""
+        """(kind for the PPE, gradient mask), recomputed only at rebuild steps
+        (:func:`hctsweep.scheme.projection.ppe_roles`)."""
         s = self.state
         if refresh or self._role_cache is None or self._role_cache[0].shape[0] != s.n:
-            kind_ppe, dirichlet = ppe_roles(self, nl)
-            self._role_cache = (kind_ppe, dirichlet) + gradient_masks(self, kind_ppe)
+            kind_ppe = ppe_roles(self, nl)
+            self._role_cache = (kind_ppe, gradient_mask(kind_ppe))
         return self._role_cache
 
     def _grad(self, nl, phi, mask) -> tuple[np.ndarray, np.ndarray]:
@@ -243,11 +220,10 @@ class Simulation:
         return mps.gradient(nl, phi, self.re_n, self.n0_n, min_variant=kind == "min", mask=mask)
 
     def _scatter_ppe(self, x, unk, mask) -> np.ndarray:
-        """A PPE solution on the unknowns as a per-particle array (periodic: zero fluid mean on ``mask``)."""
+        """A PPE solution on the unknowns as a per-particle array (zero fluid mean on ``mask``)."""
         out = np.zeros(self.state.n)
         out[unk] = x
-        if self.geo.periodic:
-            out[mask] -= out[self.state.fluid].mean()
+        out[mask] -= out[self.state.fluid].mean()
         return out
 
     def _correction(self, nl, phi, mask, dt) -> tuple[np.ndarray, np.ndarray]:
@@ -282,7 +258,7 @@ class Simulation:
         return xs + sx, ys + sy, un, vn
 
     def _shifted(self, nl, mobile) -> np.ndarray:
-        """Who is shifted: the interior plasma and inner fluid, less what the hooks exclude
+        """Who is shifted: the plasma and inner fluid, less what the hooks exclude
         (the particles next to a membrane)."""
         shifted = mobile & (self.state.kind <= INNER)
         for h in self.hooks:
@@ -327,8 +303,7 @@ class Simulation:
     # --------------------------------------------------------------------- step
     def _begin_step(self, dt, limit):
         """Before the neighbours: the finite check (first step, after topology changes), the
-        hooks' start of step, the time step, whether the PPE hierarchy is rebuilt, and the
-        velocities the scene prescribes (the open channel's buffers)."""
+        hooks' start of step, the time step and whether the PPE hierarchy is rebuilt."""
         s = self.state
         if s.step == 0 or self._force_rebuild:
             self.check_finite()
@@ -337,8 +312,6 @@ class Simulation:
         if dt is None:
             dt, limit = self.choose_dt()
         rebuild = self._force_rebuild or self._since_rebuild >= self.cfg.numerics.amg_reuse
-        for h in self.hooks:
-            h.impose_velocities(self)
         return dt, limit, rebuild
 
     def step(self, dt: float | None = None, limit: str = "given") -> StepInfo:
@@ -347,7 +320,7 @@ class Simulation:
         Neighbours at r^n -> predictor u* (viscous term, body force, grad p^n and the
         springs, Eq. 7) -> predicted positions r* and their neighbours -> projection (PPE
         for dp at r*, correction u^{n+1} = u* - dt/rho grad dp, Eqs. 5-6) -> density
-        correction by position -> pressure transport and particle shifting -> the new state
+        correction by position -> particle shifting -> the new state
         -> topology changes -> guards.  The scene's additions come in through
         :attr:`hooks`.  ``dt``: the time step (default :meth:`choose_dt`; ``limit``: the
         criterion that set it, for the record)."""
@@ -355,32 +328,28 @@ class Simulation:
         with self._phase("rest"):
             dt, limit, rebuild = self._begin_step(dt, limit)
             fluid = s.fluid
-            mobile = fluid & (s.zone == INTERIOR)
             with self._phase("neighbours"):  # 2. neighbours at r^n
                 nl = self._build(s.x, s.y)
             with self._phase("viscous"):  # 3. predictor (Eq. 7)
-                grad_mask = self._roles(nl, rebuild)[2]  # (also refreshes the role cache at rebuilds)
+                grad_mask = self._roles(nl, rebuild)[1]  # (also refreshes the role cache at rebuilds)
                 gpx, gpy = predictor_pressure_gradient(self, nl, grad_mask)
-                us, vs, visc_it = predict_velocity(self, nl, gpx, gpy, dt, mobile, fluid & ~mobile)
+                us, vs, visc_it = predict_velocity(self, nl, gpx, gpy, dt, fluid)
                 if self.drive == "flow_rate":
-                    self.g += flow_rate_correction(us, mobile, self.cfg.fluid.inlet_velocity, dt)
+                    self.g += flow_rate_correction(us, fluid, self.cfg.fluid.inlet_velocity, dt)
                 guards.check_predicted(s, us, vs, fluid)
             xs, ys = advect(s.x, s.y, us, vs, dt, fluid, geo)  # 4. predicted positions r*
             with self._phase("neighbours"):
                 nl2 = self._star_list(nl, xs, ys, us, vs, fluid, dt)
             pr = solve_pressure(self, nl2, us, vs, dt, rebuild)  # 5. PPE at r* (Eq. 6)
-            un, vn = correct_velocity(self, nl2, pr, us, vs, xs, ys, dt, mobile)  # 6. correction (Eq. 5)
-            correct_density(self, nl2, pr, xs, ys, dt, mobile)  # density error: positions only
-            for h in self.hooks:  # (the open channel's pressure transport)
-                h.after_correction(self, xs)
+            un, vn = correct_velocity(self, nl2, pr, us, vs, xs, ys, dt, fluid)  # 6. correction (Eq. 5)
+            correct_density(self, nl2, pr, xs, ys, dt, fluid)  # density error: positions only
             if self.shift_coefficient > 0:  # particle shifting
-                xs, ys, un, vn = self._shift(nl2, xs, ys, un, vn, self._shifted(nl2, mobile), gpx, gpy, dt)
-            if geo.periodic:
-                xs[mobile] = wrap_x(xs[mobile], geo)
+                xs, ys, un, vn = self._shift(nl2, xs, ys, un, vn, self._shifted(nl2, fluid), gpx, gpy, dt)
+            xs[fluid] = wrap_x(xs[fluid], geo)
             s.x, s.y, s.u, s.v = xs, ys, un, vn
             s.t += dt
             s.step += 1
-            for h in self.hooks:  # 7. topology: open boundaries, RBCs in and out, rings
+            for h in self.hooks:  # 7. topology: RBCs in and out, rings
                 h.after_step(self, dt)
             self.check_guards(dt)
             self._count(pr.info, visc_it, fluid)
@@ -419,8 +388,8 @@ class Simulation:
         simstate.import_state(self, scal, arr)
 
     def sync_membrane(self) -> None:
-        """Follow a change of the state's rings (particles renumbered by the open boundaries,
-        RBCs inserted or removed by ``rbc_flow``): rebuild the membrane coupling when the
+        """Follow a change of the state's rings (RBCs inserted or removed by ``rbc_flow``):
+        rebuild the membrane coupling when the
         number of rings changed, keeping every RBC's area reference."""
         s = self.state
         self._hook_key = None  # (a new list of hooks, fresh caches)
@@ -450,8 +419,7 @@ class Simulation:
         guards.check_finite(s)
         for h in self.hooks:
             h.check(self, where)
-        guards.check_cfl(s, dt, self.cfg.numerics.guard_cfl, self.d0,
-                         hint=lambda j: "".join(h.cfl_hint(self, j) for h in self.hooks))
+        guards.check_cfl(s, dt, self.cfg.numerics.guard_cfl, self.d0)
         guards.check_walls(s, self.d0, self.geo.gap)
 
     # ------------------------------------------------------------- diagnostics
@@ -467,8 +435,8 @@ class Simulation:
         """
         s = self.state
         nl = self._build(s.x, s.y)
-        kind_ppe, _ = self._ppe_roles(nl)  # not cached: a diagnostic must not change the run
-        gx, gy = self._grad(nl, s.p, gradient_masks(self, kind_ppe)[0])
+        kind_ppe = ppe_roles(self, nl)  # not cached: a diagnostic must not change the run
+        gx, gy = self._grad(nl, s.p, gradient_mask(kind_ppe))
         au, av = np.zeros(s.n), np.zeros(s.n)
         explicit_viscous_acceleration(nl, s.kind, s.u, s.v, self.re_l, self.n0_l, self.lam_l, self.nu(), au, av,
                                       wall_kinds=WALL_KINDS)
