@@ -4,7 +4,7 @@
 # Threads and memory are not set here: they live in the rules and profiles/.
 
 geometry:  # Channel between parallel plates (paper Sec. 2.2, Fig. 3).
-  length: 9.0e-5  # channel length L (inlet to outlet) [m]
+  length: 9.0e-5  # channel length L (the paper's inlet to outlet; the period of the plasma and channel scenes) [m]
   gap: 9.0e-6  # distance D between the plates [m]
   spacing: 2.5e-7  # initial particle spacing d0 [m]
   wall_layers: 1  # wall particle layers that take part in the pressure solve [1]
@@ -20,8 +20,7 @@ fluid:  # Plasma and RBC inner fluid (Sec. 2.2).
   density: 1.0e+3  # density rho of plasma and inner fluid [kg m-3]
   viscosity: 1.0e-3  # dynamic viscosity mu of plasma [Pa s]
   inner_viscosity_ratio: 1.0  # inner-fluid viscosity / plasma viscosity (paper gives no value) [1]
-  inlet_profile: poiseuille  # inlet velocity profile of the open channel: poiseuille (developed flow, same flux) or uniform (the paper's); docs/decisions.md#inlet-profile
-  inlet_velocity: 1.1e-2  # uniform inlet velocity u0 (also the mean velocity of the periodic scene) [m s-1]
+  inlet_velocity: 1.1e-2  # mean velocity u0 of the flow (the paper's uniform inlet velocity); every scene is driven at the flow rate u0 D [m s-1]
 
 membrane:  # RBC membrane spring network (Eqs. 1-4, Appendix).
   n_particles: 76  # membrane particles per RBC (Appendix: N = 76) [1]
@@ -68,7 +67,6 @@ numerics:  # Solver and time-step choices (named, so the benchmark can sweep the
   divergence: auto  # velocity divergence of the mixed PPE source: auto (corrected in the open channel or with the corrected gradient, plain otherwise), corrected or plain
   pressure: incremental  # projection: incremental (the PPE solves for the increment of p) or full (Koshizuka-Oka: for p^{n+1}); docs/decisions.md#pressure
   density_correction: auto  # where the PPE's density-error term acts: auto (position in the periodic RBC scene and the uniform-inlet plasma channel, velocity elsewhere), position (moves particles only) or velocity; docs/decisions.md#density-correction
-  inlet_pressure: auto  # open channel: pressure step at the inflow buffer: auto (neumann with the uniform inlet, continuation otherwise), continuation or neumann (zero flux of the increment at x = 0); docs/method.md#open-channel
   density_max_shift: 0.1  # density_correction = position: largest displacement of the density part per step; a larger one scales the part down (0: no limit) [d0]
   density_rtol: 1.0e-6  # density_correction = position: relative residual tolerance of the density part's solve [1]
   shift: 0.1  # particle shifting: dr = -shift * C * d0^2 grad n / n0 per step, C = max|u| dt / d0, at most 0.2 d0 (0: off); docs/method.md#particle-shifting [1]

@@ -64,7 +64,7 @@ def param(default, unit: str, doc: str, *, gt=None, ge=None, lt=None, le=None,
 class Geometry:
     """Channel between parallel plates (paper Sec. 2.2, Fig. 3)."""
 
-    length: float = param(90.0e-6, "m", "channel length L (inlet to outlet)", gt=0.0)
+    length: float = param(90.0e-6, "m", "channel length L (the paper's inlet to outlet; the period of the plasma and channel scenes)", gt=0.0)
     gap: float = param(9.0e-6, "m", "distance D between the plates", gt=0.0)
     spacing: float = param(0.25e-6, "m", "initial particle spacing d0", gt=0.0)
     wall_layers: int = param(1, "1", "wall particle layers that take part in the pressure solve", ge=1, le=3)
@@ -85,9 +85,7 @@ class Fluid:
     density: float = param(1.0e3, "kg m-3", "density rho of plasma and inner fluid", gt=0.0)
     viscosity: float = param(1.0e-3, "Pa s", "dynamic viscosity mu of plasma", gt=0.0)
     inner_viscosity_ratio: float = param(1.0, "1", "inner-fluid viscosity / plasma viscosity (paper gives no value)", gt=0.0)
-    inlet_profile: str = param("poiseuille", "", "inlet velocity profile of the open channel: poiseuille (developed flow, same flux) or uniform (the paper's); docs/decisions.md#inlet-profile",
-                               choices=("uniform", "poiseuille"))
-    inlet_velocity: float = param(1.1e-2, "m s-1", "uniform inlet velocity u0 (also the mean velocity of the periodic scene)", gt=0.0)
+    inlet_velocity: float = param(1.1e-2, "m s-1", "mean velocity u0 of the flow (the paper's uniform inlet velocity); every scene is driven at the flow rate u0 D", gt=0.0)
 
 
 @dataclass(frozen=True)
@@ -167,8 +165,6 @@ class Numerics:
                           choices=("incremental", "full"))
     density_correction: str = param("auto", "", "where the PPE's density-error term acts: auto (position in the periodic RBC scene and the uniform-inlet plasma channel, velocity elsewhere), position (moves particles only) or velocity; docs/decisions.md#density-correction",
                                     choices=("auto", "position", "velocity"))
-    inlet_pressure: str = param("auto", "", "open channel: pressure step at the inflow buffer: auto (neumann with the uniform inlet, continuation otherwise), continuation or neumann (zero flux of the increment at x = 0); docs/method.md#open-channel",
-                                choices=("auto", "continuation", "neumann"))
     density_max_shift: float = param(0.1, "d0", "density_correction = position: largest displacement of the density part per step; a larger one scales the part down (0: no limit)", ge=0.0)
     density_rtol: float = param(1.0e-6, "1", "density_correction = position: relative residual tolerance of the density part's solve", gt=0.0, lt=1.0)
     shift: float = param(0.1, "1", "particle shifting: dr = -shift * C * d0^2 grad n / n0 per step, C = max|u| dt / d0, at most 0.2 d0 (0: off); docs/method.md#particle-shifting", ge=0.0, le=2.0)

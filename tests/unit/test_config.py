@@ -81,6 +81,17 @@ BAD = [
 ]
 
 
+@pytest.mark.parametrize("section,key,value", [("fluid", "inlet_profile", "uniform"),
+                                               ("numerics", "inlet_pressure", "neumann"),
+                                               ("workflow", "plasma_scene", "plasma")])
+def test_keys_of_the_removed_open_channel_are_refused(section, key, value):
+    with pytest.raises(ConfigError) as exc:
+        load_config(data={section: {key: value}})
+    text = str(exc.value)
+    assert text.startswith(f"{section}.{key}: unknown key; allowed in '{section}': ")
+    assert key not in text.split("allowed in", 1)[1]
+
+
 def test_a_guard_above_the_courant_number_is_accepted():
     assert load_config(data={"numerics": {"cfl": 0.6, "guard_cfl": 1.0}}).numerics.guard_cfl == 1.0
 

@@ -15,7 +15,8 @@ properties:
         type: number
         exclusiveMinimum: 0.0
         default: 9.0e-05
-        description: channel length L (inlet to outlet) [m]
+        description: channel length L (the paper's inlet to outlet; the period of the plasma and channel
+          scenes) [m]
       gap:
         type: number
         exclusiveMinimum: 0.0
@@ -99,19 +100,12 @@ properties:
         exclusiveMinimum: 0.0
         default: 1.0
         description: inner-fluid viscosity / plasma viscosity (paper gives no value) [1]
-      inlet_profile:
-        type: string
-        enum:
-        - uniform
-        - poiseuille
-        default: poiseuille
-        description: 'inlet velocity profile of the open channel: poiseuille (developed flow, same flux)
-          or uniform (the paper''s); docs/decisions.md#inlet-profile'
       inlet_velocity:
         type: number
         exclusiveMinimum: 0.0
         default: 0.011
-        description: uniform inlet velocity u0 (also the mean velocity of the periodic scene) [m s-1]
+        description: mean velocity u0 of the flow (the paper's uniform inlet velocity); every scene is
+          driven at the flow rate u0 D [m s-1]
   membrane:
     type: object
     description: RBC membrane spring network (Eqs. 1-4, Appendix).
@@ -378,16 +372,6 @@ properties:
         description: 'where the PPE''s density-error term acts: auto (position in the periodic RBC scene
           and the uniform-inlet plasma channel, velocity elsewhere), position (moves particles only) or
           velocity; docs/decisions.md#density-correction'
-      inlet_pressure:
-        type: string
-        enum:
-        - auto
-        - continuation
-        - neumann
-        default: auto
-        description: 'open channel: pressure step at the inflow buffer: auto (neumann with the uniform
-          inlet, continuation otherwise), continuation or neumann (zero flux of the increment at x = 0);
-          docs/method.md#open-channel'
       density_max_shift:
         type: number
         minimum: 0.0
