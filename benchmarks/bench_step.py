@@ -84,10 +84,9 @@ def main() -> None:
         ("cg (Jacobi)", ["numerics.ppe_solver=cg"]),
         ("direct (SuperLU)", ["numerics.ppe_solver=direct"]),
         ("amg, visc_rtol 1e-6", ["numerics.ppe_solver=amg", "numerics.visc_rtol=1e-6"]),
-        # numerics.density_correction: auto is velocity in the plasma scenes, position with RBCs
-        ("amg, density by position", ["numerics.ppe_solver=amg", "numerics.density_correction=position"]),
-        ("amg, density by position, rtol 1e-3", ["numerics.ppe_solver=amg", "numerics.density_correction=position",
-                                                 "numerics.density_rtol=1e-3"]),
+        # numerics.density_correction: position (the default) costs a second solve a step
+        ("amg, density by velocity", ["numerics.ppe_solver=amg", "numerics.density_correction=velocity"]),
+        ("amg, density by position, rtol 1e-3", ["numerics.ppe_solver=amg", "numerics.density_rtol=1e-3"]),
     ]
     if args.only:
         variants = [v for v in variants if any(t in v[0] for t in args.only)]

@@ -63,10 +63,10 @@ mps:  # MPS operators (Koshizuka-Oka; Eqs. 5-6).
 
 numerics:  # Solver and time-step choices (named, so the benchmark can sweep them).
   ppe_solver: amg  # pressure Poisson solver: amg (pyamg Ruge-Stueben AMG as the preconditioner of CG), cg (Jacobi-CG), direct (sparse LU)
-  gradient: auto  # pressure gradient (Eq. 5): auto (corrected in the open channel without RBCs, min otherwise), corrected (renormalised), difference or min; docs/decisions.md#gradient
-  divergence: auto  # velocity divergence of the mixed PPE source: auto (corrected in the open channel or with the corrected gradient, plain otherwise), corrected or plain
+  gradient: min  # pressure gradient (Eq. 5): min (its minimum-pressure variant), difference (as printed) or corrected (renormalised; with divergence = corrected); docs/decisions.md#one-scheme
+  divergence: plain  # velocity divergence of the mixed PPE source: plain or corrected (renormalised, with gradient = corrected)
   pressure: incremental  # projection: incremental (the PPE solves for the increment of p) or full (Koshizuka-Oka: for p^{n+1}); docs/decisions.md#pressure
-  density_correction: auto  # where the PPE's density-error term acts: auto (position in the periodic RBC scene and the uniform-inlet plasma channel, velocity elsewhere), position (moves particles only) or velocity; docs/decisions.md#density-correction
+  density_correction: position  # where the PPE's density-error term acts: position (moves particles only) or velocity (in the pressure and the velocities); docs/decisions.md#density-correction
   density_max_shift: 0.1  # density_correction = position: largest displacement of the density part per step; a larger one scales the part down (0: no limit) [d0]
   density_rtol: 1.0e-6  # density_correction = position: relative residual tolerance of the density part's solve [1]
   shift: 0.1  # particle shifting: dr = -shift * C * d0^2 grad n / n0 per step, C = max|u| dt / d0, at most 0.2 d0 (0: off); docs/method.md#particle-shifting [1]
@@ -94,7 +94,7 @@ output:  # What a run writes, and how often.
   output_interval: 0.01  # interval of the time series written to the run dataset, in units of T0 [T0]
   snapshot_interval: 0.5  # interval of full particle snapshots, in units of T0 (0: none) [T0]
   log_interval: 10.0  # wall-clock seconds between progress lines in the log [s]
-  align_steps: auto  # shorten the last step before an output time to land on it: on, off (record at the first step past it) or auto (off in the channel scene); docs/decisions.md#align-steps
+  align_steps: "on"  # shorten the last step before an output time to land on it: on or off (record at the first step past it)
   checkpoint_interval: 0.25  # interval of run checkpoints (with --checkpoint; --resume continues from the last), in units of T0 (0: none) [T0]
 
 workflow:  # Choices of the Snakemake workflow (which scenes its rules run).

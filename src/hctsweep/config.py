@@ -157,14 +157,14 @@ class Numerics:
 
     ppe_solver: str = param("amg", "", "pressure Poisson solver: amg (pyamg Ruge-Stueben AMG as the preconditioner of CG), cg (Jacobi-CG), direct (sparse LU)",
                             choices=("amg", "cg", "direct"))
-    gradient: str = param("auto", "", "pressure gradient (Eq. 5): auto (corrected in the open channel without RBCs, min otherwise), corrected (renormalised), difference or min; docs/decisions.md#gradient",
-                          choices=("auto", "corrected", "difference", "min"))
-    divergence: str = param("auto", "", "velocity divergence of the mixed PPE source: auto (corrected in the open channel or with the corrected gradient, plain otherwise), corrected or plain",
-                            choices=("auto", "corrected", "plain"))
+    gradient: str = param("min", "", "pressure gradient (Eq. 5): min (its minimum-pressure variant), difference (as printed) or corrected (renormalised; with divergence = corrected); docs/decisions.md#one-scheme",
+                          choices=("corrected", "difference", "min"))
+    divergence: str = param("plain", "", "velocity divergence of the mixed PPE source: plain or corrected (renormalised, with gradient = corrected)",
+                            choices=("corrected", "plain"))
     pressure: str = param("incremental", "", "projection: incremental (the PPE solves for the increment of p) or full (Koshizuka-Oka: for p^{n+1}); docs/decisions.md#pressure",
                           choices=("incremental", "full"))
-    density_correction: str = param("auto", "", "where the PPE's density-error term acts: auto (position in the periodic RBC scene and the uniform-inlet plasma channel, velocity elsewhere), position (moves particles only) or velocity; docs/decisions.md#density-correction",
-                                    choices=("auto", "position", "velocity"))
+    density_correction: str = param("position", "", "where the PPE's density-error term acts: position (moves particles only) or velocity (in the pressure and the velocities); docs/decisions.md#density-correction",
+                                    choices=("position", "velocity"))
     density_max_shift: float = param(0.1, "d0", "density_correction = position: largest displacement of the density part per step; a larger one scales the part down (0: no limit)", ge=0.0)
     density_rtol: float = param(1.0e-6, "1", "density_correction = position: relative residual tolerance of the density part's solve", gt=0.0, lt=1.0)
     shift: float = param(0.1, "1", "particle shifting: dr = -shift * C * d0^2 grad n / n0 per step, C = max|u| dt / d0, at most 0.2 d0 (0: off); docs/method.md#particle-shifting", ge=0.0, le=2.0)
@@ -201,8 +201,8 @@ class Output:
     output_interval: float = param(0.01, "T0", "interval of the time series written to the run dataset, in units of T0", gt=0.0)
     snapshot_interval: float = param(0.5, "T0", "interval of full particle snapshots, in units of T0 (0: none)", ge=0.0)
     log_interval: float = param(10.0, "s", "wall-clock seconds between progress lines in the log", gt=0.0)
-    align_steps: str = param("auto", "", "shorten the last step before an output time to land on it: on, off (record at the first step past it) or auto (off in the channel scene); docs/decisions.md#align-steps",
-                             choices=("auto", "on", "off"))
+    align_steps: str = param("on", "", "shorten the last step before an output time to land on it: on or off (record at the first step past it)",
+                             choices=("on", "off"))
     checkpoint_interval: float = param(0.25, "T0", "interval of run checkpoints (with --checkpoint; --resume continues from the last), in units of T0 (0: none)", ge=0.0)
 
 

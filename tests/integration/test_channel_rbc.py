@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 import xarray as xr
@@ -192,6 +194,9 @@ def test_channel_run_short_window(tmp_path):
     with xr.open_dataset(out) as ds:
         assert ds.attrs["scene"] == "channel" and ds.attrs["gradient"] == "min"
         assert ds.attrs["divergence"] == "plain"
+        assert json.loads(ds.attrs["resolved_options"]) == {  # (the config's scheme, as in every scene)
+            "numerics.gradient": "min", "numerics.divergence": "plain", "numerics.density_correction": "position",
+            "output.align_steps": "on"}
         assert ds.attrs["rbc_inserted"] >= 1 and ds.attrs["rbc_left"] >= 1
         present = ds.rbc_present.values > 0
         assert not present.all() and present.any(axis=0).all()
@@ -201,7 +206,7 @@ def test_channel_run_short_window(tmp_path):
         assert np.isfinite(ds.eps_M.values).all() and (ds.eps_M.values[1:] > 0).all()
         assert ds.attrs["max_area_drift"] < 1e-3
         assert np.isfinite(ds.dp.values).all()
-        # records on the 0.01-T0 output grid (output.align_steps = auto: on)
+        # records on the 0.01-T0 output grid (output.align_steps = on)
         assert np.allclose(np.diff(ds.t_T0.values), 0.01, atol=1e-9)
     # the figures that read RBC records take the channel's absent RBCs
     for what in ("snapshots", "force-vectors"):

@@ -293,13 +293,9 @@ def test_area_is_conserved_over_a_short_run():
     assert m["u"][0] == pytest.approx(cfg.fluid.inlet_velocity, rel=0.3)
 
 
-def test_density_correction_auto_is_position_in_rbc_scenes_only():
-    from hctsweep.scheme.options import resolve_density_correction
-    assert resolve_density_correction("auto", True) == "position"
-    assert resolve_density_correction("auto", False) == "velocity"
-    assert resolve_density_correction("velocity", True) == "velocity"
+def test_density_correction_is_position_by_default():
     cfg = coarse()
-    assert cfg.numerics.density_correction == "auto"
+    assert cfg.numerics.density_correction == "position"
     st, geo, _ = periodic_rbc_channel(cfg, 0.245)
     assert Simulation(cfg, st, geo, drive="flow_rate").density_by_position
 

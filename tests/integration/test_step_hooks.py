@@ -97,7 +97,7 @@ def test_step_runs_the_stages_in_the_order_of_the_scheme(monkeypatch):
         "advect", "_star_list",  # r* and its neighbours
         "solve_pressure",  # PPE at r*
         "correct_velocity", "filter_correction",  # u^{n+1}, r^{n+1}
-        "correct_density",  # density error by position
+        "correct_density", "filter_correction",  # density error by position
         "shift_exclusion", "_shift",  # particle shifting
         "wrap_x",  # periodic channel
         "after_step",  # topology changes

@@ -338,22 +338,20 @@ properties:
       gradient:
         type: string
         enum:
-        - auto
         - corrected
         - difference
         - min
-        default: auto
-        description: 'pressure gradient (Eq. 5): auto (corrected in the open channel without RBCs, min
-          otherwise), corrected (renormalised), difference or min; docs/decisions.md#gradient'
+        default: min
+        description: 'pressure gradient (Eq. 5): min (its minimum-pressure variant), difference (as printed)
+          or corrected (renormalised; with divergence = corrected); docs/decisions.md#one-scheme'
       divergence:
         type: string
         enum:
-        - auto
         - corrected
         - plain
-        default: auto
-        description: 'velocity divergence of the mixed PPE source: auto (corrected in the open channel
-          or with the corrected gradient, plain otherwise), corrected or plain'
+        default: plain
+        description: 'velocity divergence of the mixed PPE source: plain or corrected (renormalised, with
+          gradient = corrected)'
       pressure:
         type: string
         enum:
@@ -365,13 +363,11 @@ properties:
       density_correction:
         type: string
         enum:
-        - auto
         - position
         - velocity
-        default: auto
-        description: 'where the PPE''s density-error term acts: auto (position in the periodic RBC scene
-          and the uniform-inlet plasma channel, velocity elsewhere), position (moves particles only) or
-          velocity; docs/decisions.md#density-correction'
+        default: position
+        description: 'where the PPE''s density-error term acts: position (moves particles only) or velocity
+          (in the pressure and the velocities); docs/decisions.md#density-correction'
       density_max_shift:
         type: number
         minimum: 0.0
@@ -542,12 +538,11 @@ properties:
       align_steps:
         type: string
         enum:
-        - auto
         - 'on'
         - 'off'
-        default: auto
-        description: 'shorten the last step before an output time to land on it: on, off (record at the
-          first step past it) or auto (off in the channel scene); docs/decisions.md#align-steps'
+        default: 'on'
+        description: 'shorten the last step before an output time to land on it: on or off (record at
+          the first step past it)'
       checkpoint_interval:
         type: number
         minimum: 0.0

@@ -158,7 +158,7 @@ def run_scene(cfg: Config, scene: str, *, t_end: float | None = None, hct: float
     steps0, fps0 = sim.counters["steps"], sim.counters["fluid_particle_steps"]
     log.info("%s: t_end = %.3g T0 (%.4g s), output every %.3g T0, %d fluid particles", scene, t_stop / T0, t_stop,
              cfg.output.output_interval, int(s.fluid.sum()))
-    log.info("%s: resolved options %s", scene, json.dumps(sim.options))
+    log.info("%s: scheme %s", scene, json.dumps(sim.options))
     align = sim.options["output.align_steps"] == "on"
     while s.t < t_stop * (1 - 1e-12):
         dt, limit = sim.choose_dt()

@@ -23,9 +23,11 @@ the channel's RBC flow add comes in through the step hooks of :mod:`hctsweep.sch
    :mod:`hctsweep.scheme.shifting`);
 7. topology: RBCs in and out of the channel, ring changes (batched with hierarchy rebuilds).
 
+Every scene runs the same scheme, the config's (``numerics.gradient``, ``numerics.divergence``,
+``numerics.density_correction``, ``output.align_steps``; :attr:`Simulation.options`).
 ``numerics.pressure = full`` (the non-incremental form) and why it is there:
-:mod:`hctsweep.scheme.projection`; the gradients and divergences of ``numerics.gradient`` and
-their ``auto`` choice: :mod:`hctsweep.scheme.options`; what the RBC membranes add to steps 3 and 6
+:mod:`hctsweep.scheme.projection`; the gradients of ``numerics.gradient`` and why ``min`` is
+the default: :meth:`Simulation._grad`; what the RBC membranes add to steps 3 and 6
 (springs of Eq. 4 as Eq. 7's external force, explicit or in a coupled implicit solve):
 :class:`hctsweep.scheme.hooks.MembraneHook`.
 
@@ -55,7 +57,6 @@ from .hooks import StepHook, scene_hooks
 from ..kernels import walls as _walls
 from ..mps.operators import corrected_divergence, corrected_gradient, has_neighbour
 from ..mps.neighbors import uidx, uptr
-from .options import resolve_options
 from .predictor import advect, flow_rate_correction, predict_velocity, predictor_pressure_gradient, wrap_x
 from ..linalg.pressure import PressureSolver, laplacian_coefficient
 from .projection import correct_density, correct_velocity, equilibrium_pressure, gradient_mask, ppe_roles, solve_pressure
@@ -112,9 +113,11 @@ class Simulation:
         # the solver rebuilds its hierarchy when we say so (at topology steps)
         self.ppe = PressureSolver(num.ppe_solver, num.ppe_rtol, amg_reuse=10**9, amg_kind=num.amg_kind)
         self.visc = ViscousSolver(num.visc_rtol)
-        has_rbc = state.rings is not None and state.rings.n_rings > 0
-        #: every ``auto`` of the config resolved for this scene (hctsweep.scheme.options.resolve_options)
-        self.options = resolve_options(cfg, has_rbc)
+        #: the scheme choices of the run, as the config has them (every scene runs the same
+        #: scheme); the run logs them and writes them into its dataset (``resolved_options``)
+        self.options = {"numerics.gradient": num.gradient, "numerics.divergence": num.divergence,
+                        "numerics.density_correction": num.density_correction,
+                        "output.align_steps": cfg.output.align_steps}
         self.timers = defaultdict(float)
         self._phase_stack: list[float] = []  # (nested phases, see _phase)
         self.counters = defaultdict(int)
@@ -126,14 +129,14 @@ class Simulation:
         self.shift_coefficient = float(num.shift)
         #: numerics.pressure = full: the PPE solves for p^{n+1} instead of the increment
         self.full_pressure = num.pressure == "full"
-        #: numerics.density_correction resolved; position: the density term of the mixed
-        #: source is solved on its own and moves particles only (not part of p or of u)
-        self.density_correction = self.options["numerics.density_correction"]
+        #: numerics.density_correction; position: the density term of the mixed source is
+        #: solved on its own and moves particles only (not part of p or of u)
+        self.density_correction = num.density_correction
         self.density_by_position = self.density_correction == "position"
-        #: the gradient in use (numerics.gradient, resolved)
-        self.gradient = self.options["numerics.gradient"]
-        #: the divergence of the mixed PPE source in use (numerics.divergence, resolved)
-        self.divergence = self.options["numerics.divergence"]
+        #: the gradient in use (numerics.gradient)
+        self.gradient = num.gradient
+        #: the divergence of the mixed PPE source in use (numerics.divergence)
+        self.divergence = num.divergence
         # RBC membranes: spring forces (Eq. 4) as the external force of Eq. 7; None without RBCs
         self.membrane = MembraneCoupling.for_state(cfg, state, geo)
         #: RBC inflow/outflow of the channel scene (rbc_flow.RBCFlow) or None
@@ -201,6 +204,14 @@ class Simulation:
 
     def _grad(self, nl, phi, mask) -> tuple[np.ndarray, np.ndarray]:
         """The pressure gradient of ``numerics.gradient`` (corrected, difference or min).
+
+        ``difference`` and ``min`` are Eq. 5 as printed and its minimum-pressure variant;
+        ``corrected`` renormalises Eq. 5 by the inverse moment matrix (exact for linear fields
+        on any particle arrangement, :mod:`hctsweep.kernels.corrected`; with it goes
+        ``numerics.divergence = corrected``).  ``min`` is the default: with RBCs
+        ``corrected`` (even with the min variant next to the membranes, below) blows up
+        (measured at Hct 0.10, t/T0 ~0.09-0.13 at d0 = 0.25 and 0.5 um: a fluid particle next
+        to a membrane accelerates to 25 u0) while ``min`` runs to t/T0 = 1.5 and beyond.
 
         ``corrected`` with RBCs: particles within re of a membrane particle (and the
         membrane particles) take the minimum-pressure variant instead, whose repulsion keeps
@@ -427,7 +438,7 @@ class Simulation:
         """Pressure and viscous terms of the discrete NS equation at the current state (m/s²).
 
         ``(apx, apy, avx, avy)`` per particle: ``-grad p / rho`` with the solver's gradient
-        (``numerics.gradient`` as resolved, the roles of the pressure step) and
+        (``numerics.gradient``, the roles of the pressure step) and
         ``nu lap u`` with the viscous operator of the step (pair viscosity, no-slip wall
         term), both on the positions and velocities now.  Times m_i = rho d0² they are the
         fluid force on a particle (Eq. 8's pressure and viscous parts).  Costs one neighbour
