@@ -1,11 +1,10 @@
 # Run time against error: the numerical variants of `snakemake --cores 2 benchmark`.
 # Each variant is a set of config overrides on top of the workflow's config (validated like
 # any config); every variant runs the RBC scene at every `hct` below plus its own plasma run
-# ((Δp)0 with the same numerics). The scene is workflow.rbc_scene: periodic (transit
-# window) unless a variant sets channel (the paper's open channel to t/T0 = 3, averaged over
-# analysis.t_start..t_end, (Δp)0 from the open plasma channel, numerics.gradient auto pinned
-# to min for both as in the channel sweep). Errors of every summary metric are relative to the
-# `reference` variant, the finest affordable one. Wall times come from Snakemake's benchmark
+# ((Δp)0 with the same numerics, from the periodic plasma channel). The scene is
+# workflow.rbc_scene: periodic (transit window) unless a variant sets channel (the paper's
+# channel to t/T0 = 3, averaged over analysis.t_start..t_end). Errors of every summary
+# metric are relative to the `reference` variant, the finest affordable one. Wall times come from Snakemake's benchmark
 # files of the RBC runs. The membrane model is the same continuum model at every spacing:
 # l0 = d0, N = 19 um / l0 nodes, k_l = 5e-8 * (l0 / 0.25 um) N m, k_b = 5e-10 * (0.25 um / l0) N m.
 hct: [0.10, 0.49]
@@ -18,7 +17,7 @@ variants:
     membrane.rest_length: 5.0e-7
     membrane.k_l: 1.0e-7
     membrane.k_b: 2.5e-10
-  d0_0.50_channel:  # the paper's open channel (t/T0 in [1, 3]) at d0 = 0.5 um: against d0_0.50, the scene's own difference
+  d0_0.50_channel:  # the paper's channel (t/T0 in [1, 3]) at d0 = 0.5 um: against d0_0.50, the scene's own difference
     workflow.rbc_scene: channel
     geometry.spacing: 5.0e-7
     membrane.n_particles: 38
@@ -50,7 +49,7 @@ variants:
     numerics.ppe_rtol: 1.0e-8
   visc_rtol_1e-5:
     numerics.visc_rtol: 1.0e-5
-  visc_rtol_1e-6:  # 30 % fewer coupled iterations; trips the CFL guard in the coarse open channel at Hct 0.49 (t/T0 0.46)
+  visc_rtol_1e-6:  # 30 % fewer coupled iterations
     numerics.visc_rtol: 1.0e-6
   amg_reuse_1:
     numerics.amg_reuse: 1
