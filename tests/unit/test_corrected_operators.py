@@ -1,4 +1,4 @@
-"""The renormalised (corrected) MPS operators of the open channel: exact for linear fields
+"""The renormalised (corrected) MPS operators (``numerics.gradient = corrected``): exact for linear fields
 on a sheared lattice, finite for an isolated pair."""
 
 import numpy as np
