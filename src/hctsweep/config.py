@@ -64,7 +64,7 @@ def param(default, unit: str, doc: str, *, gt=None, ge=None, lt=None, le=None,
 class Geometry:
     """Channel between parallel plates (paper Sec. 2.2, Fig. 3)."""
 
-    length: float = param(90.0e-6, "m", "channel length L (inlet to outlet)", gt=0.0)
+    length: float = param(90.0e-6, "m", "channel length L (the paper's inlet to outlet; the period of the plasma and channel scenes)", gt=0.0)
     gap: float = param(9.0e-6, "m", "distance D between the plates", gt=0.0)
     spacing: float = param(0.25e-6, "m", "initial particle spacing d0", gt=0.0)
     wall_layers: int = param(1, "1", "wall particle layers that take part in the pressure solve", ge=1, le=3)
@@ -86,9 +86,7 @@ class Fluid:
     density: float = param(1.0e3, "kg m-3", "density rho of plasma and inner fluid", gt=0.0)
     viscosity: float = param(1.0e-3, "Pa s", "dynamic viscosity mu of plasma", gt=0.0)
     inner_viscosity_ratio: float = param(1.0, "1", "inner-fluid viscosity / plasma viscosity (paper gives no value)", gt=0.0)
-    inlet_profile: str = param("poiseuille", "", "inlet velocity profile of the open channel: poiseuille (developed flow, same flux) or uniform (the paper's); docs/decisions.md#inlet-profile",
-                               choices=("uniform", "poiseuille"))
-    inlet_velocity: float = param(1.1e-2, "m s-1", "uniform inlet velocity u0 (also the mean velocity of the periodic scene)", gt=0.0)
+    inlet_velocity: float = param(1.1e-2, "m s-1", "mean velocity u0 of the flow (the paper's uniform inlet velocity); every scene is driven at the flow rate u0 D", gt=0.0)
 
 
 @dataclass(frozen=True)
@@ -160,16 +158,14 @@ class Numerics:
 
     ppe_solver: str = param("amg", "", "pressure Poisson solver: amg (pyamg Ruge-Stueben AMG as the preconditioner of CG), cg (Jacobi-CG), direct (sparse LU)",
                             choices=("amg", "cg", "direct"))
-    gradient: str = param("auto", "", "pressure gradient (Eq. 5): auto (corrected in the open channel without RBCs, min otherwise), corrected (renormalised), difference or min; docs/decisions.md#gradient",
-                          choices=("auto", "corrected", "difference", "min"))
-    divergence: str = param("auto", "", "velocity divergence of the mixed PPE source: auto (corrected in the open channel or with the corrected gradient, plain otherwise), corrected or plain",
-                            choices=("auto", "corrected", "plain"))
+    gradient: str = param("min", "", "pressure gradient (Eq. 5): min (its minimum-pressure variant), difference (as printed) or corrected (renormalised; with divergence = corrected); docs/decisions.md#one-scheme",
+                          choices=("corrected", "difference", "min"))
+    divergence: str = param("plain", "", "velocity divergence of the mixed PPE source: plain or corrected (renormalised, with gradient = corrected)",
+                            choices=("corrected", "plain"))
     pressure: str = param("incremental", "", "projection: incremental (the PPE solves for the increment of p) or full (Koshizuka-Oka: for p^{n+1}); docs/decisions.md#pressure",
                           choices=("incremental", "full"))
-    density_correction: str = param("auto", "", "where the PPE's density-error term acts: auto (position in the periodic RBC scene and the uniform-inlet plasma channel, velocity elsewhere), position (moves particles only) or velocity; docs/decisions.md#density-correction",
-                                    choices=("auto", "position", "velocity"))
-    inlet_pressure: str = param("auto", "", "open channel: pressure step at the inflow buffer: auto (neumann with the uniform inlet, continuation otherwise), continuation or neumann (zero flux of the increment at x = 0); docs/method.md#open-channel",
-                                choices=("auto", "continuation", "neumann"))
+    density_correction: str = param("position", "", "where the PPE's density-error term acts: position (moves particles only) or velocity (in the pressure and the velocities); docs/decisions.md#density-correction",
+                                    choices=("position", "velocity"))
     density_max_shift: float = param(0.1, "d0", "density_correction = position: largest displacement of the density part per step; a larger one scales the part down (0: no limit)", ge=0.0)
     density_rtol: float = param(1.0e-6, "1", "density_correction = position: relative residual tolerance of the density part's solve", gt=0.0, lt=1.0)
     shift: float = param(0.1, "1", "particle shifting: dr = -shift * C * d0^2 grad n / n0 per step, C = max|u| dt / d0, at most 0.2 d0 (0: off); docs/method.md#particle-shifting", ge=0.0, le=2.0)
@@ -206,8 +202,8 @@ class Output:
     output_interval: float = param(0.01, "T0", "interval of the time series written to the run dataset, in units of T0", gt=0.0)
     snapshot_interval: float = param(0.5, "T0", "interval of full particle snapshots, in units of T0 (0: none)", ge=0.0)
     log_interval: float = param(10.0, "s", "wall-clock seconds between progress lines in the log", gt=0.0)
-    align_steps: str = param("auto", "", "shorten the last step before an output time to land on it: on, off (record at the first step past it) or auto (off in the channel scene); docs/decisions.md#align-steps",
-                             choices=("auto", "on", "off"))
+    align_steps: str = param("on", "", "shorten the last step before an output time to land on it: on or off (record at the first step past it)",
+                             choices=("on", "off"))
     checkpoint_interval: float = param(0.25, "T0", "interval of run checkpoints (with --checkpoint; --resume continues from the last), in units of T0 (0: none)", ge=0.0)
 
 
@@ -215,9 +211,7 @@ class Output:
 class Workflow:
     """Choices of the Snakemake workflow (which scenes its rules run)."""
 
-    plasma_scene: str = param("plasma-periodic", "", "scene of the plasma run that gives (Δp)0: plasma-periodic or plasma (the open channel); docs/decisions.md#plasma-scene",
-                              choices=("plasma", "plasma-periodic"))
-    rbc_scene: str = param("periodic", "", "scene of the RBC runs: periodic (the fast path) or channel (the paper's open channel, config/channel.yaml); docs/decisions.md#rbc-scene",
+    rbc_scene: str = param("periodic", "", "scene of the RBC runs: periodic (the fast path) or channel (the paper's channel, RBCs entering and leaving, config/channel.yaml); docs/decisions.md#rbc-scene",
                            choices=("periodic", "channel"))
 
 

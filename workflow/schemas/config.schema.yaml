@@ -15,7 +15,8 @@ properties:
         type: number
         exclusiveMinimum: 0.0
         default: 9.0e-05
-        description: channel length L (inlet to outlet) [m]
+        description: channel length L (the paper's inlet to outlet; the period of the plasma and channel
+          scenes) [m]
       gap:
         type: number
         exclusiveMinimum: 0.0
@@ -49,8 +50,15 @@ properties:
         minimum: 1
         maximum: 64
         default: 1
-        description: 'periodic RBC scene: number of RBC pitches d_RBC in the periodic channel (one RBC
-          each; the channel is rbc_pitches * d_RBC long) [1]'
+        description: 'periodic RBC scene: fewest RBC pitches d_RBC in the periodic box (one RBC each)
+          [1]'
+      rbc_box_length:
+        type: number
+        minimum: 0.0
+        maximum: 20.0
+        default: 1.5
+        description: 'periodic RBC scene: shortest box; it holds the fewest whole pitches (at least rbc_pitches)
+          that reach this length; docs/decisions.md#box-length [D]'
       rbc_removal_fade:
         type: number
         minimum: 0.0
@@ -99,19 +107,12 @@ properties:
         exclusiveMinimum: 0.0
         default: 1.0
         description: inner-fluid viscosity / plasma viscosity (paper gives no value) [1]
-      inlet_profile:
-        type: string
-        enum:
-        - uniform
-        - poiseuille
-        default: poiseuille
-        description: 'inlet velocity profile of the open channel: poiseuille (developed flow, same flux)
-          or uniform (the paper''s); docs/decisions.md#inlet-profile'
       inlet_velocity:
         type: number
         exclusiveMinimum: 0.0
         default: 0.011
-        description: uniform inlet velocity u0 (also the mean velocity of the periodic scene) [m s-1]
+        description: mean velocity u0 of the flow (the paper's uniform inlet velocity); every scene is
+          driven at the flow rate u0 D [m s-1]
   membrane:
     type: object
     description: RBC membrane spring network (Eqs. 1-4, Appendix).
@@ -344,22 +345,20 @@ properties:
       gradient:
         type: string
         enum:
-        - auto
         - corrected
         - difference
         - min
-        default: auto
-        description: 'pressure gradient (Eq. 5): auto (corrected in the open channel without RBCs, min
-          otherwise), corrected (renormalised), difference or min; docs/decisions.md#gradient'
+        default: min
+        description: 'pressure gradient (Eq. 5): min (its minimum-pressure variant), difference (as printed)
+          or corrected (renormalised; with divergence = corrected); docs/decisions.md#one-scheme'
       divergence:
         type: string
         enum:
-        - auto
         - corrected
         - plain
-        default: auto
-        description: 'velocity divergence of the mixed PPE source: auto (corrected in the open channel
-          or with the corrected gradient, plain otherwise), corrected or plain'
+        default: plain
+        description: 'velocity divergence of the mixed PPE source: plain or corrected (renormalised, with
+          gradient = corrected)'
       pressure:
         type: string
         enum:
@@ -371,23 +370,11 @@ properties:
       density_correction:
         type: string
         enum:
-        - auto
         - position
         - velocity
-        default: auto
-        description: 'where the PPE''s density-error term acts: auto (position in the periodic RBC scene
-          and the uniform-inlet plasma channel, velocity elsewhere), position (moves particles only) or
-          velocity; docs/decisions.md#density-correction'
-      inlet_pressure:
-        type: string
-        enum:
-        - auto
-        - continuation
-        - neumann
-        default: auto
-        description: 'open channel: pressure step at the inflow buffer: auto (neumann with the uniform
-          inlet, continuation otherwise), continuation or neumann (zero flux of the increment at x = 0);
-          docs/method.md#open-channel'
+        default: position
+        description: 'where the PPE''s density-error term acts: position (moves particles only) or velocity
+          (in the pressure and the velocities); docs/decisions.md#density-correction'
       density_max_shift:
         type: number
         minimum: 0.0
@@ -558,12 +545,11 @@ properties:
       align_steps:
         type: string
         enum:
-        - auto
         - 'on'
         - 'off'
-        default: auto
-        description: 'shorten the last step before an output time to land on it: on, off (record at the
-          first step past it) or auto (off in the channel scene); docs/decisions.md#align-steps'
+        default: 'on'
+        description: 'shorten the last step before an output time to land on it: on or off (record at
+          the first step past it)'
       checkpoint_interval:
         type: number
         minimum: 0.0
@@ -576,19 +562,11 @@ properties:
     additionalProperties: false
     default: {}
     properties:
-      plasma_scene:
-        type: string
-        enum:
-        - plasma
-        - plasma-periodic
-        default: plasma-periodic
-        description: 'scene of the plasma run that gives (Δp)0: plasma-periodic or plasma (the open channel);
-          docs/decisions.md#plasma-scene'
       rbc_scene:
         type: string
         enum:
         - periodic
         - channel
         default: periodic
-        description: 'scene of the RBC runs: periodic (the fast path) or channel (the paper''s open channel,
-          config/channel.yaml); docs/decisions.md#rbc-scene'
+        description: 'scene of the RBC runs: periodic (the fast path) or channel (the paper''s channel,
+          RBCs entering and leaving, config/channel.yaml); docs/decisions.md#rbc-scene'
