@@ -116,7 +116,7 @@ def test_benchmark_and_stress_targets_dry_run(root):
     plasma = [ln for ln in runs if "hctsweep run plasma" in ln]
     assert plasma and all("hctsweep run plasma-periodic " in ln for ln in plasma)
     assert len(plasma) < len(bench["variants"])  # (variants that change only the RBC runs share one)
-    assert sum("hctsweep run periodic " in ln for ln in runs) == 2 * (len(bench["variants"]) - 1)
+    assert sum("hctsweep run periodic " in ln for ln in runs) == len(bench["hct"]) * (len(bench["variants"]) - 1)
     proc = snakemake("-n", "--forceall", "--cores", "2", "stress", cwd=root)
     assert proc.returncode == 0 and "results/stress/stability_map.png" in proc.stdout + proc.stderr
 
