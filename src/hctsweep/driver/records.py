@@ -43,15 +43,15 @@ class RunResult:
 def measure(sim: Simulation, res: RunResult, info) -> None:
     s, geo, cfg = sim.state, sim.geo, sim.cfg
     width = cfg.analysis.slab_width * geo.d0
-    period = geo.length if geo.periodic else None
     if whole_box(sim) and sim.membrane is not None:
-        # the mean pressure gradient of a periodic channel is -rho g exactly; over the paper's
-        # L/3 (the short RBC channel's own thirds would be a fraction of a pitch)
+        # the mean pressure gradient of the periodic box is -rho g exactly; over the paper's
+        # L/3 (the box's own thirds would be a fraction of a pitch)
         dp = cfg.fluid.density * sim.g * cfg.geometry.length / 3.0
     else:
-        dp = metrics.pressure_drop(s, geo.length, width, period)
-        if geo.periodic:
-            dp += cfg.fluid.density * sim.g * geo.length / 3.0
+        # the plasma channel and the channel with RBCs (whose gradient is not uniform: RBCs
+        # fill only [x_in, 5L/6]): the slab pressures at L/3 and 2L/3 plus the drive's part
+        dp = metrics.pressure_drop(s, geo.length, width, geo.length)
+        dp += cfg.fluid.density * sim.g * geo.length / 3.0
     res.t.append(s.t)
     res.dp.append(dp)
     res.flow.append(metrics.flow_rate(s, geo.length, geo.gap, geo.d0))
@@ -99,10 +99,10 @@ def _measure_rbc(sim: Simulation, res: RunResult) -> None:
     from ..state import INNER, INTERIOR, PLASMA
 
     s, geo, cfg = sim.state, sim.geo, sim.cfg
-    period = (geo.x_max - geo.x_min) if geo.periodic else 0.0
+    period = geo.x_max - geo.x_min
     rings = s.rings
     h_lo, h_hi = hct_region(sim)
-    if rings is None or rings.n_rings == 0:  # an open channel between two RBCs
+    if rings is None or rings.n_rings == 0:  # (no RBC in the scene at this record)
         rec = _empty_rbc_record(sim)
         rec["total_flux"] = np.asarray(metrics.hematocrit_record(s, np.zeros((0, 1)), np.zeros((0, 1)), np.zeros(0),
                                                                  h_lo, h_hi, geo.gap)[2])
@@ -148,7 +148,7 @@ def whole_box(sim) -> bool:
     """True for the periodic box, where every cross-section is alike and a run measures over
     the whole box; False for the channel (RBCs entering and leaving), which measures over its
     middle part."""
-    return bool(sim.geo.periodic and sim.rbc_flow is None)
+    return sim.rbc_flow is None
 
 
 def hct_region(sim) -> tuple[float, float]:
