@@ -16,6 +16,8 @@ ROOT = Path(__file__).resolve().parents[1]
 def run_cli(*args, cwd=None, check=False):
     """Run ``python -m hctsweep ARGS`` in a subprocess; return CompletedProcess."""
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+    if OPENBLAS_CORE is not None:
+        env.setdefault("OPENBLAS_CORETYPE", OPENBLAS_CORE)
     proc = subprocess.run([sys.executable, "-m", "hctsweep", *map(str, args)], cwd=cwd or ROOT,
                           capture_output=True, text=True, env=env)
     if check and proc.returncode != 0:
