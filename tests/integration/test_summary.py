@@ -48,7 +48,10 @@ def test_rbc_run_dataset_contents(runs):
             assert "units" in v.attrs and "long_name" in v.attrs
             if v.dtype.kind == "f":
                 assert np.isfinite(v.values).all()
-        assert ds.attrs["hct"] == 0.49 and ds.attrs["n_rbc"] == 1
+        assert ds.attrs["hct"] == 0.49
+        # the box: the fewest whole pitches that reach geometry.rbc_box_length = 1.5 D
+        n, d_rbc, gap = ds.attrs["n_rbc"], ds.attrs["d_rbc"], json.loads(ds.attrs["config"])["geometry"]["gap"]
+        assert n == ds.sizes["rbc"] >= 2 and (n - 1) * d_rbc < 1.5 * gap <= n * d_rbc
         assert ds.sizes["node"] == 38
         assert ds.t_T0.values[-1] == pytest.approx(0.1, abs=1e-9)
         # eps recomputed independently from the stored membrane positions
@@ -126,6 +129,6 @@ def test_run_refuses_hct_for_plasma_and_missing_hct(tmp_path):
     p = run_cli("run", "periodic", "--box-hct", "0.7", *_sets(*COARSE), "--out", tmp_path / "x.nc")
     assert p.returncode == 2 and "largest Hct" in p.stderr
     # a discharge hematocrit no box delivers: refused by the search, naming the largest
-    p = run_cli("run", "periodic", "--hct", "0.7", *_sets(*COARSE), "--out", tmp_path / "x.nc")
+    p = run_cli("run", "periodic", "--hct", "0.9", *_sets(*COARSE), "--out", tmp_path / "x.nc")
     assert p.returncode == 2 and "request at most that" in p.stderr
     assert not (tmp_path / "x.nc").exists()
