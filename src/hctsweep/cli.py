@@ -110,6 +110,7 @@ def cmd_run(args) -> int:
         from .analysis.summary import run_summary
 
         t_last = float(ds.t_T0.values[-1])
+        window = cfg.analysis.window if a.get("scene") == "periodic" else "time"  # (summary.averaging_window)
         try:
             m = run_summary(ds, cfg.analysis.t_start, cfg.analysis.t_end, cfg.analysis.window)
         except (UserError, ValueError) as exc:
@@ -117,7 +118,7 @@ def cmd_run(args) -> int:
                   f"{t_last:.3g}; no averages ({exc}); final eps_M = {float(ds.eps_M.values[-1]):.4f}")
         else:
             print(f"{args.scene}: Hct {a['hct']:g}, {a['n_rbc']} RBC(s), {a['steps']} steps, {a['wall_time']:.1f} s; "
-                  f"over t/T0 in [{m['window_start']:.3g}, {m['window_end']:.3g}] ({cfg.analysis.window} window, "
+                  f"over t/T0 in [{m['window_start']:.3g}, {m['window_end']:.3g}] ({window} window, "
                   f"{m['samples']} records): H_D = {m['hct_discharge']:.4f} +- {m['hct_discharge_sem']:.4f}, "
                   f"H_T = {m['hct_tube']:.4f}, u_RBC/u_mean = {m['u_rbc_ratio']:.4f}, "
                   f"eps_M = {m['eps_M_mean']:.4f} +- {m['eps_M_mean_sem']:.4f}, "
