@@ -86,6 +86,24 @@ def test_pitch_and_refused_hematocrit():
         rbc_pitch(cfg, 1.2)
 
 
+def test_box_holds_the_fewest_whole_pitches_that_reach_the_box_length():
+    from hctsweep.scenes.rbc import box_pitches
+
+    cfg = load_config()  # geometry.rbc_box_length 1.5 D, rbc_pitches 1
+    D = cfg.geometry.gap
+    # the default sweep's box hematocrits: 1, 2, 2, 3, 3 pitches
+    assert [box_pitches(cfg, h) for h in (0.083, 0.167, 0.254, 0.344, 0.425)] == [1, 2, 2, 3, 3]
+    for h in (0.083, 0.167, 0.254, 0.344, 0.425):
+        n, d = box_pitches(cfg, h), rbc_pitch(cfg, h)
+        assert (n - 1) * d < 1.5 * D <= n * d * (1 + 1e-9)
+    # a pitch that divides the length exactly needs no extra one
+    h2 = cfg.s0 / (D * 0.75 * D)  # d_RBC = 0.75 D: two pitches are 1.5 D
+    assert box_pitches(cfg, h2) == 2
+    # rbc_pitches is the floor; a zero length leaves it alone
+    assert box_pitches(load_config(overrides=["geometry.rbc_pitches=4"]), 0.083) == 4
+    assert box_pitches(load_config(overrides=["geometry.rbc_box_length=0"]), 0.425) == 1
+
+
 def test_state_keeps_ring_topology_consistent():
     st, _, _ = periodic_rbc_channel(coarse(), 0.3, n_pitch=2)
     xy = np.column_stack([st.x[st.rings.idx], st.y[st.rings.idx]])
