@@ -57,17 +57,17 @@ variants:
     numerics.amg_reuse: 1
   amg_reuse_40:
     numerics.amg_reuse: 40
-  density_velocity:  # the density term in the pressure and velocities (the behaviour before 2026-12-16)
+  density_velocity:  # the density term in the pressure and velocities (numerics.density_correction: velocity)
     numerics.density_correction: velocity
-  membrane_filter_full:  # the membrane-correction filter with the full backward-Euler stiffness (theta = 1; the default before 2026-12-17, session 8)
+  membrane_filter_full:  # the membrane-correction filter with the full backward-Euler stiffness (theta = 1)
     numerics.membrane_filter_scale: 1.0
-  relaxation_alpha_0.01:  # the fixed weight alpha = 0.01 (tau = dt/alpha ~ 250-300 us; the default before 2026-12-17)
+  relaxation_alpha_0.01:  # the fixed weight alpha = 0.01 (tau = dt/alpha ~ 250-300 us)
     mps.relaxation_time: 0.0
   relaxation_time_5us:  # a faster density relaxation than the default 12.5 us
     mps.relaxation_time: 5.0e-6
   softened_kl_0.1:  # a labelled approximation: k_l / 10
     membrane.k_l: 5.0e-9
-  # the convergence study of the production scheme (each against `production`): kernel radii x0.8 / x1.2,
+  # the convergence variants (listed under `convergence` above): kernel radii x0.8 / x1.2,
   # density relaxation time x2 / x0.5, solver tolerances x0.01 (dt halved: cfl_0.1 above)
   re_density_0.8:
     mps.re_density: 1.68
