@@ -183,8 +183,8 @@ def convergence_markdown(ds: xr.Dataset) -> str:
             f"converged: {ds.attrs['criteria']}.\n\n" + "\n".join(lines) + "\n")
 
 
-def write_scenes(ds: xr.Dataset, directory) -> str:
-    """scenes.nc, scenes.md and scenes.png in ``directory``; returns the Markdown."""
+def _write_tables(ds: xr.Dataset, directory, stem: str, text: str):
+    """STEM.nc and STEM.md in ``directory``; returns (the PNG's path, matplotlib.pyplot)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -192,9 +192,15 @@ def write_scenes(ds: xr.Dataset, directory) -> str:
 
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
-    _write_nc(ds, d / "scenes.nc")
+    _write_nc(ds, d / f"{stem}.nc")
+    _write_text(text, d / f"{stem}.md")
+    return d / f"{stem}.png", plt
+
+
+def write_scenes(ds: xr.Dataset, directory) -> str:
+    """scenes.nc, scenes.md and scenes.png in ``directory``; returns the Markdown."""
     text = scenes_markdown(ds)
-    _write_text(text, d / "scenes.md")
+    png, plt = _write_tables(ds, directory, "scenes", text)
     fig, ax = plt.subplots(1, 2, figsize=(9, 3.6))
     for scene, mk in (("periodic", "o"), ("channel", "s")):
         hd = ds[f"hct_discharge_{scene}"].values
@@ -211,23 +217,15 @@ def write_scenes(ds: xr.Dataset, directory) -> str:
         a.grid(alpha=0.3)
     fig.suptitle("periodic box against channel", fontsize=10)
     fig.tight_layout()
-    fig.savefig(d / "scenes.png", dpi=120)
+    fig.savefig(png, dpi=120)
     plt.close(fig)
     return text
 
 
 def write_convergence(ds: xr.Dataset, directory) -> str:
     """convergence.nc, convergence.md and convergence.png in ``directory``; returns the Markdown."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    d = Path(directory)
-    d.mkdir(parents=True, exist_ok=True)
-    _write_nc(ds, d / "convergence.nc")
     text = convergence_markdown(ds)
-    _write_text(text, d / "convergence.md")
+    png, plt = _write_tables(ds, directory, "convergence", text)
     nv, nh = ds.sizes["variant"], ds.sizes["hct"]
     fig, ax = plt.subplots(1, 2, figsize=(10, 0.35 * nv + 1.8), sharey=True)
     y = np.arange(nv)
@@ -245,6 +243,6 @@ def write_convergence(ds: xr.Dataset, directory) -> str:
     ax[1].set(xlabel="Δε̄_M / ε̄_M against production (%)")
     ax[0].legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(d / "convergence.png", dpi=120)
+    fig.savefig(png, dpi=120)
     plt.close(fig)
     return text
