@@ -59,8 +59,6 @@ variants:
     numerics.amg_reuse: 40
   density_velocity:  # the density term in the pressure and velocities (numerics.density_correction: velocity)
     numerics.density_correction: velocity
-  membrane_filter_full:  # the membrane-correction filter with the full backward-Euler stiffness (theta = 1)
-    numerics.membrane_filter_scale: 1.0
   relaxation_alpha_0.01:  # the fixed weight alpha = 0.01 (tau = dt/alpha ~ 250-300 us)
     mps.relaxation_time: 0.0
   relaxation_time_5us:  # a faster density relaxation than the default 12.5 us

@@ -82,8 +82,6 @@ numerics:  # Solver and time-step choices (named, so the benchmark can sweep the
   integrator: implicit  # membrane springs: explicit (the paper; dt limited by the springs) or implicit (backward Euler in the viscous solve; needs viscosity = implicit); docs/method.md#rbc-coupling
   initial_pressure: equilibrium  # RBC scenes: pressure at t = 0: zero or equilibrium (the jump that balances the membrane forces at rest); docs/decisions.md#initial-pressure
   initial_pressure_iterations: 10  # initial_pressure = equilibrium: defect-correction passes of the pressure solve [1]
-  membrane_correction: filtered  # implicit integrator: pressure correction of membrane particles: plain (as fluid) or filtered (through (I + theta dt**2/m K)^-1); docs/method.md#rbc-coupling
-  membrane_filter_scale: 1.0e-3  # membrane_correction = filtered: scale theta of the stiffness in the filter (1: the backward-Euler stiffness); docs/decisions.md#membrane-filter-scale [1]
   spring_safety: 0.5  # explicit springs: dt <= spring_safety * l0 * sqrt(m / (k_l + k_b)), m = rho d0**2 (the symplectic-Euler bound of the zig-zag mode) [1]
   guard_strain: 0.2  # guard: stop when a membrane segment's strain |l/l0 - 1| exceeds this [1]
   guard_bend_angle: 1.5  # guard: stop when a membrane turning angle |theta| exceeds this [rad]

@@ -183,10 +183,6 @@ class Numerics:
     initial_pressure: str = param("equilibrium", "", "RBC scenes: pressure at t = 0: zero or equilibrium (the jump that balances the membrane forces at rest); docs/decisions.md#initial-pressure",
                                   choices=("zero", "equilibrium"))
     initial_pressure_iterations: int = param(10, "1", "initial_pressure = equilibrium: defect-correction passes of the pressure solve", ge=1)
-    membrane_correction: str = param("filtered", "", "implicit integrator: pressure correction of membrane particles: plain (as fluid) or filtered (through (I + theta dt**2/m K)^-1); docs/method.md#rbc-coupling",
-                                     choices=("plain", "filtered"))
-    membrane_filter_scale: float = param(1.0e-3, "1", "membrane_correction = filtered: scale theta of the stiffness in the filter (1: the backward-Euler stiffness); docs/decisions.md#membrane-filter-scale",
-                                         gt=0.0, le=1.0)
     spring_safety: float = param(0.5, "1", "explicit springs: dt <= spring_safety * l0 * sqrt(m / (k_l + k_b)), m = rho d0**2 (the symplectic-Euler bound of the zig-zag mode)", gt=0.0, le=1.0)
     guard_strain: float = param(0.2, "1", "guard: stop when a membrane segment's strain |l/l0 - 1| exceeds this", gt=0.0)
     guard_bend_angle: float = param(1.5, "rad", "guard: stop when a membrane turning angle |theta| exceeds this", gt=0.0, lt=3.14159)

@@ -206,30 +206,78 @@ def test_coupled_pcg_matches_a_direct_solve():
     assert info["iterations"] < 200
 
 
-@pytest.mark.parametrize("theta", [1.0, 1.0e-3])
-def test_filtered_membrane_correction_is_the_scaled_stiffness_solve(theta):
-    # (I + theta dt²/m K)^-1 on the membrane particles, identity elsewhere, K with the area term
-    cfg = coarse(f"numerics.membrane_filter_scale={theta}")
+def test_ring_smoothing_removes_the_alternating_mode_and_keeps_the_sum():
+    from hctsweep.kernels.membrane import ring_smooth
+
+    rng = np.random.default_rng(5)
+    ptr = np.array([0, 38, 114], np.int64)
+    idx = rng.permutation(200)[:114].astype(np.int64)  # ring nodes among other particles
+    u, v = rng.normal(size=200), rng.normal(size=200)
+    fu, fv = u.copy(), v.copy()
+    ring_smooth(fu, fv, idx, ptr)
+    for a, b in zip(ptr[:-1], ptr[1:]):
+        ii = idx[a:b]
+        for c, f in ((u, fu), (v, fv)):
+            np.testing.assert_allclose(f[ii], 0.25 * (np.roll(c[ii], 1) + 2 * c[ii] + np.roll(c[ii], -1)),
+                                       rtol=0, atol=1e-14)
+            assert f[ii].sum() == pytest.approx(c[ii].sum(), rel=1e-12)
+    off = np.setdiff1d(np.arange(200), idx)
+    np.testing.assert_array_equal(fu[off], u[off])
+    # on a ring of n nodes the alternating mode goes, m = 2 waves keeps (1 + cos(4 pi/n))/2
+    ii, n = idx[38:114], 76
+    phase = 2 * np.pi * np.arange(n) / n
+    for mode, factor in ((n // 2, 0.0), (2, 0.5 * (1 + np.cos(4 * np.pi / n)))):
+        gu, gv = np.zeros(200), np.zeros(200)
+        gu[ii] = np.cos(mode * phase)
+        ring_smooth(gu, gv, idx, ptr)
+        np.testing.assert_allclose(gu[ii], factor * np.cos(mode * phase), atol=1e-12)
+
+
+def test_membrane_correction_is_smoothed_and_area_neutral():
+    """Implicit springs: the membrane particles' pressure correction, 1-2-1 along each ring
+    and without a first-order change of any ring's area; each ring's momentum and a rigid
+    motion kept, every other particle's correction untouched; the explicit (paper)
+    integrator corrects membrane particles as fluid."""
+    cfg = coarse()
     st, geo, _ = periodic_rbc_channel(cfg, 0.3, n_pitch=2)
     sim = Simulation(cfg, st, geo, drive="body_force")
-    sim.step(2.5e-6)  # stiffness (scaled by dt²/m) of the last coupled solve
     memc = sim.membrane
-    n = memc._mrow.size
-    K = _coupled_stiffness(memc)
+    r = memc.rings
+    xm, ym = memc.unwrapped(st)
     rng = np.random.default_rng(5)
     cu, cv = rng.normal(size=st.n), rng.normal(size=st.n)
     fu, fv = cu.copy(), cv.copy()
-    memc.filter_correction(fu, fv)
-    idx = memc.rings.idx
-    ref = np.linalg.solve(np.eye(2 * n) + theta * K, np.column_stack([cu[idx], cv[idx]]).ravel())
-    np.testing.assert_allclose(np.column_stack([fu[idx], fv[idx]]).ravel(), ref, rtol=0, atol=1e-9)
+    memc.smooth_correction(st, fu, fv)
+    for k in range(r.n_rings):
+        sl = slice(r.ptr[k], r.ptr[k + 1])
+        ii, x, y = r.idx[sl], xm[sl], ym[sl]
+        gx, gy = 0.5 * (np.roll(y, -1) - np.roll(y, 1)), 0.5 * (np.roll(x, 1) - np.roll(x, -1))
+        before = gx @ cu[ii] + gy @ cv[ii]
+        assert abs(before) > 1e-9 * np.hypot(gx, gy).sum()
+        assert abs(gx @ fu[ii] + gy @ fv[ii]) < 1e-12 * abs(before) + 1e-18
+        assert fu[ii].sum() == pytest.approx(cu[ii].sum(), rel=1e-10)
+        assert fv[ii].sum() == pytest.approx(cv[ii].sum(), rel=1e-10)
     off = np.ones(st.n, bool)
-    off[idx] = False
+    off[r.idx] = False
     np.testing.assert_array_equal(fu[off], cu[off])
     np.testing.assert_array_equal(fv[off], cv[off])
-    # the full stiffness holds back most of a random correction; theta = 1e-3 passes more of it
-    kept = np.linalg.norm(ref) / np.linalg.norm(np.column_stack([cu[idx], cv[idx]]))
-    assert kept < 0.5 if theta == 1.0 else kept > 0.5
+    # a rigid translation passes unchanged
+    tu, tv = np.full(st.n, 0.3), np.full(st.n, -0.2)
+    memc.smooth_correction(st, tu, tv)
+    np.testing.assert_allclose(tu, 0.3, atol=1e-14)
+    np.testing.assert_allclose(tv, -0.2, atol=1e-14)
+    # the step's hook applies it; the explicit integrator's does not
+    gu, gv = cu.copy(), cv.copy()
+    for h in sim.hooks:
+        h.filter_correction(sim, gu, gv)
+    np.testing.assert_array_equal(gu, fu)
+    ecfg = coarse("numerics.integrator=explicit")
+    st2, geo2, _ = periodic_rbc_channel(ecfg, 0.3, n_pitch=2)
+    explicit = Simulation(ecfg, st2, geo2, drive="body_force")
+    gu, gv = cu.copy(), cv.copy()
+    for h in explicit.hooks:
+        h.filter_correction(explicit, gu, gv)
+    np.testing.assert_array_equal(gu, cu)
 
 
 # ------------------------------------------------------------------ momentum balance
@@ -244,6 +292,7 @@ def test_spring_forces_are_internal_and_a_stretched_rbc_relaxes():
     st.x[st.rings.idx] = np.mod(cx + 1.03 * (xm - cx), geo.length)
     st.y[st.rings.idx] = cy + 1.03 * (ym - cy)
     sim = Simulation(cfg, st, geo, drive="body_force", body_force=0.0)
+    sim.membrane.area0 = sim.membrane.area0 / 1.03**2  # the area term's reference: the inner fluid's
     ax, ay, _ = sim.membrane.accelerations(st)
     f = sim.membrane.mass * np.array([ax.sum(), ay.sum()])
     scale = sim.membrane.mass * np.abs(ax).max()
@@ -252,10 +301,13 @@ def test_spring_forces_are_internal_and_a_stretched_rbc_relaxes():
     assert abs(torque) < 1e-9 * scale * 1e-5
     strain0 = np.abs(sim.membrane.measures(st)[0]).mean()
     assert strain0 == pytest.approx(0.03, abs=0.003)
-    for _ in range(10):
+    for _ in range(20):
         sim.step(2.5e-6)
-    strain1 = np.abs(sim.membrane.measures(st)[0]).mean()
-    assert strain1 < 0.05 * strain0, (strain0, strain1)  # measured 0.03 -> 2e-5
+    strain, _, area, _ = sim.membrane.measures(st)
+    strain1 = np.abs(strain).mean()
+    assert strain1 < 0.05 * strain0, (strain0, strain1)  # measured 0.03 -> 3.3e-4
+    # the area is the inner fluid's again (measured within 1.2e-5 after 10 steps)
+    assert abs(area[0] / sim.membrane.area0[0] - 1.0) < 1e-3
     # internal forces do not move the RBC: its centroid stays where it was (measured 0.004 d0)
     m = metrics.rbc_measures(st, info.h0, geo.length)
     dx = (m["xc"][0] - cx + 0.5 * geo.length) % geo.length - 0.5 * geo.length

@@ -65,10 +65,14 @@ def test_rbc_run_dataset_contents(runs):
         assert ds.attrs["max_area_drift"] < 0.01
         # the pressure force dominates the viscous one on average (the RBC's pressure jump)
         assert float(ds.F_pressure.mean()) > 0 and float(ds.F_viscous.mean()) > 0
-        # periodic: every RBC is in the middle part; Δp is rho g L/3 over the paper's L
+        # periodic: every RBC is in the middle part; the drive's Δp is rho g L/3 over the
+        # paper's L, and the plates' friction balances most of it (the rest is the discrete
+        # pressure gradient's net force: a few per cent)
         cfg = json.loads(ds.attrs["config"])
         assert (ds.rbc_in_middle == 1).all()
-        assert np.allclose(ds.dp, cfg["fluid"]["density"] * ds.body_force * cfg["geometry"]["length"] / 3)
+        assert np.allclose(ds.dp_drive, cfg["fluid"]["density"] * ds.body_force * cfg["geometry"]["length"] / 3)
+        late = ds.t_T0.values > 0.05
+        assert float(ds.dp[late].mean()) == pytest.approx(float(ds.dp_drive[late].mean()), rel=0.1)
 
 
 @pytest.mark.slow

@@ -468,21 +468,6 @@ properties:
         minimum: 1
         default: 10
         description: 'initial_pressure = equilibrium: defect-correction passes of the pressure solve [1]'
-      membrane_correction:
-        type: string
-        enum:
-        - plain
-        - filtered
-        default: filtered
-        description: 'implicit integrator: pressure correction of membrane particles: plain (as fluid)
-          or filtered (through (I + theta dt**2/m K)^-1); docs/method.md#rbc-coupling'
-      membrane_filter_scale:
-        type: number
-        exclusiveMinimum: 0.0
-        maximum: 1.0
-        default: 0.001
-        description: 'membrane_correction = filtered: scale theta of the stiffness in the filter (1: the
-          backward-Euler stiffness); docs/decisions.md#membrane-filter-scale [1]'
       spring_safety:
         type: number
         exclusiveMinimum: 0.0

@@ -6,8 +6,8 @@
 One RBC per pitch in a short periodic channel, flow-rate driven at the mean velocity u0
 from rest, run with both integrators over the same window (default 0.05 T0, T0 = L/u0 =
 8.18 ms); printed at the end of the window: the deformation index eps = |h - h0|/h0, the
-RBC centroid velocity (mean velocity of its membrane and inner particles), the equivalent
-pressure drop rho g L/3 (L = 90 µm) and the RBC area drift, their relative differences,
+RBC centroid velocity (mean velocity of its membrane and inner particles), the pressure
+drop over L/3 (L = 90 µm) from the plates' friction and the RBC area drift, their relative differences,
 dt, step counts and wall times.
 
 Resolution: ``--resolution coarse`` (default) is d0 = l0 = 0.5 µm with a 38-node membrane
@@ -20,19 +20,16 @@ the paper's model at l0 = 0.25 µm), where the explicit reference costs ~3 ms a 
 The same continuous model for both runs: the density-error relaxation of the mixed PPE
 source acts on the time scale tau = dt/alpha, so both runs use alpha = dt/tau with one
 ``--relaxation-time`` tau (default 12.5 µs: alpha = 0.2 at dt = 2.5 µs, 0.001 at the
-reference's 1.25e-8 s; ``mps.relaxation_time``, the project default since 2026-12-17, does
-the same in every run).  With the former default, a fixed alpha = 0.01 (tau = 250 µs at 2.5 µs),
-the small-dt runs, explicit or implicit alike, develop a membrane kink after ~40 µs (the
-two integrators agree step for step at equal dt until then), so no reference exists there.
+reference's 1.25e-8 s; ``mps.relaxation_time`` does the same in every run).  A fixed alpha
+(the same weight at every dt) would stretch tau as dt falls, and the small-dt runs of both
+integrators then develop a membrane kink within ~40 µs.
 
-eps, u_RBC and dp are printed at the end of the window and as means over its last tenth
-(the flow-rate drive sets g from the velocity deficit of each step, which is noisy at
-small dt); the relative differences use the means.
-
-Caveat (measured, coarse, Hct 0.245, window 0.05 T0): the explicit reference is not
-converged in its own dt -- halving it from 1.25e-8 to 6.25e-9 s changes eps_mean from
-0.123 to 0.086, u_RBC_mean from 0.01205 to 0.01113 m/s and dp_mean from 80.7 to 66.8 Pa,
-more than the targets; ``--reference-dt`` reruns it at another dt to show that spread.
+eps, u_RBC and dp are printed at the end of the window and as means over its last tenth;
+the relative differences use the means.  dp is the pressure drop of the run datasets, from
+the plates' friction (:func:`hctsweep.driver.records.wall_dp`): the flow-rate drive's g is
+set from each step's velocity deficit, which is noise at the reference's small steps.
+The explicit reference is itself only as converged as its dt; ``--reference-dt`` reruns it
+at another dt to show that spread.
 
     hctsweep compare-integrators [--threads 1]
         [--resolution coarse|paper] [--window 0.05] [--dt 2.5e-6] [--hct 0.245 0.49]
@@ -43,28 +40,7 @@ more than the targets; ``--reference-dt`` reruns it at another dt to show that s
 The printed table goes to stdout; the paper resolution uses the rest shape ``--shape`` if
 that file exists (relative to the working directory), else relaxes one.
 
-Measured 2026-12-16 with the `min` gradient that periodic scenes now use (coarse, Hct
-0.49): in the default (incremental) pressure form the explicit reference is not usable --
-flow-rate drive: dp_mean 677 Pa (g from the velocity deficit / dt is noise at 1.25e-8 s),
-or the CFL guard at step 5 854 with the renormalised divergence.  In Koshizuka-Oka's
-non-incremental form it runs: ``--reference-set numerics.pressure=full`` compares the
-production integrator (defaults) with the paper's scheme; ``--reference-dt 6.25e-9``
-(the reference's eps moves 27 % from 1.25e-8 to 6.25e-9 s and 1.2 % from there to
-3.125e-9 s; u_RBC 0.5 % and 0.4 %; dp -1.8 % and +6 %, dp being g from the velocity
-deficit).  Production vs reference, means over the last tenth, coarse, 0.05 T0 from rest:
-Hct 0.245: eps -6.1 %, u_RBC -0.43 %, dp +23 %; Hct 0.49: eps +7.4 %, u_RBC +0.92 %, dp
-+9.8 %; with ``--set numerics.divergence=corrected`` (both): -2.7 %, -0.52 %, +25 % and
--17 %, +0.07 %, +5.5 %.  Over ``--window 0.3`` (392 727 reference steps, 16-21 min):
-Hct 0.245: eps -20 %, u_RBC -1.75 %, dp -20 %; Hct 0.49: +5.5 %, +0.64 %, -1.6 %; but
-over that window the reference is not dt-converged (Hct 0.245, dt 1.25e-8 / 6.25e-9 /
-3.125e-9 s: eps 0.178 / 0.190 / 0.216, dp 59.6 / 66.3 / 59.4 Pa), nor is the incremental
-production integrator (``--dt-series``).  (These numbers are with
-``numerics.density_correction = velocity``, the default until 2026-12-16.)  With
-``position``, the default since, over ``--window 0.3`` against the 6.25e-9-s reference:
-Hct 0.245 eps +1.75 %, u_RBC +0.34 %, dp +1.01 %; Hct 0.49 +5.7 %, +0.74 %, +0.89 %; the
-reference moves by 2.3-3.7 % in eps, <= 0.5 % in u_RBC and 0.1-2.3 % in dp from 1.25e-8 s,
-and the production integrator's ``--dt-series`` converges in eps and u_RBC.  See README
-"The numerical method (RBCs)".
+The current comparison and its commands: docs/validation.md#reference-comparison.
 
 ``--stability`` measures the explicit limits instead (bisection on dt: stable = no guard
 tripped in the first ``--probe`` seconds of the same flow): springs explicit with
@@ -85,6 +61,7 @@ from ..config import load_config
 from ..scheme.coupling import explicit_spring_dt_limit
 from ..errors import SimulationError
 from ..scenes.rbc import periodic_rbc_channel
+from ..driver.records import wall_dp
 from ..scheme.solver import Simulation
 from ..state import DUMMY, INNER, MEMBRANE, PLASMA
 
@@ -188,10 +165,10 @@ def summary(sim, info, cfg, full=True):
     if not full:
         ym = s.y[s.rings.idx[: s.rings.ptr[1]]]
         return dict(eps=abs(ym.max() - ym.min() - info.h0) / info.h0, u_rbc=float(s.u[s.rbc == 0].mean()),
-                    dp=cfg.fluid.density * sim.g * cfg.geometry.length / 3.0, flux=flux)
+                    dp=wall_dp(sim), flux=flux)
     m = metrics.rbc_measures(s, info.h0, sim.geo.length)
     return dict(t=s.t, eps=float(m["eps"].mean()), u_rbc=float(m["u"].mean()), flux=flux,
-                dp=cfg.fluid.density * sim.g * cfg.geometry.length / 3.0,
+                dp=wall_dp(sim),
                 area_drift=float(np.abs(m["area"] / info.area0 - 1.0).max()))
 
 

@@ -6,8 +6,10 @@ Per RBC run (docs/method.md; paper Sec. 3), over t/T0 in [analysis.t_start, anal
   part; Fig. 7);
 - ``F_pressure``, ``F_viscous``, ``F_total``: time means of the Eq. 8 RMS fluid force per
   unit length, normalised F l0²/k_l, averaged over the RBCs in the middle part (Fig. 9);
-- ``dp_mean``: the time mean of Δp(t) over the middle part (Pa); ``dp_ratio`` = dp_mean /
-  (Δp)0 with (Δp)0 the final Δp of the plasma run with the same numerics (Figs. 11-12).
+- ``dp_mean``: the time mean of Δp(t) over the middle part (Pa), from the plates' friction
+  (docs/method.md#pressure-drop); ``dp_ratio`` = dp_mean / (Δp)0 with (Δp)0 the final Δp of
+  the plasma run with the same numerics (Figs. 11-12); ``dp_drive_mean``: the same from the
+  drive and the slab pressures, kept to show the scheme's momentum defect.
 
 Each with a ``_sem`` twin: the standard error of the time mean by block averaging
 (:func:`hctsweep.analysis.metrics.block_sem`; the record interval is output.output_interval, so
@@ -43,7 +45,9 @@ METRICS = {
     "F_pressure": ("F_pressure", "1", "time mean of the Eq. 8 pressure fluid force F l0**2/k_l"),
     "F_viscous": ("F_viscous", "1", "time mean of the Eq. 8 viscous fluid force F l0**2/k_l"),
     "F_total": ("F_total", "1", "time mean of the Eq. 8 total fluid force F l0**2/k_l"),
-    "dp_mean": ("dp", "Pa", "time mean of the pressure drop over the middle part"),
+    "dp_mean": ("dp", "Pa", "time mean of the pressure drop over L/3 from the plates' friction on the middle part"),
+    "dp_drive_mean": ("dp_drive", "Pa", "time mean of the pressure drop over L/3 from the drive and the slab pressures "
+                                        "(differs from dp_mean by the discrete pressure gradient's net force)"),
 }
 
 #: Δp/Δp0 the paper reports (Sec. 3, Fig. 12): Hct -> value

@@ -24,12 +24,12 @@ __all__ = ["CHECKPOINT_FORMAT", "write_checkpoint", "read_checkpoint", "restore_
 
 
 #: version of the checkpoint layout (write_checkpoint); a checkpoint of another is refused
-#: (3: without the open channel's boundary state and PPE roles)
-CHECKPOINT_FORMAT = 3
+#: (3: without the open channel's boundary state and PPE roles; 4: with the drive's Δp)
+CHECKPOINT_FORMAT = 4
 
 #: RunResult time series stored as one array each (name -> dtype)
-_SERIES = {"t": np.float64, "dp": np.float64, "flow": np.float64, "g": np.float64, "dt": np.float64,
-           "n_fluid": np.int64, "ppe_it": np.int64}
+_SERIES = {"t": np.float64, "dp": np.float64, "dp_drive": np.float64, "flow": np.float64, "g": np.float64,
+           "dt": np.float64, "n_fluid": np.int64, "ppe_it": np.int64}
 _SNAP_ARRAYS = ("x", "y", "u", "v", "p", "kind")
 
 

@@ -24,6 +24,7 @@ class RunResult:
     scene: str
     t: list = field(default_factory=list)
     dp: list = field(default_factory=list)
+    dp_drive: list = field(default_factory=list)
     flow: list = field(default_factory=list)
     g: list = field(default_factory=list)
     dt: list = field(default_factory=list)
@@ -41,19 +42,10 @@ class RunResult:
 
 
 def measure(sim: Simulation, res: RunResult, info) -> None:
-    s, geo, cfg = sim.state, sim.geo, sim.cfg
-    width = cfg.analysis.slab_width * geo.d0
-    if whole_box(sim) and sim.membrane is not None:
-        # the mean pressure gradient of the periodic box is -rho g exactly; over the paper's
-        # L/3 (the box's own thirds would be a fraction of a pitch)
-        dp = cfg.fluid.density * sim.g * cfg.geometry.length / 3.0
-    else:
-        # the plasma channel and the channel with RBCs (whose gradient is not uniform: RBCs
-        # fill only [x_in, 5L/6]): the slab pressures at L/3 and 2L/3 plus the drive's part
-        dp = metrics.pressure_drop(s, geo.length, width, geo.length)
-        dp += cfg.fluid.density * sim.g * geo.length / 3.0
+    s, geo = sim.state, sim.geo
     res.t.append(s.t)
-    res.dp.append(dp)
+    res.dp.append(wall_dp(sim))
+    res.dp_drive.append(drive_dp(sim))
     res.flow.append(metrics.flow_rate(s, geo.length, geo.gap, geo.d0))
     res.g.append(sim.g)
     res.dt.append(info.dt if info else 0.0)
@@ -142,6 +134,35 @@ def _measure_rbc(sim: Simulation, res: RunResult) -> None:
         rec[name] = np.divide(tot, cnt, out=np.zeros(ny), where=cnt > 0)
     for k, v in rec.items():
         res.rbc.setdefault(k, []).append(np.asarray(v))
+
+
+def drive_dp(sim) -> float:
+    """Δp over L/3 from the drive and the pressure field: rho g L/3 in the periodic box (its
+    mean pressure gradient is -rho g), plus the slab pressures at L/3 and 2L/3 in the
+    channel and the plasma scene.  It differs from :func:`wall_dp` by the net force of the
+    discrete pressure gradient on the fluid, which the continuum does not have
+    (docs/method.md#pressure-drop)."""
+    s, geo, cfg = sim.state, sim.geo, sim.cfg
+    dp = cfg.fluid.density * sim.g * cfg.geometry.length / 3.0
+    if not (whole_box(sim) and sim.membrane is not None):
+        dp += metrics.pressure_drop(s, geo.length, cfg.analysis.slab_width * geo.d0, geo.length)
+    return dp
+
+
+def wall_dp(sim) -> float:
+    """Δp over L/3 from the friction of the plates on the fluid of the measuring region
+    (:func:`hct_region`: the whole periodic box, the channel's middle part): in developed
+    flow the pressure drop over a length l balances the plates' friction there, Δp D = F,
+    so Δp(L/3) = F (L/3) / (D l), F = -sum_i m_i a_wall,i
+    (:meth:`~hctsweep.scheme.solver.Simulation.wall_friction`, m_i = rho d0²)."""
+    s, geo, cfg = sim.state, sim.geo, sim.cfg
+    lo, hi = hct_region(sim)
+    if whole_box(sim):
+        sel, length = s.fluid, float(geo.x_max - geo.x_min)
+    else:
+        sel, length = s.fluid & (s.x >= lo) & (s.x < hi), hi - lo
+    force = -cfg.fluid.density * geo.d0**2 * float(sim.wall_friction()[sel].sum())
+    return force * (cfg.geometry.length / 3.0) / (geo.gap * length)
 
 
 def whole_box(sim) -> bool:

@@ -11,8 +11,8 @@ recirculates too):
     (body force controlled every step).  It is steady: the run stops once the means of Δp
     and of the flow rate over the last ``analysis.steady_window`` differ from those over
     the window before by less than ``analysis.steady_tol`` (relative), or at
-    ``analysis.t_end``.  Δp is the equivalent drop ρ·g·L/3 plus the (small) pressure
-    difference between the slabs.
+    ``analysis.t_end``.  Δp is the plates' friction per cross-section over L/3
+    (:func:`hctsweep.driver.records.wall_dp`), as in every scene.
 
 ``periodic``
     RBCs in a periodic channel of whole pitches d_RBC = s0/(D Hct), at least
@@ -23,8 +23,8 @@ recirculates too):
     an RBC of the paper's channel is in its middle part, L/(3 u_RBC) to 2L/(3 u_RBC),
     and the run stops just after it; ``time``, t/T0 in [t_start, t_end], the long-time
     state; see docs/method.md#averaging-window).  The channel is homogeneous
-    along x, so every RBC counts as "in the middle part" and Δp is the equivalent drop
-    ρ g L/3 over the paper's L/3.  Per output time the dataset holds, per RBC, the membrane
+    along x, so every RBC counts as "in the middle part" and Δp is the plates' friction on
+    the whole box per cross-section, scaled to the paper's L/3.  Per output time the dataset holds, per RBC, the membrane
     particle positions (unwrapped along the ring), the pressure and viscous force of the
     discrete NS equation on each membrane particle (m_i times the terms,
     :meth:`Simulation.fluid_accelerations`), centroid, h, ε, area and velocity; and the

@@ -32,7 +32,13 @@ def run_dataset(res: RunResult, cfg: Config) -> xr.Dataset:
     ds = xr.Dataset(
         data_vars=dict(
             t_T0=("time", t / T0, dict(units="1", long_name="time / T0 (T0 = L/u0)")),
-            dp=("time", np.asarray(res.dp), dict(units="Pa", long_name="pressure drop between x = L/3 and 2L/3")),
+            dp=("time", np.asarray(res.dp),
+                dict(units="Pa", long_name="pressure drop over L/3: the plates' friction on the fluid of the "
+                                           "measuring region (middle part or whole box) per cross-section")),
+            dp_drive=("time", np.asarray(res.dp_drive),
+                      dict(units="Pa", long_name="pressure drop over L/3 from the drive and the slab pressures at "
+                                                 "L/3 and 2L/3 (differs from dp by the discrete pressure gradient's "
+                                                 "net force)")),
             flow_rate=("time", np.asarray(res.flow),
                        dict(units="m2 s-1", long_name="flow rate per unit depth through the middle part")),
             body_force=("time", np.asarray(res.g), dict(units="m s-2", long_name="driving acceleration along x")),

@@ -186,3 +186,57 @@ def relax_dynamics(x, y, idx, ring_ptr, l0, k_l, k_b, s0, k_s, mass, damping, dt
             y[i] += dt * vy[i]
         step += 1
     return step, rec
+
+
+@njit
+def ring_smooth(u, v, idx, ring_ptr):
+    """u, v on the ring nodes ``idx`` (in ring order, rings by ``ring_ptr``), in place:
+    the 1-2-1 average over each node and its two ring neighbours.
+
+    Removes the node-to-node alternating mode exactly, keeps each ring's sum (its momentum)
+    and changes a smooth mode of m waves on n nodes by the factor (1 + cos(2 pi m / n)) / 2.
+    """
+    for r in range(ring_ptr.shape[0] - 1):
+        a, b = ring_ptr[r], ring_ptr[r + 1]
+        n = b - a
+        if n < 3:
+            continue
+        pu, pv = u[idx[b - 1]], v[idx[b - 1]]  # the previous node's value before smoothing
+        fu, fv = u[idx[a]], v[idx[a]]  # the first node's, for the last node
+        for k in range(a, b):
+            i = idx[k]
+            nu = fu if k == b - 1 else u[idx[k + 1]]
+            nv = fv if k == b - 1 else v[idx[k + 1]]
+            cu, cv = u[i], v[i]
+            u[i] = 0.25 * (pu + 2.0 * cu + nu)
+            v[i] = 0.25 * (pv + 2.0 * cv + nv)
+            pu, pv = cu, cv
+
+
+@njit
+def ring_area_neutral(u, v, xm, ym, idx, ring_ptr):
+    """u, v on the ring nodes ``idx``, in place: each ring's velocities less their component
+    along the gradient of the ring's area, so that they leave the enclosed area unchanged
+    to first order.  ``xm``, ``ym``: the node coordinates in ring order (unwrapped), aligned
+    with ``idx``; dA/dx_k = (y_{k+1} - y_{k-1}) / 2, dA/dy_k = (x_{k-1} - x_{k+1}) / 2.
+    """
+    for r in range(ring_ptr.shape[0] - 1):
+        a, b = ring_ptr[r], ring_ptr[r + 1]
+        if b - a < 3:
+            continue
+        num, den = 0.0, 0.0
+        for k in range(a, b):
+            kp = k + 1 if k + 1 < b else a
+            km = k - 1 if k > a else b - 1
+            gx = 0.5 * (ym[kp] - ym[km])
+            gy = 0.5 * (xm[km] - xm[kp])
+            num += gx * u[idx[k]] + gy * v[idx[k]]
+            den += gx * gx + gy * gy
+        if den <= 0.0:
+            continue
+        lam = num / den
+        for k in range(a, b):
+            kp = k + 1 if k + 1 < b else a
+            km = k - 1 if k > a else b - 1
+            u[idx[k]] -= lam * 0.5 * (ym[kp] - ym[km])
+            v[idx[k]] -= lam * 0.5 * (xm[km] - xm[kp])

@@ -36,11 +36,9 @@ Integrators (config ``numerics.integrator``, registry :data:`INTEGRATORS`):
     with the viscous matrix on both diagonal blocks; it is solved by CG preconditioned with
     Jacobi on fluid rows and the exact inverse of each ring's own block (banded Cholesky of
     viscous + stiffness in a folded node order, Sherman-Morrison for the rank-1 term) on
-    membrane rows.  The pressure correction of the membrane particles then goes through
-    ``(I + theta dt**2/m K)^-1`` too (``numerics.membrane_correction = filtered``,
-    theta = ``numerics.membrane_filter_scale``, default 1e-3): with the plain correction an
-    alternating segment strain grows (the former open channel stopped within ~80 steps); with
-    theta = 1 eps is 5-10 % off the paper's scheme (:meth:`MembraneCoupling.filter_correction`).
+    membrane rows.  The pressure correction of the membrane particles is then averaged
+    1-2-1 along each ring and made area-neutral (:meth:`MembraneCoupling.smooth_correction`):
+    with the plain correction an alternating segment strain grows.
     Needs ``numerics.viscosity = implicit``.
 
 Guards (every step, :meth:`MembraneCoupling.check`): segment strain ``|l/l0 - 1|``,
@@ -64,7 +62,6 @@ import math
 import time
 
 import numpy as np
-import scipy.sparse as sp
 
 from ..config import ConfigError
 from ..errors import SimulationError
@@ -108,7 +105,6 @@ class MembraneCoupling:
         self.period = (geo.x_max - geo.x_min) if geo.periodic else 0.0
         self.rtol = num.visc_rtol
         self.spring_safety = num.spring_safety
-        self.filter_scale = num.membrane_filter_scale
         self.guard_strain, self.guard_angle, self.guard_area = num.guard_strain, num.guard_bend_angle, \
             num.guard_area_drift
         self.rings = state.rings
@@ -244,45 +240,30 @@ class MembraneCoupling:
                               f"{int(out[0])} iterations, tolerance {self.rtol:.1e}")
         return xu, xv, info
 
-    def filter_correction(self, cu, cv):
-        """Pressure-correction velocities of the membrane particles through
-        ``(I + theta dt²/m K)^-1`` (K with the area term, theta = ``numerics.membrane_filter_scale``).
+    def smooth_correction(self, s, cu, cv):
+        """Pressure-correction velocities of the membrane particles (``cu``, ``cv`` per
+        particle in m/s, changed in place on the membrane particles of state ``s``): averaged
+        1-2-1 along each ring (:func:`hctsweep.kernels.membrane.ring_smooth`), then made
+        area-neutral, the ring's component along its area gradient removed
+        (:func:`~hctsweep.kernels.membrane.ring_area_neutral`).
 
-        The pressure step assumes unit "mass" (``du = -dt grad(dp)/rho``); for membrane
-        particles the implicit springs make the stiff (stretch) directions ``1 + dt²/m K``
-        heavier.  Without a filter the correction stretches segments that the next
-        predictor pulls back, an alternating-strain feedback (measured: ~1.2 per step at
-        dt = 2.5 µs in the first periodic runs; the former paper-resolution open channel at
-        Hct 0.49 stopped at step 76 on the area guard).  With the full stiffness (theta = 1)
-        the filter also holds back the membrane's smooth modes (at dt = 2.5 µs and the
-        paper's constants dt²/m K is ~3e5 for the zig-zag and still ~500 for the ring's
-        longest stretch mode, k_l q² with q = 2 pi / perimeter), which the PPE assumed to
-        move like fluid: against the paper's scheme at the paper's resolution, eps is
-        +9.7 % / -5.2 % off at Hct 0.49 / 0.245 (theta = 1e-3: +3.3 % / +2.5 %;
-        docs/decisions.md#membrane-filter-scale).  theta = 1e-3 is backward Euler over
-        sqrt(theta) dt = 79 ns: the zig-zag is still damped ~300-fold, the longest stretch
-        mode by ~1.5.  ``cu``, ``cv`` per particle (m/s), changed in place on the membrane
-        particles; uses the stiffness of the last :meth:`solve_coupled`.
+        The pressure gradient at the membrane nodes carries a node-to-node alternating part
+        (the kernel sum is cut by the membrane line); the implicit springs of the predictor
+        cannot answer it within the step, so with the plain correction an alternating segment
+        strain grows (the strain guard at step 60 in the coarse periodic box at H_D 0.49).
+        The average removes exactly that mode, keeps each ring's momentum, and changes a
+        smooth mode of wavelength lambda by ~(pi l0 / lambda)²: second order in l0 and
+        independent of dt.  The inner fluid is incompressible, so the membrane's own motion
+        holds the enclosed area; a correction that changed it would be the projection's
+        error on a line of particles (in tightly packed boxes it shrank an RBC by 5 % within
+        7 steps).  docs/decisions.md#membrane-correction.
         """
-        m = self._mrow.shape[0]
-        band = self._band * self.filter_scale
-        crank = self._crank * self.filter_scale
-        eye = sp.identity(m, format="csr")
-        ptr, ind, data = _csr_views(eye)
-        chol = np.empty((2 * m, _kc.HALF_BAND + 1))
-        row_pos = np.full(m, -1, dtype=np.int64)
-        local = np.arange(m, dtype=np.int64)
-        bad = _kc.ring_cholesky(ptr, ind, data, local, self._local_ptr, band, row_pos, chol)
-        if bad:
-            raise SolverError(f"membrane correction filter: ring {bad - 1}'s block is not positive definite")
-        hvec, den = self._sherman_morrison(local, chol, crank, m)
-        ru = np.ascontiguousarray(cu[self.rings.idx])
-        rv = np.ascontiguousarray(cv[self.rings.idx])
-        zu, zv = np.empty(m), np.empty(m)
-        _kc.precondition(np.ones(m), local, self._local_ptr, chol, self._gvec, hvec, crank, den, ru, rv, zu, zv,
-                         np.empty(2 * m))
-        cu[self.rings.idx] = zu
-        cv[self.rings.idx] = zv
+        from ..kernels.membrane import ring_area_neutral, ring_smooth
+
+        idx = self.rings.idx.astype(np.int64)
+        ring_smooth(cu, cv, idx, self._local_ptr)
+        xm, ym = self.unwrapped(s)
+        ring_area_neutral(cu, cv, xm, ym, idx, self._local_ptr)
 
     # ------------------------------------------------------------------- guards
     def measures(self, s):

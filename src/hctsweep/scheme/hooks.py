@@ -75,8 +75,8 @@ class MembraneHook(StepHook):
     external force of Eq. 7, either explicitly (``numerics.integrator = explicit``, the paper;
     adds the ``springs`` time-step limit) or by linearised backward Euler folded into the
     implicit viscous solve (``implicit``: one coupled SPD solve instead of the two viscous
-    ones; in the correction, step 6, the membrane particles' share of the correction then goes through the same
-    spring stiffness).  At step 0 the pressure that balances the membrane forces at rest is
+    ones; in the correction, step 6, the membrane particles' share of the correction is then
+    averaged along each ring).  At step 0 the pressure that balances the membrane forces at rest is
     solved for once (``numerics.initial_pressure``).  The membrane guards run with the others.
     """
 
@@ -122,10 +122,12 @@ class MembraneHook(StepHook):
         return self.near(sim, nl)
 
     def filter_correction(self, sim, cu, cv) -> None:
-        """Implicit springs, ``membrane_correction = filtered``: the springs resist the correction too."""
+        """Implicit springs: the membrane particles' correction averaged along each ring and
+        area-neutral (:meth:`~hctsweep.scheme.coupling.MembraneCoupling.smooth_correction`); the explicit
+        (paper) integrator corrects them as fluid."""
         mem = sim.membrane
-        if mem.implicit and sim.cfg.numerics.membrane_correction == "filtered":
-            mem.filter_correction(cu, cv)
+        if mem.implicit:
+            mem.smooth_correction(sim.state, cu, cv)
 
     def shift_exclusion(self, sim, nl):
         return self.near(sim, nl)

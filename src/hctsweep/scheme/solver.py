@@ -456,6 +456,30 @@ class Simulation:
         av -= extra * s.v
         return -gx / self.rho, -gy / self.rho, au, av
 
+    def wall_friction(self, nl=None) -> np.ndarray:
+        """Per-particle axial acceleration (m/s²) of the plates on the fluid: the part of
+        ``nu lap u`` that the wall and dummy neighbours and the no-slip wall term contribute,
+        -c_i u_i (the plates carry u = 0; :meth:`_wall_extra`).  Summed times m_i = rho d0²
+        it is the friction force the plates exert on the fluid (per unit depth), which in
+        developed flow balances the pressure drop (docs/method.md#pressure-drop).
+
+        c_i comes from the viscous operator applied to u = 1 on the fluid and 0 on the
+        plates, where every fluid-fluid pair cancels; ``nl``: a neighbour list at the
+        current positions with the viscous radius (default: built).
+        """
+        s = self.state
+        if nl is None:
+            nl = self._build(s.x, s.y)
+        ones = s.fluid.astype(np.float64)
+        au, av = np.zeros(s.n), np.zeros(s.n)
+        nu = self.nu()
+        explicit_viscous_acceleration(nl, s.kind, ones, np.zeros(s.n), self.re_l, self.n0_l, self.lam_l, nu, au, av,
+                                      wall_kinds=WALL_KINDS)
+        c = -au + self.coef_l * nu * self._wall_extra(nl)
+        out = -c * s.u
+        out[~s.fluid] = 0.0
+        return out
+
     # ------------------------------------------------------------------ summary
     def timing_table(self) -> dict:
         n = max(self.counters["steps"], 1)
