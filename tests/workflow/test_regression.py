@@ -43,8 +43,8 @@ pytestmark = pytest.mark.slow
 
 REFERENCE = "quick_sweep_reference.csv"
 RTOL = 0.01
-COMPARED = ("eps_M_mean", "F_pressure", "F_viscous", "F_total", "dp_mean", "dp_ratio", "hct_discharge", "hct_tube",
-            "u_rbc_ratio", "pries", "fahraeus_pries1990")
+COMPARED = ("eps_M_mean", "F_pressure", "F_viscous", "F_total", "dp_mean", "dp_drive_mean", "dp_ratio",
+            "hct_discharge", "hct_tube", "u_rbc_ratio", "pries", "fahraeus_pries1990")
 SEM_FACTOR = 3.0
 SEMS = tuple(v + "_sem" for v in COMPARED if v not in ("pries", "fahraeus_pries1990"))
 #: the other summary variables: name -> (relative tolerance, absolute tolerance)
