@@ -8,7 +8,7 @@ parts, in the order they run:
 - :class:`MembraneHook` (``Simulation.membrane``, RBCs): the spring forces of Eq. 4 as the
   external force of Eq. 7 (explicit, or folded into a coupled implicit solve), the
   ``springs`` time-step limit, the minimum-pressure gradient and no shifting next to the
-  membranes, the filtered membrane correction, the equilibrium pressure at step 0 and the
+  membranes, the smoothed membrane correction, the equilibrium pressure at step 0 and the
   membrane guards;
 - :class:`RBCFlowHook` (``Simulation.rbc_flow``, the RBC channel): RBCs in and out;
 - :class:`RingTopologyHook` (whenever the state has or may get rings): rebuild the

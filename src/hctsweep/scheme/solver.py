@@ -238,8 +238,8 @@ class Simulation:
         return out
 
     def _correction(self, nl, phi, mask, dt) -> tuple[np.ndarray, np.ndarray]:
-        """Projection velocity -dt/rho grad phi; implicit springs with the filtered membrane
-        correction: the membrane particles' share goes through the spring stiffness."""
+        """Projection velocity -dt/rho grad phi; with implicit springs the membrane particles'
+        share is smoothed along each ring and made area-neutral (the hooks)."""
         gx, gy = self._grad(nl, phi, mask)
         cu, cv = -dt / self.rho * gx, -dt / self.rho * gy
         for h in self.hooks:
