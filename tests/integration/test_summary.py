@@ -94,7 +94,11 @@ def test_sweep_dataset_and_table(runs, tmp_path):
     assert ds.flow_rate_ratio.values[1] == pytest.approx(q.mean()) and ds.flow_rate_ratio_std.values[1] == \
         pytest.approx(q.std())
     assert 0.95 < ds.flow_rate_ratio.values.min() and ds.flow_rate_ratio.values.max() < 1.05  # driven at u0
-    assert ds.pries.values == pytest.approx([1.162, 1.344], abs=1e-3)
+    # Pries at the measured H_D (near the requested 0.3 and 0.49: 1.162, 1.344)
+    from hctsweep.physics.pries import relative_viscosity
+
+    assert ds.pries.values == pytest.approx(relative_viscosity(9.0, ds.hct_discharge.values), rel=1e-9)
+    assert ds.pries.values == pytest.approx([1.162, 1.344], abs=5e-3)
     df = comparison_table(ds)
     assert df.diff_vs_pries.values == pytest.approx(ds.dp_ratio.values / ds.pries.values - 1)
     assert np.isnan(eps_ratio(ds))  # needs 0.10 and 0.49
