@@ -14,6 +14,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from hctsweep.driver.checkpoint import CHECKPOINT_FORMAT
+
 from conftest import ROOT, run_cli
 
 #: every test here runs the CLI or the workflow for more than a few seconds
@@ -91,7 +93,7 @@ def test_resume_refuses_a_foreign_or_broken_checkpoint(tmp_path):
         arrays = {k: z[k] for k in z.files}
     assert all(a.dtype != object for a in arrays.values())
     meta = json.loads(str(arrays["meta"]))
-    assert meta["format"] == 3 and meta["scene"] == "periodic" and meta["hct"] == 0.49
+    assert meta["format"] == CHECKPOINT_FORMAT == 4 and meta["scene"] == "periodic" and meta["hct"] == 0.49
     p = run_cli(*ARGS, "--set", "fluid.inner_viscosity_ratio=2", "--out", tmp_path / "b.nc", "--checkpoint", ckpt,
                 "--resume")
     assert p.returncode == 2 and "another config" in p.stderr
