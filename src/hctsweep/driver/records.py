@@ -43,8 +43,9 @@ class RunResult:
 
 def measure(sim: Simulation, res: RunResult, info) -> None:
     s, geo = sim.state, sim.geo
+    nl = sim._build(s.x, s.y)  # (the friction and the RBC records' forces share it)
     res.t.append(s.t)
-    res.dp.append(wall_dp(sim))
+    res.dp.append(wall_dp(sim, nl))
     res.dp_drive.append(drive_dp(sim))
     res.flow.append(metrics.flow_rate(s, geo.length, geo.gap, geo.d0))
     res.g.append(sim.g)
@@ -54,7 +55,7 @@ def measure(sim: Simulation, res: RunResult, info) -> None:
     if sim.membrane is None:
         res.profile.append(metrics.velocity_profile(s, geo.length, geo.gap, geo.d0)[1])
     else:
-        _measure_rbc(sim, res)
+        _measure_rbc(sim, res, nl)
 
 
 #: per-record RBC variables: name -> (dims after time, units, long_name)
@@ -86,7 +87,7 @@ RBC_VARS = {
 }
 
 
-def _measure_rbc(sim: Simulation, res: RunResult) -> None:
+def _measure_rbc(sim: Simulation, res: RunResult, nl) -> None:
     from ..scheme.coupling import unwrapped_rings
     from ..state import INNER, INTERIOR, PLASMA
 
@@ -105,7 +106,7 @@ def _measure_rbc(sim: Simulation, res: RunResult) -> None:
     xm, ym = unwrapped_rings(s.x, s.y, rings, period)
     xm, ym = xm.reshape(nr, nn), ym.reshape(nr, nn)
     m = metrics.rbc_measures(s, res.info.h0, period, unwrapped=(xm.ravel(), ym.ravel()))
-    apx, apy, avx, avy = sim.fluid_accelerations()
+    apx, apy, avx, avy = sim.fluid_accelerations(nl)
     mass = cfg.fluid.density * geo.d0**2
     ii = rings.idx.reshape(nr, nn)
     ids = np.arange(nr) if sim.rbc_flow is None else np.asarray(sim.rbc_flow.ids)
@@ -149,20 +150,18 @@ def drive_dp(sim) -> float:
     return dp
 
 
-def wall_dp(sim) -> float:
+def wall_dp(sim, nl=None) -> float:
     """Δp over L/3 from the friction of the plates on the fluid of the measuring region
     (:func:`hct_region`: the whole periodic box, the channel's middle part): in developed
     flow the pressure drop over a length l balances the plates' friction there, Δp D = F,
     so Δp(L/3) = F (L/3) / (D l), F = -sum_i m_i a_wall,i
-    (:meth:`~hctsweep.scheme.solver.Simulation.wall_friction`, m_i = rho d0²)."""
+    (:meth:`~hctsweep.scheme.solver.Simulation.wall_friction`, m_i = rho d0²); ``nl``: a
+    neighbour list at the current positions (default: built)."""
     s, geo, cfg = sim.state, sim.geo, sim.cfg
     lo, hi = hct_region(sim)
-    if whole_box(sim):
-        sel, length = s.fluid, float(geo.x_max - geo.x_min)
-    else:
-        sel, length = s.fluid & (s.x >= lo) & (s.x < hi), hi - lo
-    force = -cfg.fluid.density * geo.d0**2 * float(sim.wall_friction()[sel].sum())
-    return force * (cfg.geometry.length / 3.0) / (geo.gap * length)
+    sel = s.fluid & (s.x >= lo) & (s.x < hi)
+    force = -cfg.fluid.density * geo.d0**2 * float(sim.wall_friction(nl)[sel].sum())
+    return force * (cfg.geometry.length / 3.0) / (geo.gap * (hi - lo))
 
 
 def whole_box(sim) -> bool:

@@ -258,12 +258,9 @@ class MembraneCoupling:
         error on a line of particles (in tightly packed boxes it shrank an RBC by 5 % within
         7 steps).  docs/decisions.md#membrane-correction.
         """
-        from ..kernels.membrane import ring_area_neutral, ring_smooth
-
-        idx = self.rings.idx.astype(np.int64)
-        ring_smooth(cu, cv, idx, self._local_ptr)
+        _km.ring_smooth(cu, cv, self.rings.idx, self._local_ptr)
         xm, ym = self.unwrapped(s)
-        ring_area_neutral(cu, cv, xm, ym, idx, self._local_ptr)
+        _km.ring_area_neutral(cu, cv, xm, ym, self.rings.idx, self._local_ptr)
 
     # ------------------------------------------------------------------- guards
     def measures(self, s):

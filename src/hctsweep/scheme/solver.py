@@ -434,18 +434,19 @@ class Simulation:
         guards.check_walls(s, self.d0, self.geo.gap)
 
     # ------------------------------------------------------------- diagnostics
-    def fluid_accelerations(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def fluid_accelerations(self, nl=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Pressure and viscous terms of the discrete NS equation at the current state (m/s²).
 
         ``(apx, apy, avx, avy)`` per particle: ``-grad p / rho`` with the solver's gradient
         (``numerics.gradient``, the roles of the pressure step) and
         ``nu lap u`` with the viscous operator of the step (pair viscosity, no-slip wall
         term), both on the positions and velocities now.  Times m_i = rho d0² they are the
-        fluid force on a particle (Eq. 8's pressure and viscous parts).  Costs one neighbour
-        build; called at output times only.
+        fluid force on a particle (Eq. 8's pressure and viscous parts).  ``nl``: a neighbour
+        list at the current positions (default: built); called at output times only.
         """
         s = self.state
-        nl = self._build(s.x, s.y)
+        if nl is None:
+            nl = self._build(s.x, s.y)
         kind_ppe = ppe_roles(self, nl)  # not cached: a diagnostic must not change the run
         gx, gy = self._grad(nl, s.p, gradient_mask(kind_ppe))
         au, av = np.zeros(s.n), np.zeros(s.n)
