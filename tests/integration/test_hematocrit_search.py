@@ -37,8 +37,11 @@ def test_box_hct_is_only_for_the_periodic_scene(tmp_path):
 
 
 def test_an_undeliverable_discharge_hematocrit_is_refused_with_the_largest(tmp_path):
-    # quick config, one pitch: the largest box (8 columns) delivers H_D ~0.65
-    proc = run_cli("run", "periodic", "--config", QUICK, "--hct", "0.8", "--threads", "1", "--out", tmp_path / "x.nc")
+    # quick config, one pitch: the largest box (8 columns) delivers H_D ~0.65.  Its start-up
+    # (five RBCs 0.7 um apart at d0 0.5 um) needs CFL 0.1: at 0.2 a membrane strain of 0.43
+    # trips the guard at step 51 (0.05 at most with 0.1)
+    proc = run_cli("run", "periodic", "--config", QUICK, "--hct", "0.8", "--threads", "1", "--out", tmp_path / "x.nc",
+                   "--set", "numerics.cfl=0.1")
     assert proc.returncode == 2, proc.stderr[-2000:]
     msg = proc.stderr.strip().splitlines()[-1]
     assert "cannot deliver H_D = 0.8" in msg and "request at most that" in msg

@@ -18,7 +18,7 @@ import scipy.sparse as sp
 from hctsweep.linalg.pressure import SolverError
 from hctsweep.linalg.viscosity import (LATTICE_EXPLICIT_LIMIT, WALL_KINDS, ViscousSolver,
                                 assemble_viscous, explicit_viscous_acceleration,
-                                explicit_viscous_dt_limit, viscous_boundary_rhs)
+                                explicit_viscous_dt_limit, laplacian_weights, viscous_boundary_rhs)
 
 D0 = 0.25e-6
 NU = 1.0e-6  # plasma: mu / rho, m^2/s
@@ -54,10 +54,10 @@ def _velocity(s, seed=1):
     return u, v
 
 
-def _explicit(s, u, v, nu, wall_kinds=WALL_KINDS):
+def _explicit(s, u, v, nu, wall_kinds=WALL_KINDS, weights=None):
     au, av = np.empty_like(u), np.empty_like(v)
     return explicit_viscous_acceleration(s.nl, s.kind, u, v, s.re, s.n0, s.lam, nu, au, av,
-                                         wall_kinds=wall_kinds)
+                                         wall_kinds=wall_kinds, weights=weights)
 
 
 # ----------------------------------------------------------------------------- tests
@@ -87,10 +87,12 @@ def test_matrix_equals_brute_force(wall_kinds):
     np.testing.assert_allclose(A.toarray(), ref, rtol=1e-12, atol=1e-14)
 
 
-def test_spd_m_matrix():
-    s = _channel(nx=12, ny=6)
+@pytest.mark.parametrize("weighted", [False, True])
+def test_spd_m_matrix(weighted):
+    s = _channel(nx=12, ny=6, jitter=0.15)
     nu = np.full(s.x.size, NU)
-    A, _ = assemble_viscous(s.nl, s.kind, s.re, s.n0, s.lam, nu, 40 * D0**2 / NU)
+    w = laplacian_weights(s.nl, s.kind, s.re, s.n0, s.lam) if weighted else None
+    A, _ = assemble_viscous(s.nl, s.kind, s.re, s.n0, s.lam, nu, 40 * D0**2 / NU, weights=w)
     dense = A.toarray()
     assert np.abs(dense - dense.T).max() <= 1e-15 * np.abs(dense).max()
     assert np.linalg.eigvalsh(dense)[0] >= 1.0 - 1e-12  # I plus a positive semidefinite part
@@ -98,29 +100,70 @@ def test_spd_m_matrix():
     assert off.max() <= 0.0 and np.all(dense.sum(axis=1) >= 1.0 - 1e-12)
 
 
+@pytest.mark.parametrize("weighted", [False, True])
 @pytest.mark.parametrize("wall_kinds", [(3,), (3, 4)])
-def test_implicit_operator_is_the_explicit_one(wall_kinds):
+def test_implicit_operator_is_the_explicit_one(wall_kinds, weighted):
     """(A u - u) = -dt * nu lap(u) on the fluid, walls at rest: the same operator to round-off."""
     s = _channel()
     nu = np.where(s.iy % 4 == 1, 3 * NU, NU)
     u, v = _velocity(s)
     dt = 2.0 * D0**2 / NU
-    A, unk = assemble_viscous(s.nl, s.kind, s.re, s.n0, s.lam, nu, dt, wall_kinds=wall_kinds)
-    au, av = _explicit(s, u, v, nu, wall_kinds)
+    w = laplacian_weights(s.nl, s.kind, s.re, s.n0, s.lam, wall_kinds=wall_kinds) if weighted else None
+    A, unk = assemble_viscous(s.nl, s.kind, s.re, s.n0, s.lam, nu, dt, wall_kinds=wall_kinds, weights=w)
+    au, av = _explicit(s, u, v, nu, wall_kinds, weights=w)
     np.testing.assert_allclose(A @ u[unk] - u[unk], -dt * au[unk], rtol=0, atol=1e-12 * np.abs(u).max())
     np.testing.assert_allclose(A @ v[unk] - v[unk], -dt * av[unk], rtol=0, atol=1e-12 * np.abs(v).max())
     assert not au[s.kind >= 3].any()
 
 
-def test_moving_wall_rhs_matches_explicit():
+def _sheared_lattice(offset, re_d0, n=12):
+    """A square lattice whose rows are shifted by ``offset`` d0 per row (the arrangement of
+    lattice rows sliding past each other in shear), with its viscous operator's inputs."""
+    ix, iy = np.meshgrid(np.arange(-n, n + 1), np.arange(-n, n + 1), indexing="ij")
+    x = (ix + offset * iy).ravel() * D0
+    y = iy.ravel() * D0
+    kind = np.zeros(x.size, dtype=np.int8)
+    n0, lam = lattice_sums(re_d0)
+    nl = kdtree_neighbours(x, y, re_d0 * D0)
+    inner = np.hypot(x, y) < 2 * D0  # full support, far from the edge of the patch
+    return SimpleNamespace(x=x, y=y, kind=kind, re=re_d0 * D0, n0=n0, lam=lam * D0 * D0, nl=nl, inner=inner)
+
+
+@pytest.mark.parametrize("re_d0", [2.1, 3.1, 3.72])
+def test_direction_weights_make_the_laplacian_exact_on_sheared_lattices(re_d0):
+    """On a perfect lattice the weights are 1 and the operator is Eq. 6; with the rows
+    shifted (as in shear flow) Eq. 6 misses the Laplacian of quadratic fields by up to
+    ~10 % (its lattice normalisation no longer holds), the weighted operator is exact."""
+    s = _sheared_lattice(0.0, re_d0)
+    bxx, bxy, byy = laplacian_weights(s.nl, s.kind, s.re, s.n0, s.lam)
+    np.testing.assert_allclose(bxx[s.inner], 1.0, atol=1e-12)
+    np.testing.assert_allclose(byy[s.inner], 1.0, atol=1e-12)
+    np.testing.assert_allclose(bxy[s.inner], 0.0, atol=1e-12)
+    worst_plain = 0.0
+    for offset in (0.25, 0.5):
+        s = _sheared_lattice(offset, re_d0)
+        w = laplacian_weights(s.nl, s.kind, s.re, s.n0, s.lam)
+        for field, exact in ((s.x**2, 2.0), (s.y**2, 2.0), (s.x * s.y, 0.0)):
+            field = field / D0**2
+            zero = np.zeros_like(field)
+            plain, _ = _explicit(s, field, zero, 1.0)
+            weighted, _ = _explicit(s, field, zero, 1.0, weights=w)
+            np.testing.assert_allclose(weighted[s.inner] * D0**2, exact, rtol=0, atol=1e-9)
+            worst_plain = max(worst_plain, np.abs(plain[s.inner] * D0**2 - exact).max())
+    assert worst_plain > 0.03
+
+
+@pytest.mark.parametrize("weighted", [False, True])
+def test_moving_wall_rhs_matches_explicit(weighted):
     s = _channel()
     nu = np.full(s.x.size, NU)
     u, v = _velocity(s)
     u[s.kind == 3] = np.where(s.y[s.kind == 3] > 0, 1e-2, 0.0)  # sliding top plate (Couette)
     dt = D0**2 / NU
-    A, unk = assemble_viscous(s.nl, s.kind, s.re, s.n0, s.lam, nu, dt)
-    bu, bv = viscous_boundary_rhs(s.nl, s.kind, u, v, s.re, s.n0, s.lam, nu, dt)
-    au, _ = _explicit(s, u, v, nu)
+    w = laplacian_weights(s.nl, s.kind, s.re, s.n0, s.lam) if weighted else None
+    A, unk = assemble_viscous(s.nl, s.kind, s.re, s.n0, s.lam, nu, dt, weights=w)
+    bu, bv = viscous_boundary_rhs(s.nl, s.kind, u, v, s.re, s.n0, s.lam, nu, dt, weights=w)
+    au, _ = _explicit(s, u, v, nu, weights=w)
     np.testing.assert_allclose(A @ u[unk] - bu - u[unk], -dt * au[unk], rtol=0, atol=1e-12 * 1e-2)
     assert not bv.any()
     # prescribed fluid particles (the first columns) act like walls

@@ -45,6 +45,94 @@ from numba import prange
 from ._jit import njit, njit_parallel
 
 
+@njit
+def direction_factor(a, i, dx, dy, r, bxx, bxy, byy):
+    """``f_i(e) = e^T B_i e`` for the unit vector e of neighbour entry ``a`` of particle i
+    (the direction weight of :func:`laplacian_tensor`); 1 when ``bxx`` is empty."""
+    if bxx.shape[0] == 0:
+        return 1.0
+    ex = dx[a] / r[a]
+    ey = dy[a] / r[a]
+    return bxx[i] * ex * ex + 2.0 * bxy[i] * ex * ey + byy[i] * ey * ey
+
+
+@njit
+def pair_factor(a, i, j, dx, dy, r, bxx, bxy, byy):
+    """The symmetric direction weight ``(f_i(e) + f_j(e)) / 2`` of pair (i, j) at entry ``a``
+    (f is even in e, so both rows of the pair get the same value); 1 when ``bxx`` is empty."""
+    if bxx.shape[0] == 0:
+        return 1.0
+    ex = dx[a] / r[a]
+    ey = dy[a] / r[a]
+    return 0.5 * ((bxx[i] + bxx[j]) * ex * ex + 2.0 * (bxy[i] + bxy[j]) * ex * ey + (byy[i] + byy[j]) * ey * ey)
+
+
+@njit_parallel
+def laplacian_tensor(ptr, idx, dx, dy, r, role, re, target, bxx, bxy, byy):
+    """Direction weights ``f_i(e) = e^T B_i e`` that make ``sum_j w_ij f_i(e_ij) r_ij r_ij^T
+    = target * I`` on each role-1 particle's own neighbours (roles 1 and 2): with
+    ``target = 2 / (2d/(n0 lambda))`` the weighted MPS Laplacian is exact for every
+    quadratic field whose gradient term cancels (the second moments; d = 2).
+
+    Three equations for (B_xx, B_xy, B_yy) in the fourth moments
+    ``Q_pq = sum_j w_ij r_ij**2 e_x**p e_y**q``.  On a perfect lattice B = I.  Where the
+    system is singular or B is not positive definite (a particle with few or one-sided
+    neighbours), the isotropic weight ``B = (target d / sum_j w_ij r_ij**2) I`` is taken
+    (the local second moment); without neighbours B = I.  Others (roles 0, 2) get B = I.
+    """
+    n = role.shape[0]
+    for i in prange(n):
+        bxx[i] = 1.0
+        bxy[i] = 0.0
+        byy[i] = 1.0
+        if role[i] != 1:
+            continue
+        q40 = 0.0
+        q31 = 0.0
+        q22 = 0.0
+        q13 = 0.0
+        q04 = 0.0
+        for a in range(ptr[i], ptr[i + 1]):
+            r_ij = r[a]
+            if r_ij >= re or role[idx[a]] == 0:
+                continue
+            w = (re / r_ij - 1.0) * r_ij * r_ij
+            ex = dx[a] / r_ij
+            ey = dy[a] / r_ij
+            xx = ex * ex
+            yy = ey * ey
+            xy = ex * ey
+            q40 += w * xx * xx
+            q31 += w * xx * xy
+            q22 += w * xx * yy
+            q13 += w * xy * yy
+            q04 += w * yy * yy
+        s2 = q40 + 2.0 * q22 + q04  # sum_j w_ij r_ij^2
+        if s2 <= 0.0:
+            continue
+        # [q40 2q31 q22; q22 2q13 q04; q31 2q22 q13] (b11, b12, b22) = (target, target, 0)
+        a11, a12, a13 = q40, 2.0 * q31, q22
+        a21, a22, a23 = q22, 2.0 * q13, q04
+        a31, a32, a33 = q31, 2.0 * q22, q13
+        det = a11 * (a22 * a33 - a23 * a32) - a12 * (a21 * a33 - a23 * a31) + a13 * (a21 * a32 - a22 * a31)
+        ok = abs(det) > 1e-12 * s2 * s2 * s2
+        if ok:
+            c1 = target
+            c2 = target
+            b11 = (c1 * (a22 * a33 - a23 * a32) - a12 * (c2 * a33) + a13 * (c2 * a32)) / det
+            b12 = (a11 * (c2 * a33) - c1 * (a21 * a33 - a23 * a31) + a13 * (-c2 * a31)) / det
+            b22 = (a11 * (-a32 * c2) - a12 * (-a31 * c2) + c1 * (a21 * a32 - a22 * a31)) / det
+            ok = b11 > 0.0 and b22 > 0.0 and b11 * b22 - b12 * b12 > 0.0
+        if ok:
+            bxx[i] = b11
+            bxy[i] = b12
+            byy[i] = b22
+        else:
+            iso = 2.0 * target / s2
+            bxx[i] = iso
+            byy[i] = iso
+
+
 @njit_parallel
 def laplacian_row_counts(ptr, idx, r, role, rows, re, counts):
     """Pass 1: ``counts[k]`` = entries of row k (1 diagonal + unknown neighbours in range).
@@ -61,9 +149,11 @@ def laplacian_row_counts(ptr, idx, r, role, rows, re, counts):
 
 
 @njit_parallel
-def laplacian_fill(ptr, idx, r, role, rows, row_of, s, re, scale, shift, diag_add, sort, indptr, indices, data):
+def laplacian_fill(ptr, idx, dx, dy, r, role, rows, row_of, s, re, scale, shift, diag_add, bxx, bxy, byy, sort,
+                   indptr, indices, data):
     """Pass 2: fill the CSR arrays of ``A = shift*I - scale*L + diag(diag_add)`` (see the
-    module docstring).
+    module docstring).  ``bxx``, ``bxy``, ``byy``: direction weights of
+    :func:`laplacian_tensor` on every pair coefficient (length 0: none).
 
     ``row_of[j]`` is the row of particle j (-1 unless role 1); ``indptr`` comes from the
     counts of :func:`laplacian_row_counts`; ``diag_add`` is per particle (length 0: none).
@@ -90,12 +180,12 @@ def laplacian_fill(ptr, idx, r, role, rows, row_of, s, re, scale, shift, diag_ad
             w_ij = re / r_ij - 1.0
             if rj == 1:
                 sj = s[j]
-                c = scale * w_ij * (2.0 * si * sj / (si + sj))
+                c = scale * w_ij * (2.0 * si * sj / (si + sj)) * pair_factor(a, i, j, dx, dy, r, bxx, bxy, byy)
                 indices[pos] = row_of[j]
                 data[pos] = -c
                 pos += 1
             else:
-                c = scale * w_ij * si
+                c = scale * w_ij * si * direction_factor(a, i, dx, dy, r, bxx, bxy, byy)
             diag += c
         if diag == 0.0:
             n_empty += 1
@@ -119,8 +209,9 @@ def laplacian_fill(ptr, idx, r, role, rows, row_of, s, re, scale, shift, diag_ad
 
 
 @njit
-def fixed_neighbour_sum(ptr, idx, r, role, rows, s, re, scale, values, out):
-    """``out[k] = scale * sum_{j fixed} s_i w_ij values[j]`` for unknown k = particle rows[k].
+def fixed_neighbour_sum(ptr, idx, dx, dy, r, role, rows, s, re, scale, bxx, bxy, byy, values, out):
+    """``out[k] = scale * sum_{j fixed} s_i w_ij f_i(e_ij) values[j]`` for unknown k = particle
+    rows[k] (f the direction weight, 1 when ``bxx`` is empty).
 
     The right-hand-side term that prescribed neighbour values (Dirichlet pressure, moving
     walls, inflow particles) contribute to ``A x = b``.
@@ -133,13 +224,14 @@ def fixed_neighbour_sum(ptr, idx, r, role, rows, s, re, scale, values, out):
             if r_ij < re:
                 j = idx[a]
                 if role[j] == 2:
-                    acc += (re / r_ij - 1.0) * values[j]
+                    acc += (re / r_ij - 1.0) * direction_factor(a, i, dx, dy, r, bxx, bxy, byy) * values[j]
         out[k] = scale * s[i] * acc
 
 
 @njit
-def pair_laplacian2(ptr, idx, r, role, s, re, scale, u, v, out_u, out_v):
-    """Explicit ``scale * sum_j s_ij (phi_j - phi_i) w_ij`` for two fields on role-1 particles.
+def pair_laplacian2(ptr, idx, dx, dy, r, role, s, re, scale, bxx, bxy, byy, u, v, out_u, out_v):
+    """Explicit ``scale * sum_j s_ij (phi_j - phi_i) w_ij`` for two fields on role-1 particles
+    (times the direction weights, as in :func:`laplacian_fill`).
 
     Neighbours of role 1 and 2 take part with their values in ``u``, ``v`` (pair coefficient
     as in :func:`laplacian_fill`); other particles get 0.
@@ -166,9 +258,9 @@ def pair_laplacian2(ptr, idx, r, role, s, re, scale, u, v, out_u, out_v):
             w_ij = re / r_ij - 1.0
             if rj == 1:
                 sj = s[j]
-                c = w_ij * (2.0 * si * sj / (si + sj))
+                c = w_ij * (2.0 * si * sj / (si + sj)) * pair_factor(a, i, j, dx, dy, r, bxx, bxy, byy)
             else:
-                c = w_ij * si
+                c = w_ij * si * direction_factor(a, i, dx, dy, r, bxx, bxy, byy)
             au += c * (u[j] - ui)
             av += c * (v[j] - vi)
         out_u[i] = scale * au

@@ -17,11 +17,15 @@ from __future__ import annotations
 
 
 from ._jit import njit
+from .assembly import direction_factor
 
 
 @njit
-def wall_extra_diagonal(ptr, idx, r, y, kind, wall_lo, wall_hi, y_lo, y_hi, re, beta_max, out):
-    """out[i] = sum over wall-like neighbours j (wall_lo <= kind[j] <= wall_hi) of (beta_ij - 1) w_ij.
+def wall_extra_diagonal(ptr, idx, dx, dy, r, y, kind, wall_lo, wall_hi, y_lo, y_hi, re, beta_max, bxx, bxy, byy,
+                        out):
+    """out[i] = sum over wall-like neighbours j (wall_lo <= kind[j] <= wall_hi) of
+    (beta_ij - 1) w_ij f_i(e_ij), f the viscous operator's direction weight
+    (:func:`hctsweep.kernels.assembly.laplacian_tensor`; 1 when ``bxx`` is empty).
 
     Only fluid particles (kind <= 2) get a value; others get 0.  ``y_lo``/``y_hi`` are the
     plate positions (m).
@@ -50,5 +54,5 @@ def wall_extra_diagonal(ptr, idx, r, y, kind, wall_lo, wall_hi, y_lo, y_hi, re, 
                     beta = 1.0 + dj / di
                     if beta > beta_max:
                         beta = beta_max
-                acc += (beta - 1.0) * w
+                acc += (beta - 1.0) * w * direction_factor(k, i, dx, dy, r, bxx, bxy, byy)
         out[i] = acc

@@ -67,6 +67,7 @@ __all__ = [
     "assemble_ppe",
     "laplacian_coefficient",
     "csr_from_roles",
+    "no_weights",
     "jacobi_cg",
     "jacobi_cg2",
 ]
@@ -85,8 +86,14 @@ def laplacian_coefficient(n0: float, lam: float, dim: int = 2) -> float:
     return 2.0 * dim / (n0 * lam)
 
 
+def no_weights():
+    """Empty direction-weight arrays: the plain MPS Laplacian in the kernels."""
+    e = np.empty(0)
+    return e, e, e
+
+
 def csr_from_roles(nl, role: np.ndarray, s: np.ndarray, re: float, scale: float, shift: float,
-                   diag_add=None, sort: bool = True):
+                   diag_add=None, sort: bool = True, weights=None):
     """``A = shift*I - scale*L_s + diag(diag_add)`` on the role-1 particles, as a CSR matrix
     (two-pass numba build).
 
@@ -94,7 +101,9 @@ def csr_from_roles(nl, role: np.ndarray, s: np.ndarray, re: float, scale: float,
     :mod:`hctsweep.kernels.assembly`); ``diag_add`` (optional) is per particle.  Returns
     ``(A, rows, n_empty)`` with ``rows`` the particle index of each row and ``n_empty`` the
     rows with a zero off-shift diagonal.  ``sort=False`` leaves the columns of a row
-    unsorted (the diagonal first; for solvers that do not need sorted rows).
+    unsorted (the diagonal first; for solvers that do not need sorted rows).  ``weights``:
+    the direction weights ``(bxx, bxy, byy)`` of :func:`hctsweep.kernels.assembly.laplacian_tensor`
+    on every pair coefficient (default: none).
     """
     role = np.ascontiguousarray(role, dtype=np.int8)
     rows = np.flatnonzero(role == 1).astype(np.int64)
@@ -109,9 +118,10 @@ def csr_from_roles(nl, role: np.ndarray, s: np.ndarray, re: float, scale: float,
     indices = np.empty(nnz, dtype=np.int32)
     data = np.empty(nnz, dtype=np.float64)
     add = np.empty(0) if diag_add is None else np.ascontiguousarray(diag_add, dtype=np.float64)
-    n_empty = _k.laplacian_fill(uptr(nl), uidx(nl), nl.r, role, rows, row_of,
-                                np.ascontiguousarray(s, dtype=np.float64), re, scale, shift, add, bool(sort),
-                                indptr, indices, data)
+    bxx, bxy, byy = no_weights() if weights is None else weights
+    n_empty = _k.laplacian_fill(uptr(nl), uidx(nl), nl.dx, nl.dy, nl.r, role, rows, row_of,
+                                np.ascontiguousarray(s, dtype=np.float64), re, scale, shift, add, bxx, bxy, byy,
+                                bool(sort), indptr, indices, data)
     A = sp.csr_matrix((data, indices, indptr), shape=(m, m))
     A.has_sorted_indices = bool(sort)
     A.has_canonical_format = bool(sort)
@@ -205,7 +215,8 @@ def assemble_ppe(nl, kind, dirichlet, re, n0, lam, rho, dt, n_star, div_u=None, 
     if p_dirichlet is not None and not pin_mean and np.any(role == 2):
         vals = np.where(role == 2, np.asarray(p_dirichlet, dtype=np.float64), 0.0)
         bd = np.empty(unknowns.shape[0])
-        _k.fixed_neighbour_sum(uptr(nl), uidx(nl), nl.r, role, unknowns, ones, re, coef, vals, bd)
+        _k.fixed_neighbour_sum(uptr(nl), uidx(nl), nl.dx, nl.dy, nl.r, role, unknowns, ones, re, coef,
+                               *no_weights(), vals, bd)
         b += bd  # (a boundary term: it stays with the divergence part when split)
     if split:
         return A, b, unknowns, b_density

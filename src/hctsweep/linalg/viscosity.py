@@ -48,11 +48,12 @@ import numpy as np
 
 from ..kernels import assembly as _k
 from ..mps.neighbors import uidx, uptr
-from .pressure import SolverError, csr_from_roles, jacobi_cg2, laplacian_coefficient
+from .pressure import SolverError, csr_from_roles, jacobi_cg2, laplacian_coefficient, no_weights
 from ..state import FLUID_KINDS, WALL_KINDS
 
 __all__ = [
     "assemble_viscous",
+    "laplacian_weights",
     "viscous_boundary_rhs",
     "ViscousSolver",
     "explicit_viscous_acceleration",
@@ -88,7 +89,24 @@ def _nu_array(nu, n):
     return np.ascontiguousarray(nu)
 
 
-def assemble_viscous(nl, kind, re, n0, lam, nu, dt, wall_kinds=WALL_KINDS, prescribed=None, diag_add=None):
+def laplacian_weights(nl, kind, re, n0, lam, wall_kinds=WALL_KINDS, prescribed=None):
+    """Direction weights ``(bxx, bxy, byy)`` of the viscous Laplacian at the positions of
+    ``nl`` (:func:`hctsweep.kernels.assembly.laplacian_tensor`): with them the operator's
+    second moments on every particle's own neighbours are those of the perfect lattice,
+    so it is exact for quadratic fields (up to the first moment) on any arrangement.
+    Same neighbours as :func:`assemble_viscous` with the same ``wall_kinds`` and
+    ``prescribed``.
+    """
+    role = _roles(kind, wall_kinds, prescribed)
+    n = role.shape[0]
+    bxx, bxy, byy = np.empty(n), np.empty(n), np.empty(n)
+    _k.laplacian_tensor(uptr(nl), uidx(nl), nl.dx, nl.dy, nl.r, role, re, 2.0 / laplacian_coefficient(n0, lam),
+                        bxx, bxy, byy)
+    return bxx, bxy, byy
+
+
+def assemble_viscous(nl, kind, re, n0, lam, nu, dt, wall_kinds=WALL_KINDS, prescribed=None, diag_add=None,
+                     weights=None):
     """Backward-Euler viscous matrix ``A = I - dt nu lap (+ diag(diag_add))`` on the fluid
     particles (``diag_add`` per particle, optional; e.g. the wall-distance term of the
     solver).  Row columns are not sorted (the diagonal comes first).
@@ -97,16 +115,19 @@ def assemble_viscous(nl, kind, re, n0, lam, nu, dt, wall_kinds=WALL_KINDS, presc
     index of each row (int64, increasing).  ``nu`` (m^2 s^-1) is per particle (a scalar is
     broadcast).  ``prescribed``: optional bool mask of fluid particles whose velocity is
     imposed; like ``wall_kinds`` particles they become fixed neighbours.  Non-zero fixed
-    velocities enter the right-hand side through :func:`viscous_boundary_rhs`.
+    velocities enter the right-hand side through :func:`viscous_boundary_rhs`.  ``weights``:
+    the direction weights of :func:`laplacian_weights` (default: none, the plain Eq. 6).
     """
     role = _roles(kind, wall_kinds, prescribed)
     nu = _nu_array(nu, role.shape[0])
     coef = laplacian_coefficient(n0, lam)
-    A, unknowns, _ = csr_from_roles(nl, role, nu, re, dt * coef, 1.0, diag_add=diag_add, sort=False)
+    A, unknowns, _ = csr_from_roles(nl, role, nu, re, dt * coef, 1.0, diag_add=diag_add, sort=False,
+                                    weights=weights)
     return A, unknowns
 
 
-def viscous_boundary_rhs(nl, kind, u, v, re, n0, lam, nu, dt, wall_kinds=WALL_KINDS, prescribed=None):
+def viscous_boundary_rhs(nl, kind, u, v, re, n0, lam, nu, dt, wall_kinds=WALL_KINDS, prescribed=None,
+                         weights=None):
     """Right-hand-side terms ``dt * 2d/(n0 lambda) * sum_{j fixed} nu_i w_ij u_j`` per unknown.
 
     Needed only when fixed neighbours move (a sliding wall, inflow particles); returns
@@ -119,15 +140,16 @@ def viscous_boundary_rhs(nl, kind, u, v, re, n0, lam, nu, dt, wall_kinds=WALL_KI
     scale = dt * laplacian_coefficient(n0, lam)
     bu = np.empty(rows.shape[0])
     bv = np.empty(rows.shape[0])
-    _k.fixed_neighbour_sum(uptr(nl), uidx(nl), nl.r, role, rows, nu, re, scale,
+    w = no_weights() if weights is None else weights
+    _k.fixed_neighbour_sum(uptr(nl), uidx(nl), nl.dx, nl.dy, nl.r, role, rows, nu, re, scale, *w,
                            np.ascontiguousarray(u, dtype=np.float64), bu)
-    _k.fixed_neighbour_sum(uptr(nl), uidx(nl), nl.r, role, rows, nu, re, scale,
+    _k.fixed_neighbour_sum(uptr(nl), uidx(nl), nl.dx, nl.dy, nl.r, role, rows, nu, re, scale, *w,
                            np.ascontiguousarray(v, dtype=np.float64), bv)
     return bu, bv
 
 
 def explicit_viscous_acceleration(nl, kind, u, v, re, n0, lam, nu, out_u, out_v, wall_kinds=WALL_KINDS,
-                                  prescribed=None):
+                                  prescribed=None, weights=None):
     """Fill ``out_u``, ``out_v`` (m s^-2) with ``nu lap(u)`` (Eq. 6, pair viscosity) on fluid particles.
 
     Same neighbour set and pair viscosity as :func:`assemble_viscous` with the same
@@ -138,7 +160,8 @@ def explicit_viscous_acceleration(nl, kind, u, v, re, n0, lam, nu, out_u, out_v,
     role = _roles(kind, wall_kinds, prescribed)
     nu = _nu_array(nu, role.shape[0])
     coef = laplacian_coefficient(n0, lam)
-    _k.pair_laplacian2(uptr(nl), uidx(nl), nl.r, role, nu, re, coef,
+    w = no_weights() if weights is None else weights
+    _k.pair_laplacian2(uptr(nl), uidx(nl), nl.dx, nl.dy, nl.r, role, nu, re, coef, *w,
                        np.ascontiguousarray(u, dtype=np.float64),
                        np.ascontiguousarray(v, dtype=np.float64), out_u, out_v)
     return out_u, out_v

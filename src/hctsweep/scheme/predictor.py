@@ -41,11 +41,12 @@ def predict_velocity(sim, nl, gpx, gpy, dt: float, mobile):
     visc_it = 0
     g = sim.g
     forces = [f for f in (h.accelerations(sim) for h in sim.hooks) if f is not None]
+    wts = sim.viscous_weights(nl)
     if num.viscosity == "implicit":
         A, unk = assemble_viscous(nl, s.kind, sim.re_l, sim.n0_l, sim.lam_l, nu, dt, wall_kinds=WALL_KINDS,
-                                  diag_add=dt * sim.coef_l * nu * sim._wall_extra(nl))
+                                  diag_add=dt * sim.coef_l * nu * sim._wall_extra(nl, wts), weights=wts)
         bu, bv = viscous_boundary_rhs(nl, s.kind, s.u, s.v, sim.re_l, sim.n0_l, sim.lam_l, nu, dt,
-                                      wall_kinds=WALL_KINDS)
+                                      wall_kinds=WALL_KINDS, weights=wts)
         ru = s.u[unk] + bu + dt * (g - gpx[unk])
         rv = s.v[unk] + bv - dt * gpy[unk]
         for fax, fay in forces:
@@ -63,8 +64,8 @@ def predict_velocity(sim, nl, gpx, gpy, dt: float, mobile):
     else:
         au, av = np.zeros(s.n), np.zeros(s.n)
         explicit_viscous_acceleration(nl, s.kind, s.u, s.v, sim.re_l, sim.n0_l, sim.lam_l, nu, au, av,
-                                      wall_kinds=WALL_KINDS)
-        extra = sim.coef_l * nu * sim._wall_extra(nl)
+                                      wall_kinds=WALL_KINDS, weights=wts)
+        extra = sim.coef_l * nu * sim._wall_extra(nl, wts)
         au -= extra * s.u
         av -= extra * s.v
         for fax, fay in forces:

@@ -63,7 +63,7 @@ from .projection import correct_density, correct_velocity, equilibrium_pressure,
 from .shifting import carry_to_shifted, shift_displacement
 from ..state import DUMMY, INNER, WALL, WALL_KINDS, State
 from .timestep import courant_speed, dt_candidates, select_dt
-from ..linalg.viscosity import ViscousSolver, explicit_viscous_acceleration
+from ..linalg.viscosity import ViscousSolver, explicit_viscous_acceleration, laplacian_weights
 
 
 __all__ = ["Simulation", "StepInfo", "PHASES"]
@@ -186,11 +186,18 @@ class Simulation:
             return self._build(x, y, radius)
         return out
 
-    def _wall_extra(self, nl) -> np.ndarray:
-        """Per-particle extra viscous wall coefficient (kernels/walls.py: no-slip at the plates)."""
+    def viscous_weights(self, nl):
+        """Direction weights of the viscous Laplacian at the positions of ``nl``
+        (:func:`hctsweep.linalg.viscosity.laplacian_weights`)."""
+        s = self.state
+        return laplacian_weights(nl, s.kind, self.re_l, self.n0_l, self.lam_l, wall_kinds=WALL_KINDS)
+
+    def _wall_extra(self, nl, weights) -> np.ndarray:
+        """Per-particle extra viscous wall coefficient (kernels/walls.py: no-slip at the plates),
+        with the direction weights of :meth:`viscous_weights`."""
         out = np.empty(self.state.n)
-        _walls.wall_extra_diagonal(uptr(nl), uidx(nl), nl.r, self.state.y, self.state.kind, WALL, DUMMY, 0.0,
-                                   self.geo.gap, self.re_l, self.beta_max, out)
+        _walls.wall_extra_diagonal(uptr(nl), uidx(nl), nl.dx, nl.dy, nl.r, self.state.y, self.state.kind, WALL,
+                                   DUMMY, 0.0, self.geo.gap, self.re_l, self.beta_max, *weights, out)
         return out
 
     def _roles(self, nl, refresh: bool):
@@ -450,9 +457,10 @@ class Simulation:
         kind_ppe = ppe_roles(self, nl)  # not cached: a diagnostic must not change the run
         gx, gy = self._grad(nl, s.p, gradient_mask(kind_ppe))
         au, av = np.zeros(s.n), np.zeros(s.n)
+        wts = self.viscous_weights(nl)
         explicit_viscous_acceleration(nl, s.kind, s.u, s.v, self.re_l, self.n0_l, self.lam_l, self.nu(), au, av,
-                                      wall_kinds=WALL_KINDS)
-        extra = self.coef_l * self.nu() * self._wall_extra(nl)
+                                      wall_kinds=WALL_KINDS, weights=wts)
+        extra = self.coef_l * self.nu() * self._wall_extra(nl, wts)
         au -= extra * s.u
         av -= extra * s.v
         return -gx / self.rho, -gy / self.rho, au, av
@@ -474,9 +482,10 @@ class Simulation:
         ones = s.fluid.astype(np.float64)
         au, av = np.zeros(s.n), np.zeros(s.n)
         nu = self.nu()
+        wts = self.viscous_weights(nl)
         explicit_viscous_acceleration(nl, s.kind, ones, np.zeros(s.n), self.re_l, self.n0_l, self.lam_l, nu, au, av,
-                                      wall_kinds=WALL_KINDS)
-        c = -au + self.coef_l * nu * self._wall_extra(nl)
+                                      wall_kinds=WALL_KINDS, weights=wts)
+        c = -au + self.coef_l * nu * self._wall_extra(nl, wts)
         out = -c * s.u
         out[~s.fluid] = 0.0
         return out
