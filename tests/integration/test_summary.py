@@ -136,7 +136,8 @@ def test_run_refuses_hct_for_plasma_and_missing_hct(tmp_path):
     # a box hematocrit that does not fit: refused by the builder, naming the largest
     p = run_cli("run", "periodic", "--box-hct", "0.7", *_sets(*COARSE), "--out", tmp_path / "x.nc")
     assert p.returncode == 2 and "largest Hct" in p.stderr
-    # a discharge hematocrit no box delivers: refused by the search, naming the largest
-    p = run_cli("run", "periodic", "--hct", "0.9", *_sets(*COARSE), "--out", tmp_path / "x.nc")
+    # a discharge hematocrit no box delivers: refused by the search, naming the largest (the
+    # largest coarse box, five RBCs 0.7 um apart, starts up at CFL 0.1: test_hematocrit_search.py)
+    p = run_cli("run", "periodic", "--hct", "0.9", *_sets(*COARSE, "numerics.cfl=0.1"), "--out", tmp_path / "x.nc")
     assert p.returncode == 2 and "request at most that" in p.stderr
     assert not (tmp_path / "x.nc").exists()
