@@ -12,7 +12,9 @@ The operator is the MPS Laplacian (paper Eq. 6), with a per-pair coefficient,
 
 where ``s_ij`` is the harmonic mean ``2 s_i s_j / (s_i + s_j)`` of a per-particle field
 ``s`` (the kinematic viscosity in the viscous term; 1 in the pressure equation), which keeps
-the matrix symmetric.
+the matrix symmetric.  The viscous term multiplies each pair coefficient by a direction
+weight ``(f_i(e_ij) + f_j(e_ij))/2`` (:func:`laplacian_tensor`; fixed neighbours: ``f_i``),
+the pressure equation does not (empty weight arrays).
 
 Each particle has a *role* (int8):
 

@@ -6,8 +6,11 @@ kinematic viscosity factor is implied) with the MPS Laplacian of Eq. 6,
     nu lap(u)_i = 2d/(n0 lambda) * sum_j nu_ij (u_j - u_i) w_ij,     d = 2,
 
 and a pair viscosity ``nu_ij = 2 nu_i nu_j / (nu_i + nu_j)`` (harmonic mean: symmetric,
-and the usual choice for a viscosity jump such as plasma / RBC inner fluid).  Which
-particles take part:
+and the usual choice for a viscosity jump such as plasma / RBC inner fluid).  The solver
+passes direction weights (:func:`laplacian_weights`) that multiply every pair term by
+``(f_i(e_ij) + f_j(e_ij))/2``, giving each particle's neighbourhood the perfect lattice's
+second moments (docs/method.md#mps-operators); without them (``weights=None``) the
+operator is Eq. 6 as printed.  Which particles take part:
 
 - the velocity unknowns are the fluid particles (kinds 0, 1, 2: plasma, inner fluid,
   membrane), less any ``prescribed`` ones (fluid particles moving with a given velocity,

@@ -2,7 +2,7 @@
 and the scene's external force (paper Sec. 2.1, Eq. 7; :meth:`hctsweep.scheme.solver.Simulation.step`).
 
 Explicit (the paper's scheme): ``u* = u + dt (nu lap u + g - grad p^n / rho + F/m)`` with
-the Laplacian of Eq. 6 (pair viscosity, no-slip wall term).  Implicit (backward Euler):
+the Laplacian of Eq. 6 (pair viscosity, direction weights, no-slip wall term).  Implicit (backward Euler):
 ``(I - dt nu lap) u* = u + dt (g - grad p^n / rho + F/m)``, one SPD solve per component,
 whose steady state is ``-nu lap u = g - grad p / rho`` exactly; the wall-distance term goes
 straight onto the diagonal.  With the incremental pressure the PPE then solves for
