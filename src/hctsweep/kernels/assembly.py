@@ -118,12 +118,10 @@ def laplacian_tensor(ptr, idx, dx, dy, r, role, re, target, bxx, bxy, byy):
         a31, a32, a33 = q31, 2.0 * q22, q13
         det = a11 * (a22 * a33 - a23 * a32) - a12 * (a21 * a33 - a23 * a31) + a13 * (a21 * a32 - a22 * a31)
         ok = abs(det) > 1e-12 * s2 * s2 * s2
-        if ok:
-            c1 = target
-            c2 = target
-            b11 = (c1 * (a22 * a33 - a23 * a32) - a12 * (c2 * a33) + a13 * (c2 * a32)) / det
-            b12 = (a11 * (c2 * a33) - c1 * (a21 * a33 - a23 * a31) + a13 * (-c2 * a31)) / det
-            b22 = (a11 * (-a32 * c2) - a12 * (-a31 * c2) + c1 * (a21 * a32 - a22 * a31)) / det
+        if ok:  # Cramer's rule
+            b11 = (target * (a22 * a33 - a23 * a32) - a12 * (target * a33) + a13 * (target * a32)) / det
+            b12 = (a11 * (target * a33) - target * (a21 * a33 - a23 * a31) + a13 * (-target * a31)) / det
+            b22 = (a11 * (-a32 * target) - a12 * (-a31 * target) + target * (a21 * a32 - a22 * a31)) / det
             ok = b11 > 0.0 and b22 > 0.0 and b11 * b22 - b12 * b12 > 0.0
         if ok:
             bxx[i] = b11

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..state import WALL_KINDS
-from ..linalg.viscosity import assemble_viscous, explicit_viscous_acceleration, viscous_boundary_rhs
+from ..linalg.viscosity import assemble_viscous, viscous_boundary_rhs
 
 __all__ = ["predictor_pressure_gradient", "predict_velocity", "flow_rate_correction", "advect", "wrap_x"]
 
@@ -41,10 +41,10 @@ def predict_velocity(sim, nl, gpx, gpy, dt: float, mobile):
     visc_it = 0
     g = sim.g
     forces = [f for f in (h.accelerations(sim) for h in sim.hooks) if f is not None]
-    wts = sim.viscous_weights(nl)
     if num.viscosity == "implicit":
+        wts, wall = sim.viscous_operator(nl)
         A, unk = assemble_viscous(nl, s.kind, sim.re_l, sim.n0_l, sim.lam_l, nu, dt, wall_kinds=WALL_KINDS,
-                                  diag_add=dt * sim.coef_l * nu * sim._wall_extra(nl, wts), weights=wts)
+                                  diag_add=dt * sim.coef_l * nu * wall, weights=wts)
         bu, bv = viscous_boundary_rhs(nl, s.kind, s.u, s.v, sim.re_l, sim.n0_l, sim.lam_l, nu, dt,
                                       wall_kinds=WALL_KINDS, weights=wts)
         ru = s.u[unk] + bu + dt * (g - gpx[unk])
@@ -62,12 +62,7 @@ def predict_velocity(sim, nl, gpx, gpy, dt: float, mobile):
         us[unk], vs[unk] = uu, vv
         visc_it = info["iterations"]
     else:
-        au, av = np.zeros(s.n), np.zeros(s.n)
-        explicit_viscous_acceleration(nl, s.kind, s.u, s.v, sim.re_l, sim.n0_l, sim.lam_l, nu, au, av,
-                                      wall_kinds=WALL_KINDS, weights=wts)
-        extra = sim.coef_l * nu * sim._wall_extra(nl, wts)
-        au -= extra * s.u
-        av -= extra * s.v
+        au, av = sim.viscous_acceleration(nl, s.u, s.v)
         for fax, fay in forces:
             au += fax
             av += fay

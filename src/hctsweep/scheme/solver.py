@@ -124,6 +124,7 @@ class Simulation:
         self._since_rebuild = 0
         self._force_rebuild = True
         self._role_cache = None
+        self._viscous_cache = None  # (neighbour list, viscous_operator of it)
         self._hook_key, self._hooks = None, ()
         #: particle shifting coefficient (hctsweep.scheme.shifting); numerics.shift
         self.shift_coefficient = float(num.shift)
@@ -186,19 +187,36 @@ class Simulation:
             return self._build(x, y, radius)
         return out
 
-    def viscous_weights(self, nl):
-        """Direction weights of the viscous Laplacian at the positions of ``nl``
-        (:func:`hctsweep.linalg.viscosity.laplacian_weights`)."""
+    def viscous_operator(self, nl):
+        """``(weights, wall)`` of the viscous term at the positions of ``nl``: the direction
+        weights of the Laplacian (:func:`hctsweep.linalg.viscosity.laplacian_weights`) and
+        the per-particle extra wall coefficient of the no-slip plates (kernels/walls.py),
+        computed once per list (the step's predictor, or the records' friction and forces)."""
+        cached = self._viscous_cache
+        if cached is not None and cached[0] is nl:
+            return cached[1]
         s = self.state
-        return laplacian_weights(nl, s.kind, self.re_l, self.n0_l, self.lam_l, wall_kinds=WALL_KINDS)
+        wts = laplacian_weights(nl, s.kind, self.re_l, self.n0_l, self.lam_l, wall_kinds=WALL_KINDS)
+        wall = np.empty(s.n)
+        _walls.wall_extra_diagonal(uptr(nl), uidx(nl), nl.dx, nl.dy, nl.r, s.y, s.kind, WALL, DUMMY, 0.0,
+                                   self.geo.gap, self.re_l, self.beta_max, *wts, wall)
+        self._viscous_cache = (nl, (wts, wall))
+        return wts, wall
 
-    def _wall_extra(self, nl, weights) -> np.ndarray:
-        """Per-particle extra viscous wall coefficient (kernels/walls.py: no-slip at the plates),
-        with the direction weights of :meth:`viscous_weights`."""
-        out = np.empty(self.state.n)
-        _walls.wall_extra_diagonal(uptr(nl), uidx(nl), nl.dx, nl.dy, nl.r, self.state.y, self.state.kind, WALL,
-                                   DUMMY, 0.0, self.geo.gap, self.re_l, self.beta_max, *weights, out)
-        return out
+    def viscous_acceleration(self, nl, u, v) -> tuple[np.ndarray, np.ndarray]:
+        """``nu lap u`` (m/s²) of the fields ``u``, ``v`` with the viscous operator of the
+        step (pair viscosity, direction weights, no-slip wall term) at the positions of
+        ``nl``; zero off the fluid."""
+        s = self.state
+        nu = self.nu()
+        wts, wall = self.viscous_operator(nl)
+        au, av = np.zeros(s.n), np.zeros(s.n)
+        explicit_viscous_acceleration(nl, s.kind, u, v, self.re_l, self.n0_l, self.lam_l, nu, au, av,
+                                      wall_kinds=WALL_KINDS, weights=wts)
+        extra = self.coef_l * nu * wall
+        au -= extra * u
+        av -= extra * v
+        return au, av
 
     def _roles(self, nl, refresh: bool):
         """(kind for the PPE, gradient mask), recomputed only at rebuild steps
@@ -456,19 +474,13 @@ class Simulation:
             nl = self._build(s.x, s.y)
         kind_ppe = ppe_roles(self, nl)  # not cached: a diagnostic must not change the run
         gx, gy = self._grad(nl, s.p, gradient_mask(kind_ppe))
-        au, av = np.zeros(s.n), np.zeros(s.n)
-        wts = self.viscous_weights(nl)
-        explicit_viscous_acceleration(nl, s.kind, s.u, s.v, self.re_l, self.n0_l, self.lam_l, self.nu(), au, av,
-                                      wall_kinds=WALL_KINDS, weights=wts)
-        extra = self.coef_l * self.nu() * self._wall_extra(nl, wts)
-        au -= extra * s.u
-        av -= extra * s.v
+        au, av = self.viscous_acceleration(nl, s.u, s.v)
         return -gx / self.rho, -gy / self.rho, au, av
 
     def wall_friction(self, nl=None) -> np.ndarray:
         """Per-particle axial acceleration (m/s²) of the plates on the fluid: the part of
         ``nu lap u`` that the wall and dummy neighbours and the no-slip wall term contribute,
-        -c_i u_i (the plates carry u = 0; :meth:`_wall_extra`).  Summed times m_i = rho d0²
+        -c_i u_i (the plates carry u = 0; :meth:`viscous_operator`).  Summed times m_i = rho d0²
         it is the friction force the plates exert on the fluid (per unit depth), which in
         developed flow balances the pressure drop (docs/method.md#pressure-drop).
 
@@ -479,14 +491,8 @@ class Simulation:
         s = self.state
         if nl is None:
             nl = self._build(s.x, s.y)
-        ones = s.fluid.astype(np.float64)
-        au, av = np.zeros(s.n), np.zeros(s.n)
-        nu = self.nu()
-        wts = self.viscous_weights(nl)
-        explicit_viscous_acceleration(nl, s.kind, ones, np.zeros(s.n), self.re_l, self.n0_l, self.lam_l, nu, au, av,
-                                      wall_kinds=WALL_KINDS, weights=wts)
-        c = -au + self.coef_l * nu * self._wall_extra(nl, wts)
-        out = -c * s.u
+        neg_c, _ = self.viscous_acceleration(nl, s.fluid.astype(np.float64), np.zeros(s.n))
+        out = neg_c * s.u
         out[~s.fluid] = 0.0
         return out
 
