@@ -98,3 +98,14 @@ output:  # What a run writes, and how often.
 
 workflow:  # Choices of the Snakemake workflow (which scenes its rules run).
   rbc_scene: periodic  # scene of the RBC runs: periodic (the fast path) or channel (the paper's channel, RBCs entering and leaving, config/channel.yaml); docs/decisions.md#rbc-scene
+
+calibration:  # Fit of the RBC parameters the paper does not print to the Pries formula (snakemake --cores 2 calibrate; docs/calibration.md).
+  parameters: {fluid.inner_viscosity_ratio: [0.2, 10.0]}  # fitted keys 'section.key': [lower, upper] (one or two fluid/membrane keys; searched in log space from the value above)
+  hct: [0.10, 0.20, 0.30, 0.40, 0.49]  # discharge hematocrits of the objective max |Δp/Δp0 / Pries(D, H_D) - 1| [1]
+  eps_ratio: 0.63  # constraint: ε̄_M at the largest over ε̄_M at the smallest calibration Hct [1]
+  eps_ratio_tol: 0.05  # constraint: allowed |ε̄_M ratio - eps_ratio| [1]
+  coarse_spacing: 5.0e-7  # spacing of the search stage, membrane rescaled continuum-equivalently (0: no search stage) [m]
+  search_rounds: 6  # largest number of proposal rounds of the search stage [1]
+  finish_rounds: 2  # largest number of proposal rounds at the config's resolution [1]
+  points_per_round: 2  # evaluations proposed per round after the first (run side by side) [1]
+  tol: 0.01  # a stage ends when its surrogate's best point is within tol of an evaluated one [log10 units]

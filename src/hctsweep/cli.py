@@ -301,6 +301,46 @@ def cmd_warmup(args) -> int:
     return 0
 
 
+def cmd_calibrate(args) -> int:
+    """One step of a calibration (hctsweep.analysis.calibration): propose a round, or report."""
+    from pathlib import Path
+
+    from .analysis import calibration as cal
+
+    cfg = _load(args)
+    spec = cfg.calibration
+    if args.action == "propose":
+        if args.stage is None or args.round < 0:
+            raise UserError("calibrate propose: give --stage and a --round >= 0")
+        stage_dir = Path(args.dir) / args.stage
+        if args.stage not in cal.stage_names(spec):
+            raise UserError(f"--stage {args.stage}: this calibration's stages are {', '.join(cal.stage_names(spec))}")
+        _, evals = cal.load_stage(stage_dir, upto=args.round)
+        if args.stage == "finish" and "search" in cal.stage_names(spec):
+            rec = cal.stage_result(Path(args.dir) / "search")
+            start = rec["best"]["values"]
+        else:
+            data = cfg.to_dict()
+            start = {k: data[k.split(".")[0]][k.split(".")[1]] for k, _ in spec.parameters}
+        rec = cal.propose(spec, args.stage, args.round, evals, start)
+        from .io.netcdf import atomic_path
+
+        out = stage_dir / f"round{args.round}.json"
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_path(out) as tmp:
+            tmp.write_text(json.dumps(rec, indent=1) + "\n", encoding="utf-8")
+        best = rec["best"]
+        print(f"calibration {args.stage} round {args.round}: "
+              + (f"best so far {cal.point_label(best['values'])} (objective {best['objective']:.4f}, "
+                 f"ε̄_M ratio {best['eps_ratio']:.3f}); " if best else "")
+              + (f"done ({rec['reason']})" if rec["done"] else
+                 f"{len(rec['points'])} point(s): {'; '.join(cal.point_label(v) for v in rec['points'])} ({rec['reason']})"))
+        return 0
+    lines = cal.write_report(args.dir, spec, out_dir=args.out_dir, command=args.command)
+    print("\n".join(lines))
+    return 0
+
+
 def cmd_compare_integrators(args) -> int:
     """Explicit (paper) vs implicit (production) integrators: hctsweep.analysis.integrator_comparison."""
     import os
@@ -416,6 +456,22 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--csv", metavar="CSV", help="CSV twin of the sweep dataset")
     s.add_argument("--table", metavar="STEM", help="comparison table: writes STEM.csv and STEM.md and prints it")
     s.set_defaults(func=cmd_summarize)
+
+    s = sub.add_parser("calibrate", help="calibration steps: propose a round of evaluations, or the report",
+                       description="The calibration of the calibration section's parameters against the Pries formula "
+                                   "(docs/calibration.md). The workflow's calibrate target drives it: `propose` writes "
+                                   "DIR/STAGE/roundR.json from the evaluations of the earlier rounds (their sweep "
+                                   "datasets under DIR/STAGE/evals/POINT/sweep.nc); `report` writes evaluations.nc/.csv, "
+                                   "calibration.md, convergence.png and the overlay calibrated.yaml.")
+    s.add_argument("action", choices=("propose", "report"))
+    _add_config_args(s)
+    s.add_argument("--dir", required=True, help="calibration directory (one subdirectory per stage)")
+    s.add_argument("--stage", choices=("search", "finish"), help="propose: the stage")
+    s.add_argument("--round", type=int, default=0, help="propose: the round (0: the initial design)")
+    s.add_argument("--out-dir", help="report: output directory (default: --dir)")
+    s.add_argument("--command", default="snakemake --cores 2 calibrate",
+                   help="report: the command that made the calibration (written into the overlay's header)")
+    s.set_defaults(func=cmd_calibrate)
 
     s = sub.add_parser("compare-scenes", help="the periodic box against the channel at the same H_D",
                        description="Per requested H_D: both scenes' measured H_D and H_T, Δp/Δp0, eps_M and the "

@@ -44,16 +44,20 @@ class ConfigError(UserError, ValueError):
 
 
 def param(default, unit: str, doc: str, *, gt=None, ge=None, lt=None, le=None,
-          choices=None, min_items: int | None = None, grid: bool = False):
+          choices=None, min_items: int | None = None, grid: bool = False, bounds: bool = False):
     """A config field: default, unit, one-line meaning and allowed range.
 
     ``grid``: a mapping ``"section.key" -> list of values`` (the sweep grid), stored as a
     tuple of ``(key, values)`` pairs so that the config stays hashable.
+    ``bounds``: a mapping ``"section.key" -> [lower, upper]`` (the fitted parameters of the
+    calibration), stored as a tuple of ``(key, (lower, upper))`` pairs.
     """
     meta = dict(unit=unit, doc=doc, gt=gt, ge=ge, lt=lt, le=le, choices=choices,
-                min_items=min_items, grid=grid)
+                min_items=min_items, grid=grid, bounds=bounds)
     if grid:
         return field(default_factory=tuple, metadata=meta)
+    if bounds:
+        return field(default_factory=lambda d=tuple(default): d, metadata=meta)
     if isinstance(default, (list, tuple)):
         return field(default_factory=lambda d=tuple(default): d, metadata=meta)
     return field(default=default, metadata=meta)
@@ -211,6 +215,24 @@ class Workflow:
                            choices=("periodic", "channel"))
 
 
+@dataclass(frozen=True)
+class Calibration:
+    """Fit of the RBC parameters the paper does not print to the in-vitro formula (hctsweep calibrate; docs/calibration.md)."""
+
+    parameters: tuple = param((("fluid.inner_viscosity_ratio", (0.2, 10.0)),), "",
+                              "fitted keys 'section.key': [lower, upper] (fluid and membrane keys, one or two; searched in log space from the config's value)",
+                              bounds=True)
+    hct: tuple = param((0.10, 0.20, 0.30, 0.40, 0.49), "1",
+                       "discharge hematocrits of the objective, the largest |Δp/Δp0 / Pries(D, H_D) - 1|", gt=0.0, lt=1.0, min_items=1)
+    eps_ratio: float = param(0.63, "1", "constraint: ε̄_M at the largest over ε̄_M at the smallest calibration Hct (the paper: 0.63)", gt=0.0)
+    eps_ratio_tol: float = param(0.05, "1", "constraint: allowed |ε̄_M ratio - eps_ratio|", ge=0.0)
+    coarse_spacing: float = param(5.0e-7, "m", "spacing of the search stage, membrane rescaled continuum-equivalently (0: no search stage, only the config's resolution)", ge=0.0)
+    search_rounds: int = param(6, "1", "largest number of proposal rounds of the search stage", ge=1, le=50)
+    finish_rounds: int = param(2, "1", "largest number of proposal rounds at the config's resolution", ge=1, le=50)
+    points_per_round: int = param(2, "1", "evaluations proposed per round after the first (run side by side)", ge=1, le=32)
+    tol: float = param(0.01, "1", "a stage ends when its surrogate's best point is within tol (log10 units) of an evaluated one", gt=0.0, lt=1.0)
+
+
 SECTIONS: dict[str, type] = {
     "geometry": Geometry,
     "fluid": Fluid,
@@ -222,6 +244,7 @@ SECTIONS: dict[str, type] = {
     "numerics": Numerics,
     "output": Output,
     "workflow": Workflow,
+    "calibration": Calibration,
 }
 
 
@@ -239,6 +262,7 @@ class Config:
     numerics: Numerics = field(default_factory=Numerics)
     output: Output = field(default_factory=Output)
     workflow: Workflow = field(default_factory=Workflow)
+    calibration: Calibration = field(default_factory=Calibration)
 
     # ------------------------------------------------------------------ derived
     @property
@@ -258,6 +282,8 @@ class Config:
             out[name] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in sec.items()}
             if name == "sweep":
                 out[name]["grid"] = {k: list(v) for k, v in self.sweep.grid}
+            if name == "calibration":
+                out[name]["parameters"] = {k: list(v) for k, v in self.calibration.parameters}
         return out
 
     def to_json(self) -> str:
@@ -319,7 +345,7 @@ def _check_grid(key: str, value) -> tuple:
         if len(parts) != 2 or parts[0] not in SECTIONS:
             raise ConfigError(f"{key}.{path}: expected 'section.key' with a section of {', '.join(SECTIONS)}")
         sec, name = parts
-        if sec in ("sweep", "workflow", "output"):
+        if sec in ("sweep", "workflow", "output", "calibration"):
             raise ConfigError(f"{key}.{path}: the {sec} section cannot be swept")
         known = {f.name: f for f in fields(SECTIONS[sec])}
         if name not in known:
@@ -333,10 +359,39 @@ def _check_grid(key: str, value) -> tuple:
     return tuple(out)
 
 
+CALIBRATED_SECTIONS = ("fluid", "membrane")  # the RBC's parameters the paper says it determined
+
+
+def _check_bounds(key: str, value) -> tuple:
+    if not isinstance(value, Mapping) or not value:
+        raise ConfigError(f"{key}: expected a mapping 'section.key' -> [lower, upper] with one or two keys")
+    if len(value) > 2:
+        raise ConfigError(f"{key}: at most two fitted parameters, got {len(value)}")
+    out = []
+    for path, pair in value.items():
+        parts = str(path).split(".")
+        if len(parts) != 2 or parts[0] not in CALIBRATED_SECTIONS:
+            raise ConfigError(f"{key}.{path}: expected 'section.key' with a section of {', '.join(CALIBRATED_SECTIONS)}")
+        sec, name = parts
+        known = {f.name: f for f in fields(SECTIONS[sec])}
+        if name not in known or known[name].type not in ("float", float):
+            allowed = [n for n, f in known.items() if f.type in ("float", float)]
+            raise ConfigError(f"{key}.{path}: not a real-valued key; allowed in '{sec}': {', '.join(allowed)}")
+        if not isinstance(pair, (list, tuple)) or len(pair) != 2:
+            raise ConfigError(f"{key}.{path}: expected [lower, upper]")
+        lo, hi = (_check_value(f"{key}.{path}[{i}]", v, known[name]) for i, v in enumerate(pair))
+        if not 0.0 < lo < hi:
+            raise ConfigError(f"{key}.{path}: expected 0 < lower < upper (searched in log space), got [{lo:g}, {hi:g}]")
+        out.append((f"{sec}.{name}", (lo, hi)))
+    return tuple(out)
+
+
 def _check_value(key: str, value, f: dataclasses.Field):
     meta = f.metadata
     if meta.get("grid"):
         return _check_grid(key, value)
+    if meta.get("bounds"):
+        return _check_bounds(key, value)
     default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
     if meta["choices"] is not None:
         if isinstance(value, bool) and {"on", "off"} <= set(meta["choices"]):

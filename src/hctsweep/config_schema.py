@@ -18,6 +18,10 @@ def _field_schema(f: dataclasses.Field) -> dict:
     if meta.get("grid"):
         return {"type": ["object", "null"], "additionalProperties": {"type": "array", "minItems": 1},
                 "default": {}, "description": meta["doc"]}
+    if meta.get("bounds"):
+        pair = {"type": "array", "items": {"type": "number", "exclusiveMinimum": 0}, "minItems": 2, "maxItems": 2}
+        return {"type": "object", "additionalProperties": pair, "minProperties": 1, "maxProperties": 2,
+                "default": {k: list(v) for k, v in f.default_factory()}, "description": meta["doc"]}
     default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
     desc = meta["doc"] + (f" [{meta['unit']}]" if meta["unit"] else "")
     if meta["choices"] is not None:

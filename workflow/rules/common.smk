@@ -175,3 +175,58 @@ def validation_analysis_json(window):
     """The analysis section as JSON for `hctsweep summarize`, with its averaging window set."""
     cfg = dict(config["analysis"], window=window)
     return json.dumps({"analysis": cfg}, sort_keys=True)
+
+
+# the calibration target (calibrate.smk; CAL, CDIR and the key lists defined there)
+
+
+def cal_sub_label(values, keys):
+    """Directory name of the part of a point that a rule reads ('base' when none)."""
+    return calib.point_label({k: values[k] for k in keys}) or "base"
+
+
+def cal_sub_values(label, keys):
+    return {} if label == "base" else calib.parse_point_label(label, keys)
+
+
+def cal_json(stage, values, sections):
+    cfg = calib.stage_config(config, stage, values, CAL)
+    return json.dumps({s: cfg[s] for s in sections}, sort_keys=True)
+
+
+def cal_shape_path(stage, values):
+    return f"{CDIR}/{stage}/shape/{cal_sub_label(values, CAL_SHAPE_KEYS)}/rbc_shape.nc"
+
+
+def cal_plasma_path(stage, values):
+    return f"{CDIR}/{stage}/plasma/{cal_sub_label(values, CAL_PLASMA_KEYS)}/plasma.nc"
+
+
+def cal_eval_path(stage, values):
+    return f"{CDIR}/{stage}/evals/{calib.point_label(values)}/sweep.nc"
+
+
+def cal_record(stage, r):
+    """Path and content of round r's record (a checkpoint: raises until it exists)."""
+    path = checkpoints.cal_propose.get(stage=stage, round=r).output.json
+    with open(path) as fh:
+        return path, json.load(fh)
+
+
+def cal_stage_files(stage, upto=None):
+    """Round records and evaluations of a stage: rounds < upto, or all up to its final one."""
+    files, r = [], 0
+    while upto is None or r < upto:
+        path, rec = cal_record(stage, r)
+        files += [path] + [cal_eval_path(stage, v) for v in rec["points"]]
+        if rec["done"]:
+            break
+        r += 1
+    return files
+
+
+def cal_round_inputs(w):
+    files = []
+    if w.stage == "finish" and "search" in CAL_STAGES:
+        files += cal_stage_files("search")  # the finish starts from the search's best point
+    return files + cal_stage_files(w.stage, upto=int(w.round))

@@ -555,3 +555,85 @@ properties:
         default: periodic
         description: 'scene of the RBC runs: periodic (the fast path) or channel (the paper''s channel,
           RBCs entering and leaving, config/channel.yaml); docs/decisions.md#rbc-scene'
+  calibration:
+    type: object
+    description: Fit of the RBC parameters the paper does not print to the in-vitro formula (hctsweep
+      calibrate; docs/calibration.md).
+    additionalProperties: false
+    default: {}
+    properties:
+      parameters:
+        type: object
+        additionalProperties:
+          type: array
+          items:
+            type: number
+            exclusiveMinimum: 0
+          minItems: 2
+          maxItems: 2
+        minProperties: 1
+        maxProperties: 2
+        default:
+          fluid.inner_viscosity_ratio:
+          - 0.2
+          - 10.0
+        description: 'fitted keys ''section.key'': [lower, upper] (fluid and membrane keys, one or two;
+          searched in log space from the config''s value)'
+      hct:
+        type: array
+        items:
+          type: number
+          exclusiveMinimum: 0.0
+          exclusiveMaximum: 1.0
+        uniqueItems: true
+        default:
+        - 0.1
+        - 0.2
+        - 0.3
+        - 0.4
+        - 0.49
+        description: discharge hematocrits of the objective, the largest |Δp/Δp0 / Pries(D, H_D) - 1|
+          [1]
+        minItems: 1
+      eps_ratio:
+        type: number
+        exclusiveMinimum: 0.0
+        default: 0.63
+        description: 'constraint: ε̄_M at the largest over ε̄_M at the smallest calibration Hct (the paper:
+          0.63) [1]'
+      eps_ratio_tol:
+        type: number
+        minimum: 0.0
+        default: 0.05
+        description: 'constraint: allowed |ε̄_M ratio - eps_ratio| [1]'
+      coarse_spacing:
+        type: number
+        minimum: 0.0
+        default: 5.0e-07
+        description: 'spacing of the search stage, membrane rescaled continuum-equivalently (0: no search
+          stage, only the config''s resolution) [m]'
+      search_rounds:
+        type: integer
+        minimum: 1
+        maximum: 50
+        default: 6
+        description: largest number of proposal rounds of the search stage [1]
+      finish_rounds:
+        type: integer
+        minimum: 1
+        maximum: 50
+        default: 2
+        description: largest number of proposal rounds at the config's resolution [1]
+      points_per_round:
+        type: integer
+        minimum: 1
+        maximum: 32
+        default: 2
+        description: evaluations proposed per round after the first (run side by side) [1]
+      tol:
+        type: number
+        exclusiveMinimum: 0.0
+        exclusiveMaximum: 1.0
+        default: 0.01
+        description: a stage ends when its surrogate's best point is within tol (log10 units) of an evaluated
+          one [1]

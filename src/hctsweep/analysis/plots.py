@@ -362,3 +362,33 @@ def plot_force_vectors(run_ncs, out, t_T0=None, hcts=(0.10, 0.30, 0.49)) -> None
 
 
 __all__ += ["plot_force_vectors"]
+
+
+def plot_calibration(ds: xr.Dataset, out) -> None:
+    """Convergence of a calibration: the objective and the ε̄_M ratio per evaluation (by
+    stage), and the fitted parameters, from its evaluations dataset."""
+    params = json.loads(ds.attrs["parameters"])
+    fig, axes = plt.subplots(1 + len(params), 1, figsize=(6.4, 2.4 * (1 + len(params))), sharex=True)
+    idx = ds.evaluation.values
+    stages = ds.stage.values
+    ax = axes[0]
+    for i, s in enumerate(dict.fromkeys(stages)):
+        sel = stages == s
+        ax.plot(idx[sel], ds.objective.values[sel] * 100, "o-", color=f"C{i}", label=f"{s}: max |Δp/Δp0 / Pries - 1|")
+        ax.plot(idx[sel], np.abs(ds.eps_ratio.values[sel] - ds.attrs["eps_ratio_target"]) * 100, "s--", ms=3,
+                color=f"C{i}", alpha=0.6, label=f"{s}: |ε̄_M ratio - {ds.attrs['eps_ratio_target']:g}|")
+    ax.axhline(ds.attrs["eps_ratio_tol"] * 100, color="0.5", lw=0.8, ls=":", label="ε̄_M ratio tolerance")
+    ax.set_ylabel("[%]")
+    ax.legend(fontsize=7, frameon=False)
+    ax.set_title("calibration: every evaluation", fontsize=10)
+    for ax, key in zip(axes[1:], params):
+        name = key.split(".", 1)[1]
+        for i, s in enumerate(dict.fromkeys(stages)):
+            sel = stages == s
+            ax.semilogy(idx[sel], ds[name].values[sel], "o-", color=f"C{i}", label=s)
+        ax.axhline(params[key][0], color="0.5", lw=0.8, ls=":")
+        ax.axhline(params[key][1], color="0.5", lw=0.8, ls=":")
+        ax.set_ylabel(name)
+        ax.legend(fontsize=7, frameon=False)
+    axes[-1].set_xlabel("evaluation")
+    _save(fig, out)

@@ -1,0 +1,493 @@
+"""Calibration of the RBC parameters the paper does not print (``hctsweep calibrate``).
+
+The paper determined its membrane constants and inner-fluid viscosity so that the RBCs
+take parachute shapes and Δp/Δp0 follows the in-vitro formula; it prints no inner
+viscosity.  This module does that fit openly (docs/calibration.md):
+
+* **Objective**: the largest relative error max_i |Δp/Δp0(H_i) / Pries(D, H_D,i) - 1| over
+  the calibration hematocrits (Pries at each run's measured discharge hematocrit).
+* **Constraints**: ε̄_M(largest Hct) / ε̄_M(smallest Hct) within ``eps_ratio`` ±
+  ``eps_ratio_tol`` (the paper: 0.63, "37 % smaller"), and ε̄_M > 0 at every Hct (parachutes,
+  not bullets).  Their violation ``v`` is 0 when both hold.
+* **Stages**: a *search* stage at ``coarse_spacing`` (the membrane rescaled
+  continuum-equivalently, as the quick config does), then a *finish* stage at the config's
+  own resolution started from the search's best point.
+* **Proposer**: rounds of evaluations.  Round 0 of a stage evaluates the start and one step
+  below it along each fitted parameter; every later round fits a response surface (per
+  Hct error, the ε̄_M ratio and each ε̄_M: linear in log10 of the parameters, quadratic once
+  there are enough points) to the stage's evaluations, minimises the surrogate merit
+  ``objective + 10 v`` on a grid inside a trust region around the best evaluation, and
+  proposes that point plus ``points_per_round - 1`` points between it and the best.  A stage
+  ends when the surrogate's minimum is within ``tol`` (log10 units) of an evaluated point,
+  or after its round limit.  Everything is a pure function of the evaluations so far, so a
+  calibration is deterministic and resumable: each evaluation is its own workflow job.
+* **Choice**: the best evaluation is the feasible one (v = 0) with the smallest objective,
+  or, if none is feasible, the one with the smallest violation; the overlay
+  ``calibrated.yaml`` holds its values with the provenance in its header.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import re
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+import xarray as xr
+
+from ..config import Calibration, ConfigError, config_from_dict, with_values
+from ..errors import UserError
+
+__all__ = [
+    "Evaluation", "stage_names", "stage_config", "continuum_equivalent", "point_label",
+    "parse_point_label", "propose", "best_evaluation", "evaluation_from_sweep",
+    "load_stage", "calibration_dataset", "write_overlay", "write_report",
+]
+
+PENALTY = 10.0  # weight of the constraint violation in the surrogate merit
+FIRST_STEP = {"search": 0.3, "finish": 0.1}  # round 0's step below the start, log10 units
+MIN_TRUST = {"search": 0.3, "finish": 0.1}  # smallest trust-region radius, log10 units
+
+
+# ----------------------------------------------------------------------------- stages, points
+def stage_names(spec: Calibration) -> list[str]:
+    """The stages of a calibration: search (coarse) then finish, or finish alone."""
+    return ["search", "finish"] if spec.coarse_spacing > 0 else ["finish"]
+
+
+def continuum_equivalent(data: Mapping, spacing: float) -> dict:
+    """The nested config ``data`` at particle spacing ``spacing`` with the same continuum
+    membrane: l0 = d0, N scaled to keep the perimeter, k_l ∝ l0 (stretch modulus k_l/l0)
+    and k_b ∝ 1/l0 (bending modulus k_b l0), as config/quick.yaml does at 0.5 µm."""
+    resolved = config_from_dict(data).to_dict()
+    m = resolved["membrane"]
+    f = spacing / m["rest_length"]
+    out = json.loads(json.dumps(dict(data)))
+    out.setdefault("geometry", {})["spacing"] = spacing
+    mem = out.setdefault("membrane", {})
+    mem.update(rest_length=m["rest_length"] * f, n_particles=max(8, int(round(m["n_particles"] / f))),
+               k_l=m["k_l"] * f, k_b=m["k_b"] / f)
+    return out
+
+
+def stage_config(data: Mapping, stage: str, values: Mapping[str, float], spec: Calibration) -> dict:
+    """The resolved config dict of one evaluation: ``values`` set, then the stage's resolution."""
+    out = with_values(data, values)
+    if stage == "search":
+        out = continuum_equivalent(out, spec.coarse_spacing)
+    elif stage != "finish":
+        raise ValueError(f"unknown calibration stage {stage!r}")
+    try:
+        return config_from_dict(out).to_dict()
+    except ConfigError as exc:
+        raise ConfigError(f"calibration stage {stage}, point {point_label(values)}: {exc}") from None
+
+
+def _short(key: str) -> str:
+    return key.split(".", 1)[1]
+
+
+def rounded(value: float) -> float:
+    """A proposed value as it is run and named (4 significant digits)."""
+    return float(f"{value:.4g}")
+
+
+def point_label(values: Mapping[str, float]) -> str:
+    """Readable, exact name of a point: 'inner_viscosity_ratio=0.5,k_b=5e-10'."""
+    return ",".join(f"{_short(k)}={v:g}" for k, v in values.items())
+
+
+def parse_point_label(label: str, keys: Sequence[str]) -> dict[str, float]:
+    """The values of a point from its label (the inverse of :func:`point_label`)."""
+    by_short = {_short(k): k for k in keys}
+    out = {}
+    for part in label.split(","):
+        name, _, raw = part.partition("=")
+        if name not in by_short:
+            raise UserError(f"calibration point {label!r}: {name!r} is not a fitted parameter ({', '.join(keys)})")
+        out[by_short[name]] = float(raw)
+    if list(out) != list(keys):
+        raise UserError(f"calibration point {label!r}: expected the parameters {', '.join(keys)} in this order")
+    return out
+
+
+# --------------------------------------------------------------------------------- evaluations
+@dataclasses.dataclass(frozen=True)
+class Evaluation:
+    """One evaluation: the point's values and its sweep's metrics at the calibration Hct."""
+
+    stage: str
+    round: int
+    values: dict  # 'section.key' -> value (as run; the search stage rescales the membrane)
+    hct: np.ndarray  # requested discharge hematocrits
+    hd: np.ndarray  # measured discharge hematocrits
+    dp_ratio: np.ndarray
+    dp_ratio_sem: np.ndarray
+    pries: np.ndarray  # Pries et al. (1992) at the measured H_D
+    eps: np.ndarray  # ε̄_M
+    wall_time: float  # summed run wall time (s)
+
+    @property
+    def errors(self) -> np.ndarray:
+        return self.dp_ratio / self.pries - 1.0
+
+    @property
+    def objective(self) -> float:
+        return float(np.max(np.abs(self.errors)))
+
+    @property
+    def eps_ratio(self) -> float:
+        return float(self.eps[np.argmax(self.hct)] / self.eps[np.argmin(self.hct)])
+
+    def violation(self, spec: Calibration) -> float:
+        return violation(self.eps_ratio, self.eps, spec)
+
+    def feasible(self, spec: Calibration) -> bool:
+        return self.violation(spec) == 0.0
+
+
+def violation(eps_ratio, eps, spec: Calibration):
+    """How far the ε̄_M constraints are from holding (0 when they hold)."""
+    ratio_part = np.maximum(np.abs(np.asarray(eps_ratio) - spec.eps_ratio) - spec.eps_ratio_tol, 0.0)
+    shape_part = np.sum(np.maximum(-np.asarray(eps), 0.0), axis=-1)
+    return ratio_part + shape_part
+
+
+def evaluation_from_sweep(path, stage: str, round_index: int, values: Mapping[str, float]) -> Evaluation:
+    """An evaluation from its sweep dataset (``hctsweep summarize``)."""
+    with xr.open_dataset(path) as ds:
+        ds = ds.load()
+    if not np.all(ds.eps_M_mean.values == ds.eps_M_mean.values) or not np.all(np.isfinite(ds.dp_ratio.values)):
+        raise UserError(f"{path}: the sweep has missing metrics")
+    return Evaluation(stage=stage, round=round_index, values=dict(values), hct=ds.hct.values.astype(float),
+                      hd=ds.hct_discharge.values.astype(float), dp_ratio=ds.dp_ratio.values.astype(float),
+                      dp_ratio_sem=ds.dp_ratio_sem.values.astype(float), pries=ds.pries.values.astype(float),
+                      eps=ds.eps_M_mean.values.astype(float), wall_time=float(ds.wall_time.values.sum()))
+
+
+def best_evaluation(evals: Sequence[Evaluation], spec: Calibration) -> Evaluation | None:
+    """The feasible evaluation with the smallest objective, else the least-violating one
+    (ties: the smaller objective, then the earlier evaluation)."""
+    if not evals:
+        return None
+    return min(evals, key=lambda e: (e.violation(spec) > 0, e.violation(spec), e.objective))
+
+
+# ------------------------------------------------------------------------------------ proposer
+def _features(z: np.ndarray, quadratic: bool) -> np.ndarray:
+    z = np.atleast_2d(z)
+    cols = [np.ones(len(z))] + [z[:, k] for k in range(z.shape[1])]
+    if quadratic:
+        for a in range(z.shape[1]):
+            for b in range(a, z.shape[1]):
+                cols.append(z[:, a] * z[:, b])
+    return np.column_stack(cols)
+
+
+def _n_terms(n: int, quadratic: bool) -> int:
+    return 1 + n + (n * (n + 1) // 2 if quadratic else 0)
+
+
+def _fit(z: np.ndarray, y: np.ndarray, quadratic: bool):
+    """Least-squares coefficients of the surrogate (columns of ``y``: one response each)."""
+    coef, *_ = np.linalg.lstsq(_features(z, quadratic), y, rcond=None)
+    return coef
+
+
+def _grid(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    n = len(lo)
+    m = 2001 if n == 1 else 161
+    axes = [np.linspace(a, b, m) for a, b in zip(lo, hi)]
+    return np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+
+
+def _to_values(keys, z) -> dict[str, float]:
+    return {k: rounded(10.0 ** float(v)) for k, v in zip(keys, z)}
+
+
+def _z(keys, values) -> np.ndarray:
+    return np.log10([values[k] for k in keys])
+
+
+def _distinct(z, others, tol) -> bool:
+    return all(np.max(np.abs(z - o)) >= 0.5 * tol for o in others)
+
+
+def propose(spec: Calibration, stage: str, round_index: int, evals: Sequence[Evaluation],
+            start: Mapping[str, float]) -> dict:
+    """The record of round ``round_index`` of ``stage``: the points to evaluate next, or
+    ``done`` with the reason.  ``evals``: the stage's evaluations of the earlier rounds;
+    ``start``: where the stage starts (the config's values or the search's best)."""
+    keys = [k for k, _ in spec.parameters]
+    zlo = np.log10([b[0] for _, b in spec.parameters])
+    zhi = np.log10([b[1] for _, b in spec.parameters])
+    for k, (lo, hi) in spec.parameters:
+        if not lo <= start[k] <= hi:
+            raise UserError(f"calibration.parameters.{k}: the start value {start[k]:g} lies outside the bounds "
+                            f"[{lo:g}, {hi:g}]; set {k} inside them (it is where the search starts)")
+    evals = [e for e in evals if e.stage == stage]
+    record = dict(stage=stage, round=round_index, keys=keys, start=dict(start), points=[], done=False,
+                  reason="", best=None, surrogate=None)
+    limit = spec.search_rounds if stage == "search" else spec.finish_rounds
+    n = len(keys)
+    if round_index == 0:
+        z0 = _z(keys, start)
+        pts = [z0]
+        for k in range(n):
+            z = z0.copy()
+            z[k] = z0[k] - FIRST_STEP[stage] if z0[k] - FIRST_STEP[stage] >= zlo[k] else z0[k] + FIRST_STEP[stage]
+            pts.append(np.clip(z, zlo, zhi))
+        record.update(points=[_to_values(keys, z) for z in pts], reason="initial design: the start and one step "
+                      f"of {FIRST_STEP[stage]:g} decades along each parameter")
+        return record
+    if not evals:
+        raise UserError(f"calibration stage {stage}, round {round_index}: no evaluations of the earlier rounds")
+    best = best_evaluation(evals, spec)
+    record["best"] = dict(values=best.values, objective=best.objective, violation=best.violation(spec),
+                          eps_ratio=best.eps_ratio)
+    if round_index >= limit:
+        record.update(done=True, reason=f"round limit ({limit}) reached")
+        return record
+    z_eval = np.array([_z(keys, e.values) for e in evals])
+    z_best = _z(keys, best.values)
+    quadratic = len(evals) >= _n_terms(n, True) + 1
+    order = np.argsort(np.max(np.abs(z_eval - z_best), axis=1), kind="stable")
+    use = order[: max(_n_terms(n, quadratic) + 1, min(len(evals), 2 * _n_terms(n, quadratic)))]
+    y = np.array([np.concatenate([e.errors, [e.eps_ratio], e.eps]) for e in evals])
+    coef = _fit(z_eval[use], y[use], quadratic)
+    spread = float(np.max(np.abs(z_eval[use] - z_best))) if len(use) > 1 else 0.0
+    radius = max(2.0 * spread, MIN_TRUST[stage])
+    grid = _grid(np.maximum(z_best - radius, zlo), np.minimum(z_best + radius, zhi))
+    pred = _features(grid, quadratic) @ coef
+    m = len(best.hct)
+    obj = np.max(np.abs(pred[:, :m]), axis=1)
+    viol = violation(pred[:, m], pred[:, m + 1:], spec)
+    i = int(np.argmin(obj + PENALTY * viol))
+    z_star = grid[i]
+    record["surrogate"] = dict(values=_to_values(keys, z_star), objective=float(obj[i]), violation=float(viol[i]),
+                               model="quadratic" if quadratic else "linear", points_used=int(len(use)))
+    z_star = _z(keys, _to_values(keys, z_star))
+    if not _distinct(z_star, z_eval, 2.0 * spec.tol):
+        record.update(done=True, reason=f"converged: the surrogate's minimum is within tol = {spec.tol:g} decades "
+                                        "of an evaluated point")
+        return record
+    pts = [z_star]
+    step = z_best - z_star
+    dist = float(np.max(np.abs(step)))
+    u = step / dist if dist > 0 else np.eye(n)[0]
+    delta = max(2.0 * spec.tol, 0.5 * dist)
+    extra = [z_star + delta * u, z_star - delta * u] + [z_star + s * delta * np.eye(n)[k]
+                                                        for k in range(n) for s in (1, -1)]
+    for z in extra:
+        if len(pts) >= spec.points_per_round:
+            break
+        z = _z(keys, _to_values(keys, np.clip(z, zlo, zhi)))
+        if _distinct(z, list(z_eval) + pts, 2.0 * spec.tol):
+            pts.append(z)
+    record.update(points=[_to_values(keys, z) for z in pts],
+                  reason=f"surrogate ({record['surrogate']['model']}) minimum and {len(pts) - 1} point(s) towards "
+                         "the best evaluation")
+    return record
+
+
+# ---------------------------------------------------------------------------- reading a stage
+ROUND_FILE = re.compile(r"round(\d+)\.json$")
+
+
+def round_files(stage_dir) -> list[Path]:
+    """The round records of a stage directory, in order."""
+    files = [(int(m.group(1)), p) for p in Path(stage_dir).glob("round*.json") if (m := ROUND_FILE.search(p.name))]
+    files.sort()
+    if [i for i, _ in files] != list(range(len(files))):
+        raise UserError(f"{stage_dir}: round records are not consecutive: {[p.name for _, p in files]}")
+    return [p for _, p in files]
+
+
+def eval_path(stage_dir, values: Mapping[str, float]) -> Path:
+    """Where the sweep dataset of a point lives (the workflow's layout)."""
+    return Path(stage_dir) / "evals" / point_label(values) / "sweep.nc"
+
+
+def load_stage(stage_dir, upto: int | None = None) -> tuple[list[dict], list[Evaluation]]:
+    """The round records of a stage (rounds < ``upto``, or all) and their evaluations."""
+    records, evals, seen = [], [], set()
+    for p in round_files(stage_dir):
+        rec = json.loads(p.read_text(encoding="utf-8"))
+        if upto is not None and rec["round"] >= upto:
+            break
+        records.append(rec)
+        for values in rec["points"]:
+            label = point_label(values)
+            if label in seen:
+                continue
+            seen.add(label)
+            path = eval_path(stage_dir, values)
+            if not path.is_file():
+                raise UserError(f"{path}: evaluation of round {rec['round']} missing (run the workflow's calibrate "
+                                "target, which makes it)")
+            evals.append(evaluation_from_sweep(path, rec["stage"], rec["round"], values))
+    return records, evals
+
+
+def stage_result(stage_dir) -> dict:
+    """The final (done) record of a stage; error if the stage has not ended."""
+    files = round_files(stage_dir)
+    if not files:
+        raise UserError(f"{stage_dir}: no round records")
+    rec = json.loads(files[-1].read_text(encoding="utf-8"))
+    if not rec["done"]:
+        raise UserError(f"{files[-1]}: the stage has not ended (round {rec['round']} proposes points)")
+    return rec
+
+
+# ---------------------------------------------------------------------------------- reporting
+def calibration_dataset(evals: Sequence[Evaluation], spec: Calibration) -> xr.Dataset:
+    """Every evaluation: parameters, metrics per Hct, objective, constraint, wall time."""
+    keys = [k for k, _ in spec.parameters]
+    hct = evals[0].hct
+    for e in evals:
+        if not np.allclose(e.hct, hct):
+            raise UserError(f"evaluation {point_label(e.values)}: Hct {e.hct.tolist()} differs from {hct.tolist()}")
+    dims = ("evaluation", "hct")
+    ds = xr.Dataset(
+        {
+            **{_short(k): ("evaluation", [e.values[k] for e in evals],
+                           dict(units=_unit(k), long_name=f"fitted parameter {k} (its value at the config's resolution)"))
+               for k in keys},
+            "stage": ("evaluation", [e.stage for e in evals], dict(units="", long_name="search (coarse) or finish")),
+            "round": ("evaluation", [e.round for e in evals], dict(units="1", long_name="proposal round of its stage")),
+            "objective": ("evaluation", [e.objective for e in evals],
+                          dict(units="1", long_name="max over Hct of |Δp/Δp0 / Pries(D, H_D) - 1|")),
+            "eps_ratio": ("evaluation", [e.eps_ratio for e in evals],
+                          dict(units="1", long_name="ε̄_M at the largest / at the smallest calibration Hct")),
+            "violation": ("evaluation", [e.violation(spec) for e in evals],
+                          dict(units="1", long_name="constraint violation (0: ε̄_M ratio within its band and ε̄_M > 0)")),
+            "wall_time": ("evaluation", [e.wall_time for e in evals], dict(units="s", long_name="summed run wall time")),
+            "hct_discharge": (dims, [e.hd for e in evals], dict(units="1", long_name="measured discharge hematocrit")),
+            "dp_ratio": (dims, [e.dp_ratio for e in evals], dict(units="1", long_name="Δp/Δp0")),
+            "dp_ratio_sem": (dims, [e.dp_ratio_sem for e in evals], dict(units="1", long_name="SEM of Δp/Δp0")),
+            "pries": (dims, [e.pries for e in evals], dict(units="1", long_name="Pries et al. (1992) at H_D")),
+            "error": (dims, [e.errors for e in evals], dict(units="1", long_name="Δp/Δp0 / Pries - 1")),
+            "eps_M_mean": (dims, [e.eps for e in evals], dict(units="1", long_name="ε̄_M")),
+        },
+        coords=dict(evaluation=("evaluation", np.arange(len(evals)), dict(units="1", long_name="evaluation index")),
+                    hct=("hct", hct, dict(units="1", long_name="requested H_D"))),
+    )
+    ds.attrs = dict(title="hctsweep calibration evaluations", parameters=json.dumps(dict(spec.parameters)),
+                    eps_ratio_target=spec.eps_ratio, eps_ratio_tol=spec.eps_ratio_tol)
+    return ds
+
+
+def _unit(key: str) -> str:
+    from ..config import SECTIONS
+
+    sec, name = key.split(".", 1)
+    return {f.name: f.metadata for f in dataclasses.fields(SECTIONS[sec])}[name]["unit"] or "1"
+
+
+def _nested(values: Mapping[str, float]) -> dict:
+    out: dict = {}
+    for k, v in values.items():
+        sec, name = k.split(".", 1)
+        out.setdefault(sec, {})[name] = v
+    return out
+
+
+def write_overlay(path, values: Mapping[str, float], header: Sequence[str]) -> None:
+    """A config overlay (usable with ``--configfile``): ``values`` under their sections,
+    ``header`` as comment lines."""
+    import yaml
+
+    from ..io.netcdf import atomic_path
+
+    text = "".join(f"# {line}\n" for line in header) + yaml.safe_dump(_nested(values), sort_keys=False)
+    with atomic_path(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+
+
+def _commit() -> str:
+    import subprocess
+
+    try:
+        out = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], capture_output=True, text=True, timeout=10,
+                             cwd=Path(__file__).parent)
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return out.stdout.strip() if out.returncode == 0 and out.stdout.strip() else "unknown"
+
+
+def summary_lines(best: Evaluation, evals: Sequence[Evaluation], spec: Calibration, records: Sequence[dict]) -> list[str]:
+    """What the calibration found, in words (the overlay's header, the report, the log)."""
+    feasible = best.feasible(spec)
+    hct_lo, hct_hi = float(np.min(best.hct)), float(np.max(best.hct))
+    errs = ", ".join(f"{h:.2f}: {e * 100:+.1f} %" for h, e in zip(best.hct, best.errors))
+    stages = ", ".join(f"{s}: {sum(e.stage == s for e in evals)}" for s in dict.fromkeys(e.stage for e in evals))
+    lines = [f"fitted: {point_label(best.values)} (stage {best.stage}, round {best.round})",
+             f"objective max |Δp/Δp0 / Pries(D, H_D) - 1| = {best.objective:.4f}; per Hct {errs}",
+             f"ε̄_M({hct_hi:g}) / ε̄_M({hct_lo:g}) = {best.eps_ratio:.3f} (constraint {spec.eps_ratio:g} ± "
+             f"{spec.eps_ratio_tol:g}: {'met' if feasible else 'NOT met'}); min ε̄_M = {float(np.min(best.eps)):.4f}",
+             f"{len(evals)} evaluations ({stages}); run wall time {sum(e.wall_time for e in evals) / 60:.1f} min",
+             "stages: " + "; ".join(f"{r['stage']} ended at round {r['round']}: {r['reason']}" for r in records
+                                     if r["done"])]
+    if not feasible:
+        closest = min(evals, key=lambda e: e.violation(spec))
+        lines.append(f"no evaluation inside the bounds {dict(spec.parameters)} meets the ε̄_M constraints; the closest "
+                     f"ratio is {closest.eps_ratio:.3f} at {point_label(closest.values)}; the overlay holds the "
+                     "least-violating point")
+    return lines
+
+
+def write_report(cal_dir, spec: Calibration, out_dir=None, command: str = "snakemake --cores 2 calibrate") -> list[str]:
+    """evaluations.nc/.csv, convergence.png, calibration.md and calibrated.yaml of a
+    calibration directory (one subdirectory per stage); returns the summary lines."""
+    from ..io.netcdf import atomic_path, write_netcdf
+
+    cal_dir = Path(cal_dir)
+    out_dir = Path(out_dir or cal_dir)
+    records, evals = [], []
+    for stage in stage_names(spec):
+        stage_result(cal_dir / stage)  # (error unless the stage has ended)
+        r, e = load_stage(cal_dir / stage)
+        records += r
+        evals += e
+    if not evals:
+        raise UserError(f"{cal_dir}: no evaluations")
+    final = [e for e in evals if e.stage == stage_names(spec)[-1]]
+    best = best_evaluation(final, spec)
+    ds = calibration_dataset(evals, spec)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_netcdf(ds, out_dir / "evaluations.nc")
+    df = ds[[_short(k) for k, _ in spec.parameters] + ["stage", "round", "objective", "eps_ratio", "violation",
+                                                         "wall_time"]].to_dataframe()
+    for j, h in enumerate(ds.hct.values):
+        df[f"error_hct{h:.2f}"] = ds.error.values[:, j]
+        df[f"eps_hct{h:.2f}"] = ds.eps_M_mean.values[:, j]
+    with atomic_path(out_dir / "evaluations.csv") as tmp:
+        df.to_csv(tmp, float_format="%.6g")
+    lines = summary_lines(best, evals, spec, records)
+    import datetime
+
+    date = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    header = ["hctsweep calibration overlay: use with --configfile (e.g. snakemake --cores 2 --configfile "
+              "config/calibrated.yaml)", f"made by: {command}", f"commit {_commit()}, {date}",
+              f"objective: max |Δp/Δp0 / Pries - 1| at Hct {', '.join(f'{h:g}' for h in spec.hct)}, with "
+              f"ε̄_M ratio {spec.eps_ratio:g} ± {spec.eps_ratio_tol:g} and ε̄_M > 0", *lines]
+    write_overlay(out_dir / "calibrated.yaml", best.values, header)
+    md = ["# Calibration", "", *[f"- {x}" for x in lines], "",
+          "| # | stage | round | " + " | ".join(_short(k) for k, _ in spec.parameters)
+          + " | objective | ε̄_M ratio | violation | " + " | ".join(f"err {h:.2f}" for h in ds.hct.values)
+          + " | wall (s) |",
+          "|" + "---:|" * (7 + len(spec.parameters) + ds.hct.size)]
+    for i, e in enumerate(evals):
+        md.append(f"| {i} | {e.stage} | {e.round} | " + " | ".join(f"{e.values[k]:.4g}" for k, _ in spec.parameters)
+                  + f" | {e.objective:.4f} | {e.eps_ratio:.3f} | {e.violation(spec):.3f} | "
+                  + " | ".join(f"{x * 100:+.1f} %" for x in e.errors) + f" | {e.wall_time:.0f} |")
+    with atomic_path(out_dir / "calibration.md") as tmp:
+        tmp.write_text("\n".join(md) + "\n", encoding="utf-8")
+    from .plots import plot_calibration
+
+    plot_calibration(ds, out_dir / "convergence.png")
+    return lines
+

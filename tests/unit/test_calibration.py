@@ -1,0 +1,166 @@
+"""The calibration's proposer, bookkeeping and overlay (hctsweep.analysis.calibration),
+on cheap synthetic objectives with known optima."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from conftest import run_cli
+from hctsweep.analysis import calibration as cal
+from hctsweep.config import config_from_dict, load_config, with_values
+
+H = np.array([0.10, 0.20, 0.30, 0.40, 0.49])
+A = np.array([0.08, 0.15, 0.19, 0.20, 0.20])  # error at the start (inner viscosity ratio 1)
+B = np.array([0.10, 0.25, 0.32, 0.38, 0.40])  # its slope in log10 of the ratio
+KB0 = 5e-10
+
+
+def synthetic(stage, rnd, values, eps_slope=0.0, eps_ratio0=0.66):
+    """Errors quadratic in z = log10(ratio), Hct-dependent in log10(k_b/KB0); the search
+    stage is offset by 0.01 (a coarser resolution's bias)."""
+    z = np.log10(values["fluid.inner_viscosity_ratio"])
+    zb = np.log10(values.get("membrane.k_b", KB0) / KB0)
+    err = A + B * z + 0.05 * z**2 + 0.1 * zb * (H - 0.3) + (0.01 if stage == "search" else 0.0)
+    pries = np.full(H.size, 1.2)
+    eps = np.array([0.20, 0.19, 0.18, 0.16, 0.20 * (eps_ratio0 + eps_slope * zb)])
+    return cal.Evaluation(stage, rnd, dict(values), H, H, (1 + err) * pries, np.zeros(H.size), pries, eps, 1.0)
+
+
+def calibrate(spec, evaluate, start):
+    """The workflow's loop, in memory: every stage's rounds until it is done."""
+    evals, records = [], []
+    for stage in cal.stage_names(spec):
+        r = 0
+        while True:
+            rec = cal.propose(spec, stage, r, [e for e in evals if e.stage == stage], start)
+            records.append(rec)
+            if rec["done"]:
+                break
+            evals += [evaluate(stage, r, v) for v in rec["points"]]
+            r += 1
+        start = cal.best_evaluation([e for e in evals if e.stage == stage], spec).values
+    return evals, records
+
+
+def test_proposer_finds_the_minimax_of_a_synthetic_objective():
+    spec = config_from_dict({"calibration": {"finish_rounds": 4}}).calibration
+    evals, records = calibrate(spec, synthetic, {"fluid.inner_viscosity_ratio": 1.0})
+    z = np.linspace(np.log10(0.2), 1.0, 200_001)
+    obj = np.max(np.abs(A[:, None] + B[:, None] * z + 0.05 * z**2), axis=0)
+    best = cal.best_evaluation([e for e in evals if e.stage == "finish"], spec)
+    assert abs(np.log10(best.values["fluid.inner_viscosity_ratio"]) - z[obj.argmin()]) < 2 * spec.tol
+    assert best.objective < obj.min() * 1.02
+    assert len(evals) <= 14, len(evals)
+    assert all(r["done"] for r in records if not r["points"])
+    # deterministic: the same evaluations give the same proposal
+    again = cal.propose(spec, "finish", 1, [e for e in evals if e.stage == "finish" and e.round == 0],
+                        records[-1]["start"])
+    first = next(r for r in records if r["stage"] == "finish" and r["round"] == 1)
+    assert again["points"] == first["points"]
+
+
+def test_two_parameters_meet_the_constraint():
+    spec = config_from_dict({"calibration": {"parameters": {"fluid.inner_viscosity_ratio": [0.2, 10.0],
+                                                            "membrane.k_b": [5e-11, 5e-9]},
+                                             "finish_rounds": 4}}).calibration
+
+    def evaluate(stage, rnd, v):  # the ε̄_M ratio 0.76 at the start: k_b must fall to meet 0.68
+        return synthetic(stage, rnd, v, eps_slope=0.2, eps_ratio0=0.76)
+
+    evals, _ = calibrate(spec, evaluate, {"fluid.inner_viscosity_ratio": 1.0, "membrane.k_b": KB0})
+    best = cal.best_evaluation([e for e in evals if e.stage == "finish"], spec)
+    assert best.feasible(spec), best.eps_ratio
+    # the constrained optimum on a fine grid
+    z, zb = np.meshgrid(np.linspace(np.log10(0.2), 1, 801), np.linspace(-1, 1, 801), indexing="ij")
+    err = A[:, None, None] + B[:, None, None] * z + 0.05 * z**2 + 0.1 * zb * (H[:, None, None] - 0.3)
+    obj = np.max(np.abs(err), axis=0)
+    ratio = 0.76 + 0.2 * zb
+    obj[np.abs(ratio - 0.63) > 0.05] = np.inf
+    assert best.objective < obj.min() + 0.005, (best.objective, obj.min())
+
+
+def test_start_outside_the_bounds_is_refused():
+    spec = config_from_dict({"calibration": {"parameters": {"fluid.inner_viscosity_ratio": [2.0, 10.0]}}}).calibration
+    with pytest.raises(cal.UserError, match="outside the bounds"):
+        cal.propose(spec, "search", 0, [], {"fluid.inner_viscosity_ratio": 1.0})
+
+
+def test_point_labels_and_the_search_resolution():
+    keys = ["fluid.inner_viscosity_ratio", "membrane.k_b"]
+    v = {"fluid.inner_viscosity_ratio": 0.5012, "membrane.k_b": 2.506e-10}
+    assert cal.point_label(v) == "inner_viscosity_ratio=0.5012,k_b=2.506e-10"
+    assert cal.parse_point_label(cal.point_label(v), keys) == v
+    with pytest.raises(cal.UserError):
+        cal.parse_point_label("k_b=1e-10", keys)
+    # the search stage: the quick config's continuum-equivalent membrane at 0.5 um, with the
+    # point's k_b rescaled the same way
+    spec = config_from_dict({}).calibration
+    cfg = cal.stage_config({}, "search", v, spec)
+    assert cfg["geometry"]["spacing"] == 5e-7 and cfg["membrane"]["n_particles"] == 38
+    assert cfg["membrane"]["k_l"] == pytest.approx(1e-7) and cfg["membrane"]["k_b"] == pytest.approx(2.506e-10 / 2)
+    assert cfg["fluid"]["inner_viscosity_ratio"] == 0.5012
+    assert cal.stage_config({}, "finish", v, spec)["membrane"]["k_b"] == 2.506e-10
+
+
+def test_overlay_round_trips_through_the_config_loader(tmp_path):
+    values = {"fluid.inner_viscosity_ratio": 0.4321, "membrane.k_b": 3.3e-10}
+    path = tmp_path / "calibrated.yaml"
+    cal.write_overlay(path, values, ["made by: a test", "objective 0.01"])
+    text = path.read_text()
+    assert text.startswith("# made by: a test\n# objective 0.01\n")
+    cfg = load_config(path)
+    assert cfg.fluid.inner_viscosity_ratio == 0.4321 and cfg.membrane.k_b == 3.3e-10
+    # as an overlay on another config (what --configfile does): only the fitted keys change
+    base = {"geometry": {"spacing": 5e-7}, "fluid": {"viscosity": 1.2e-3}}
+    import yaml
+
+    merged = with_values(base, {f"{s}.{k}": v for s, sec in yaml.safe_load(text).items() for k, v in sec.items()})
+    cfg = config_from_dict(merged)
+    assert cfg.geometry.spacing == 5e-7 and cfg.fluid.viscosity == 1.2e-3 and cfg.fluid.inner_viscosity_ratio == 0.4321
+
+
+def _write_sweep(path, e: cal.Evaluation):
+    """A sweep dataset holding what the calibration reads (as `hctsweep summarize` writes it)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    at = dict(units="1", long_name="x")
+    xr.Dataset({"hct_discharge": ("hct", e.hd, at), "dp_ratio": ("hct", e.dp_ratio, at),
+                "dp_ratio_sem": ("hct", e.dp_ratio_sem, at), "pries": ("hct", e.pries, at),
+                "eps_M_mean": ("hct", e.eps, at), "wall_time": ("hct", np.full(e.hct.size, 2.0), at)},
+               coords=dict(hct=("hct", e.hct, at))).to_netcdf(path)
+
+
+def test_unreachable_constraint_ends_with_a_message_and_keeps_every_evaluation(tmp_path):
+    """The CLI steps of the workflow on disk (propose, evaluations, report), with bounds
+    that cannot reach the ε̄_M constraint: the report says so and lists every evaluation."""
+    cfg = json.dumps({"calibration": {"parameters": {"fluid.inner_viscosity_ratio": [0.5, 2.0]},
+                                      "coarse_spacing": 0.0, "finish_rounds": 3}})
+    stage = tmp_path / "finish"
+    made = 0
+    for r in range(10):
+        run_cli("calibrate", "propose", "--dir", tmp_path, "--stage", "finish", "--round", r, "--config-json", cfg,
+                check=True)
+        rec = json.loads((stage / f"round{r}.json").read_text())
+        if rec["done"]:
+            break
+        for v in rec["points"]:  # ε̄_M ratio 0.9 everywhere
+            _write_sweep(cal.eval_path(stage, v), synthetic("finish", r, v, eps_ratio0=0.9))
+            made += 1
+    assert rec["done"] and made >= 3
+    proc = run_cli("calibrate", "report", "--dir", tmp_path, "--config-json", cfg, check=True)
+    assert "meets the ε̄_M constraints" in proc.stdout and "NOT met" in proc.stdout
+    ds = xr.open_dataset(tmp_path / "evaluations.nc")
+    assert ds.sizes["evaluation"] == made
+    assert np.all(ds.violation.values > 0)
+    assert len((tmp_path / "evaluations.csv").read_text().strip().splitlines()) == made + 1
+    overlay = load_config(tmp_path / "calibrated.yaml")
+    assert 0.5 <= overlay.fluid.inner_viscosity_ratio <= 2.0
+    assert "NOT met" in (tmp_path / "calibrated.yaml").read_text()
+    assert (tmp_path / "convergence.png").stat().st_size > 10_000
+    # a round whose evaluations are missing is an error, not a silent skip
+    (cal.eval_path(stage, rec["best"]["values"])).unlink()
+    proc = run_cli("calibrate", "report", "--dir", tmp_path, "--config-json", cfg)
+    assert proc.returncode == 2 and "missing" in proc.stderr

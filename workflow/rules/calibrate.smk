@@ -1,0 +1,176 @@
+# The calibration target: `snakemake --cores 2 calibrate` -> results/calibration/
+#   evaluations.{nc,csv}, calibration.md, convergence.png, calibrated.yaml (a --configfile overlay)
+# The parameters of config `calibration` are fitted to the Pries formula (docs/calibration.md):
+# a search stage at calibration.coarse_spacing, then a finish stage at the config's
+# resolution. Each round of a stage is a checkpoint (`hctsweep calibrate propose`) whose record
+# names the next points; each point is its own runs (one per calibration Hct) and sweep
+# summary, so a calibration resumes where it stopped and fans out like the sweep.
+# Paths: results/calibration/<stage>/round<r>.json, .../<stage>/runs/<point>/hct0.10.nc,
+# .../<stage>/evals/<point>/sweep.nc, with <point> like inner_viscosity_ratio=0.5.
+from hctsweep.analysis import calibration as calib
+
+CAL = config_from_dict(config).calibration
+CDIR = f"{RESULTS}/calibration"
+CAL_KEYS = [k for k, _ in CAL.parameters]
+CAL_STAGES = calib.stage_names(CAL)
+CAL_HCTS = {hct_tag(h): float(h) for h in CAL.hct}
+CAL_SHAPE_KEYS = [k for k in CAL_KEYS if k.split(".")[0] in SHAPE_SECTIONS]
+# a plasma run has no inner fluid: it does not read fluid.inner_viscosity_ratio
+CAL_PLASMA_KEYS = [k for k in CAL_KEYS if k.split(".")[0] in PLASMA_SECTIONS and k != "fluid.inner_viscosity_ratio"]
+
+
+rule cal_shape:
+    output:
+        nc=f"{CDIR}/{{stage}}/shape/{{slabel}}/rbc_shape.nc",
+    wildcard_constraints:
+        stage="search|finish",
+    params:
+        cfg=lambda w: cal_json(w.stage, cal_sub_values(w.slabel, CAL_SHAPE_KEYS), SHAPE_SECTIONS),
+        version=VERSION,
+    log:
+        f"{LOGS}/calibration/{{stage}}/shape_{{slabel}}.log",
+    benchmark:
+        f"{RESULTS}/rule_usage/calibration/{{stage}}/shape_{{slabel}}.tsv"
+    threads: 1
+    resources:
+        mem_mb=500,
+        runtime=10,
+    conda:
+        "../envs/hctsweep.yaml"
+    shell:
+        "hctsweep shape --config-json {params.cfg:q} --threads {threads} --out {output.nc} > {log} 2>&1"
+
+
+rule cal_plasma:
+    input:
+        warm=rules.warmup.output,
+    output:
+        nc=f"{CDIR}/{{stage}}/plasma/{{plabel}}/plasma.nc",
+    wildcard_constraints:
+        stage="search|finish",
+    params:
+        cfg=lambda w: cal_json(w.stage, cal_sub_values(w.plabel, CAL_PLASMA_KEYS), PLASMA_SECTIONS),
+        version=VERSION,
+    log:
+        f"{LOGS}/calibration/{{stage}}/plasma_{{plabel}}.log",
+    benchmark:
+        f"{RESULTS}/rule_usage/calibration/{{stage}}/plasma_{{plabel}}.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=30,
+    conda:
+        "../envs/hctsweep.yaml"
+    shell:
+        "OPENBLAS_NUM_THREADS=1 hctsweep run plasma-periodic --config-json {params.cfg:q} --threads {threads} "
+        "--out {output.nc} > {log} 2>&1"
+
+
+rule cal_rbc:
+    input:
+        warm=rules.warmup.output,
+        shape=lambda w: cal_shape_path(w.stage, calib.parse_point_label(w.point, CAL_KEYS)),
+    output:
+        nc=f"{CDIR}/{{stage}}/runs/{{point}}/{{tag}}.nc",
+    wildcard_constraints:
+        stage="search|finish",
+        tag=r"hct[0-9]\.[0-9]+",
+    params:
+        cfg=lambda w: cal_json(w.stage, calib.parse_point_label(w.point, CAL_KEYS), RUN_SECTIONS),
+        hct=lambda w: CAL_HCTS[w.tag],
+        scene=RBC_SCENE,
+        ckpt=lambda w: f"{CDIR}/{w.stage}/checkpoints/{w.point}/{w.tag}.ckpt",
+        version=VERSION,
+    log:
+        f"{LOGS}/calibration/{{stage}}/{{point}}/{{tag}}.log",
+    benchmark:
+        f"{RESULTS}/rule_usage/calibration/{{stage}}/{{point}}/{{tag}}.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=60,
+    conda:
+        "../envs/hctsweep.yaml"
+    shell:
+        "OPENBLAS_NUM_THREADS=1 hctsweep run {params.scene} --hct {params.hct} --shape {input.shape} "
+        "--config-json {params.cfg:q} --threads {threads} --checkpoint {params.ckpt} --resume "
+        "--out {output.nc} > {log} 2>&1"
+
+
+rule cal_summarize:
+    input:
+        runs=lambda w: [f"{CDIR}/{w.stage}/runs/{w.point}/{t}.nc" for t in CAL_HCTS],
+        plasma=lambda w: cal_plasma_path(w.stage, calib.parse_point_label(w.point, CAL_KEYS)),
+    output:
+        nc=f"{CDIR}/{{stage}}/evals/{{point}}/sweep.nc",
+    wildcard_constraints:
+        stage="search|finish",
+    params:
+        cfg=json.dumps({"analysis": config["analysis"]}, sort_keys=True),
+        version=VERSION,
+    log:
+        f"{LOGS}/calibration/{{stage}}/{{point}}/summarize.log",
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    conda:
+        "../envs/hctsweep.yaml"
+    shell:
+        "hctsweep summarize {input.runs} --plasma {input.plasma} --config-json {params.cfg:q} --out {output.nc} "
+        "> {log} 2>&1"
+
+
+checkpoint cal_propose:
+    input:
+        cal_round_inputs,
+    output:
+        json=f"{CDIR}/{{stage}}/round{{round}}.json",
+    wildcard_constraints:
+        stage="search|finish",
+        round="[0-9]+",
+    params:
+        cfg=json.dumps({s: config[s] for s in ("fluid", "membrane", "calibration")}, sort_keys=True),
+        dir=lambda w, output: os.path.dirname(os.path.dirname(output.json)),
+        version=VERSION,
+    log:
+        f"{LOGS}/calibration/{{stage}}/round{{round}}.log",
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    conda:
+        "../envs/hctsweep.yaml"
+    shell:
+        "hctsweep calibrate propose --dir {params.dir} --stage {wildcards.stage} --round {wildcards.round} "
+        "--config-json {params.cfg:q} > {log} 2>&1"
+
+
+rule cal_report:
+    input:
+        lambda w: [f for s in CAL_STAGES for f in cal_stage_files(s)],
+    output:
+        nc=f"{CDIR}/evaluations.nc",
+        csv=f"{CDIR}/evaluations.csv",
+        md=f"{CDIR}/calibration.md",
+        figure=f"{CDIR}/convergence.png",
+        overlay=f"{CDIR}/calibrated.yaml",
+    params:
+        cfg=json.dumps({s: config[s] for s in ("fluid", "membrane", "calibration")}, sort_keys=True),
+        dir=lambda w, output: os.path.dirname(output.nc),
+        version=VERSION,
+    log:
+        f"{LOGS}/calibration/report.log",
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    conda:
+        "../envs/hctsweep.yaml"
+    shell:
+        "hctsweep calibrate report --dir {params.dir} --config-json {params.cfg:q} > {log} 2>&1"
+
+
+rule calibrate:
+    input:
+        rules.cal_report.output,
