@@ -104,7 +104,7 @@ calibration:  # Fit of the RBC parameters the paper does not print to the Pries 
   hct: [0.10, 0.20, 0.30, 0.40, 0.49]  # discharge hematocrits of the objective max |Δp/Δp0 / Pries(D, H_D) - 1| [1]
   eps_ratio: 0.63  # constraint: ε̄_M at the largest over ε̄_M at the smallest calibration Hct [1]
   eps_ratio_tol: 0.05  # constraint: allowed |ε̄_M ratio - eps_ratio| [1]
-  coarse_spacing: 5.0e-7  # spacing of the search stage, membrane rescaled continuum-equivalently (0: no search stage) [m]
+  coarse_spacing: 3.5e-7  # spacing of the search stage, membrane rescaled continuum-equivalently (0: no search stage) [m]
   search_rounds: 6  # largest number of proposal rounds of the search stage [1]
   finish_rounds: 2  # largest number of proposal rounds at the config's resolution [1]
   points_per_round: 2  # evaluations proposed per round after the first (run side by side) [1]

@@ -226,7 +226,7 @@ class Calibration:
                        "discharge hematocrits of the objective, the largest |Δp/Δp0 / Pries(D, H_D) - 1|", gt=0.0, lt=1.0, min_items=1)
     eps_ratio: float = param(0.63, "1", "constraint: ε̄_M at the largest over ε̄_M at the smallest calibration Hct (the paper: 0.63)", gt=0.0)
     eps_ratio_tol: float = param(0.05, "1", "constraint: allowed |ε̄_M ratio - eps_ratio|", ge=0.0)
-    coarse_spacing: float = param(5.0e-7, "m", "spacing of the search stage, membrane rescaled continuum-equivalently (0: no search stage, only the config's resolution)", ge=0.0)
+    coarse_spacing: float = param(3.5e-7, "m", "spacing of the search stage, membrane rescaled continuum-equivalently (0: no search stage, only the config's resolution)", ge=0.0)
     search_rounds: int = param(6, "1", "largest number of proposal rounds of the search stage", ge=1, le=50)
     finish_rounds: int = param(2, "1", "largest number of proposal rounds at the config's resolution", ge=1, le=50)
     points_per_round: int = param(2, "1", "evaluations proposed per round after the first (run side by side)", ge=1, le=32)

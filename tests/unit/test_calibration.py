@@ -98,7 +98,7 @@ def test_point_labels_and_the_search_resolution():
         cal.parse_point_label("k_b=1e-10", keys)
     # the search stage: the quick config's continuum-equivalent membrane at 0.5 um, with the
     # point's k_b rescaled the same way
-    spec = config_from_dict({}).calibration
+    spec = config_from_dict({"calibration": {"coarse_spacing": 5e-7}}).calibration
     cfg = cal.stage_config({}, "search", v, spec)
     assert cfg["geometry"]["spacing"] == 5e-7 and cfg["membrane"]["n_particles"] == 38
     assert cfg["membrane"]["k_l"] == pytest.approx(1e-7) and cfg["membrane"]["k_b"] == pytest.approx(2.506e-10 / 2)

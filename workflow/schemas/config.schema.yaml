@@ -609,7 +609,7 @@ properties:
       coarse_spacing:
         type: number
         minimum: 0.0
-        default: 5.0e-07
+        default: 3.5e-07
         description: 'spacing of the search stage, membrane rescaled continuum-equivalently (0: no search
           stage, only the config''s resolution) [m]'
       search_rounds:
