@@ -25,4 +25,5 @@ rule all:
         SUMMARIES,
         COMBINED,
         FIGURE_FILES,
+        SERIES_TABLE,
     default_target: True

@@ -98,6 +98,7 @@ output:  # What a run writes, and how often.
 
 workflow:  # Choices of the Snakemake workflow (which scenes its rules run).
   rbc_scene: periodic  # scene of the RBC runs: periodic (the fast path) or channel (the paper's channel, RBCs entering and leaving, config/channel.yaml); docs/decisions.md#rbc-scene
+  calibration_overlay: ''  # calibration overlay whose values the default target also runs, as a second labelled sweep, without a sweep.grid ('': none)
 
 calibration:  # Fit of the RBC parameters the paper does not print to the Pries formula (snakemake --cores 2 calibrate; docs/calibration.md).
   parameters: {fluid.inner_viscosity_ratio: [0.2, 10.0]}  # fitted keys 'section.key': [lower, upper] (one or two fluid/membrane keys; searched in log space from the value above)
@@ -109,3 +110,5 @@ calibration:  # Fit of the RBC parameters the paper does not print to the Pries 
   finish_rounds: 2  # largest number of proposal rounds at the config's resolution [1]
   points_per_round: 2  # evaluations proposed per round after the first (run side by side) [1]
   tol: 0.01  # a stage ends when its surrogate's best point is within tol of an evaluated one [log10 units]
+  predict_hct: [0.15, 0.25, 0.35, 0.45]  # predict target: discharge hematocrits at the config's gap with the calibrated values, not fitted [1]
+  predict_gaps: [8.75e-6, 12.0e-6]  # predict target: other plate gaps D, each at the calibration hematocrits with the calibrated values [m]

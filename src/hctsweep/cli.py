@@ -236,15 +236,44 @@ def cmd_stress(args) -> int:
     return 0
 
 
+def _labelled(items, what: str) -> dict:
+    """{label: path} from LABEL=PATH arguments."""
+    out = {}
+    for item in items or []:
+        label, sep, path = item.partition("=")
+        if not sep or not label or not path:
+            raise UserError(f"{what} {item!r}: expected LABEL=PATH")
+        if label in out:
+            raise UserError(f"{what}: label {label!r} given twice")
+        out[label] = path
+    return out
+
+
+def cmd_table(args) -> int:
+    import xarray as xr
+
+    from .analysis.summary import series_table
+
+    sweeps = {}
+    for label, path in _labelled(args.sweeps, "table").items():
+        with xr.open_dataset(path) as ds:
+            sweeps[label] = ds.load()
+    print(series_table(sweeps, args.out + ".csv", args.out + ".md"), end="")
+    return 0
+
+
 def cmd_plot(args) -> int:
     from .analysis import plots
 
     one = {"shape": plots.plot_shape_relaxation, "plasma": plots.plot_plasma, "eps": plots.plot_eps_vs_hct,
            "force": plots.plot_force_vs_hct, "dp": plots.plot_dp_vs_hct, "fahraeus": plots.plot_fahraeus}
+    also = _labelled(args.also, "--also")
+    if also and args.what not in ("eps", "dp"):
+        raise UserError(f"plot {args.what}: --also applies to eps and dp only")
     if args.what in one:
         if len(args.inputs) != 1:
             raise UserError(f"plot {args.what}: give exactly one dataset")
-        one[args.what](args.inputs[0], args.out)
+        one[args.what](args.inputs[0], args.out, **({"also": also} if also else {}))
     elif args.what in ("eps-time", "dp-time"):
         if not args.sweep:
             raise UserError(f"plot {args.what}: give --sweep (for (Δp)0 and the window)")
@@ -307,6 +336,13 @@ def cmd_calibrate(args) -> int:
 
     from .analysis import calibration as cal
 
+    if args.action == "predictions":
+        if not args.sweeps or not args.out:
+            raise UserError("calibrate predictions: give --sweeps and --out")
+        print(cal.prediction_table(args.sweeps, args.out), end="")
+        return 0
+    if not args.dir:
+        raise UserError(f"calibrate {args.action}: give --dir")
     cfg = _load(args)
     spec = cfg.calibration
     if args.action == "propose":
@@ -462,15 +498,18 @@ def build_parser() -> argparse.ArgumentParser:
                                    "(docs/calibration.md). The workflow's calibrate target drives it: `propose` writes "
                                    "DIR/STAGE/roundR.json from the evaluations of the earlier rounds (their sweep "
                                    "datasets under DIR/STAGE/evals/POINT/sweep.nc); `report` writes evaluations.nc/.csv, "
-                                   "calibration.md, convergence.png and the overlay calibrated.yaml.")
-    s.add_argument("action", choices=("propose", "report"))
+                                   "calibration.md, convergence.png and the overlay calibrated.yaml; `predictions` "
+                                   "tabulates sweeps run with the calibrated values against Pries (the predict target).")
+    s.add_argument("action", choices=("propose", "report", "predictions"))
     _add_config_args(s)
-    s.add_argument("--dir", required=True, help="calibration directory (one subdirectory per stage)")
+    s.add_argument("--dir", help="propose, report: calibration directory (one subdirectory per stage)")
     s.add_argument("--stage", choices=("search", "finish"), help="propose: the stage")
     s.add_argument("--round", type=int, default=0, help="propose: the round (0: the initial design)")
     s.add_argument("--out-dir", help="report: output directory (default: --dir)")
     s.add_argument("--command", default="snakemake --cores 2 calibrate",
                    help="report: the command that made the calibration (written into the overlay's header)")
+    s.add_argument("--sweeps", nargs="+", metavar="NC", help="predictions: the sweep datasets of the predictions")
+    s.add_argument("--out", metavar="STEM", help="predictions: writes STEM.nc, STEM.csv and STEM.md")
     s.set_defaults(func=cmd_calibrate)
 
     s = sub.add_parser("compare-scenes", help="the periodic box against the channel at the same H_D",
@@ -527,8 +566,17 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("what", choices=PLOTS, help="which figure: " + "; ".join(f"{k}: {v}" for k, v in PLOTS.items()))
     s.add_argument("inputs", nargs="+", metavar="NC", help="input dataset(s)")
     s.add_argument("--sweep", metavar="NC", help="eps-time, dp-time, profiles: the sweep dataset")
+    s.add_argument("--also", metavar="LABEL=NC", action="append", default=[],
+                   help="eps, dp: another labelled sweep dataset drawn beside the first (repeatable)")
     s.add_argument("--out", required=True, metavar="PNG", help="output image")
     s.set_defaults(func=cmd_plot)
+
+    s = sub.add_parser("table", help="one comparison table of several labelled sweeps",
+                       description="Δp/Δp0 of several sweep datasets (e.g. printed and calibrated constants) against "
+                                   "Pries at each one's measured H_D and the paper; writes STEM.csv and STEM.md.")
+    s.add_argument("sweeps", nargs="+", metavar="LABEL=NC", help="labelled sweep datasets")
+    s.add_argument("--out", required=True, metavar="STEM", help="writes STEM.csv and STEM.md")
+    s.set_defaults(func=cmd_table)
 
     s = sub.add_parser("schema", help="print the config JSON Schema",
                        description="Print (or write) the JSON Schema generated from the config definitions.")

@@ -213,6 +213,7 @@ class Workflow:
 
     rbc_scene: str = param("periodic", "", "scene of the RBC runs: periodic (the fast path) or channel (the paper's channel, RBCs entering and leaving, config/channel.yaml); docs/decisions.md#rbc-scene",
                            choices=("periodic", "channel"))
+    calibration_overlay: str = param("", "", "calibration overlay (hctsweep calibrate's calibrated.yaml) whose values the default target runs as a second, labelled sweep beside the printed constants, without a sweep.grid ('': none)")
 
 
 @dataclass(frozen=True)
@@ -231,6 +232,8 @@ class Calibration:
     finish_rounds: int = param(2, "1", "largest number of proposal rounds at the config's resolution", ge=1, le=50)
     points_per_round: int = param(2, "1", "evaluations proposed per round after the first (run side by side)", ge=1, le=32)
     tol: float = param(0.01, "1", "a stage ends when its surrogate's best point is within tol (log10 units) of an evaluated one", gt=0.0, lt=1.0)
+    predict_hct: tuple = param((0.15, 0.25, 0.35, 0.45), "1", "predict target: discharge hematocrits run at the config's gap with the calibrated values (not fitted)", gt=0.0, lt=1.0, min_items=1)
+    predict_gaps: tuple = param((8.75e-6, 12.0e-6), "m", "predict target: other plate gaps D, each run at the calibration hematocrits with the calibrated values (not fitted)", gt=0.0)
 
 
 SECTIONS: dict[str, type] = {
@@ -411,6 +414,10 @@ def _check_value(key: str, value, f: dataclasses.Field):
     if isinstance(default, bool):
         if not isinstance(value, bool):
             raise ConfigError(f"{key}: expected true or false, got {value!r}")
+        return value
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ConfigError(f"{key}: expected a string, got {type(value).__name__} {value!r}")
         return value
     return _check_number(key, value, type(default), meta)
 

@@ -36,6 +36,8 @@ def _field_schema(f: dataclasses.Field) -> dict:
         if meta["min_items"]:
             s["minItems"] = meta["min_items"]
         return s
+    if isinstance(default, str):
+        return {"type": "string", "default": default, "description": desc}
     kind = "integer" if isinstance(default, int) and not isinstance(default, bool) else "number"
     return {"type": kind, **bounds, "default": default, "description": desc}
 

@@ -164,3 +164,18 @@ def test_unreachable_constraint_ends_with_a_message_and_keeps_every_evaluation(t
     (cal.eval_path(stage, rec["best"]["values"])).unlink()
     proc = run_cli("calibrate", "report", "--dir", tmp_path, "--config-json", cfg)
     assert proc.returncode == 2 and "missing" in proc.stderr
+
+
+def test_read_overlay_takes_fluid_and_membrane_keys_only(tmp_path):
+    good = tmp_path / "good.yaml"
+    cal.write_overlay(good, {"fluid.inner_viscosity_ratio": 0.5, "membrane.k_b": 4e-10}, ["a header"])
+    assert cal.read_overlay(good) == {"fluid.inner_viscosity_ratio": 0.5, "membrane.k_b": 4e-10}
+    for text, match in (("geometry:\n  gap: 1.0e-5\n", "only fluid, membrane"),
+                        ("fluid:\n  inner_viscosity_ratio: -1\n", "out of range"),
+                        ("fluid:\n  inner_viscosity: 2\n", "unknown key")):
+        bad = tmp_path / "bad.yaml"
+        bad.write_text(text)
+        with pytest.raises(cal.ConfigError, match=match):
+            cal.read_overlay(bad)
+    with pytest.raises(cal.ConfigError, match="not found"):
+        cal.read_overlay(tmp_path / "missing.yaml")

@@ -1,4 +1,5 @@
-"""A coarse two-evaluation calibration through Snakemake (the `calibrate` target)."""
+"""A coarse two-evaluation calibration through Snakemake (the `calibrate` target), then
+predictions with its overlay (the `predict` target)."""
 
 from __future__ import annotations
 
@@ -44,3 +45,24 @@ def test_two_evaluation_calibration_runs_through_snakemake(root, tmp_path):
     # a rerun with nothing changed does nothing
     proc = snakemake("-n", "--cores", "2", *args, cwd=tmp_path)
     assert "Nothing to be done" in proc.stdout + proc.stderr, proc.stdout[-2000:]
+
+    # predictions with the overlay just made: a Hct not fitted at the config's gap, and the
+    # calibration Hct at another gap
+    (tmp_path / "pred.yaml").write_text(OVERLAY + "  predict_hct: [0.2]\n  predict_gaps: [1.0e-5]\n"
+                                        "workflow:\n  calibration_overlay: results/calibration/calibrated.yaml\n")
+    pred = ("predict", "--configfile", "config/quick.yaml", "pred.yaml")
+    proc = snakemake("--cores", "2", *pred, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    import xarray as xr
+
+    table = xr.open_dataset(out / "predict" / "predictions.nc").to_dataframe()
+    assert len(pd.read_csv(out / "predict" / "predictions.csv")) == 3
+    assert sorted(zip(table.gap, table.hct)) == [(9e-6, 0.2), (1e-5, 0.1), (1e-5, 0.3)]
+    assert (table.inner_viscosity_ratio == cfg.fluid.inner_viscosity_ratio).all()
+    assert ((table.error - (table.dp_ratio / table.pries - 1)).abs() < 1e-12).all()
+    # Pries at each run's own gap: the wider gap's curve lies lower at the same H_D
+    from hctsweep.physics.pries import relative_viscosity
+
+    for r in table.itertuples():
+        assert r.pries == pytest.approx(relative_viscosity(r.gap * 1e6, r.hct_discharge), rel=1e-9)
+    assert "Largest |error|" in (out / "predict" / "predictions.md").read_text()

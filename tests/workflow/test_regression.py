@@ -1,6 +1,7 @@
 """CI regression: the quick workflow end to end, summary metrics against a stored reference.
 
-Runs ``snakemake --cores 2 --configfile config/quick.yaml`` in a scratch copy of the
+Runs ``snakemake --cores 2 --configfile config/quick.yaml series.yaml`` (with a calibrated
+series, ``workflow.calibration_overlay``) in a scratch copy of the
 workflow (every rule: warmup, shape, plasma, one RBC run per Hct, summarize, all figures),
 builds the HTML report, and compares every summary variable of ``sweep.csv`` with
 ``tests/data/quick_sweep_reference.csv``: a value passes when
@@ -46,6 +47,7 @@ RTOL = 0.01
 COMPARED = ("eps_M_mean", "F_pressure", "F_viscous", "F_total", "dp_mean", "dp_drive_mean", "dp_ratio",
             "hct_discharge", "hct_tube", "u_rbc_ratio", "pries", "fahraeus_pries1990")
 SEM_FACTOR = 3.0
+QUICK = ("--configfile", "config/quick.yaml", "series.yaml")
 SEMS = tuple(v + "_sem" for v in COMPARED if v not in ("pries", "fahraeus_pries1990"))
 #: the other summary variables: name -> (relative tolerance, absolute tolerance)
 OTHERS = {"window_start": (0.01, 0.0), "window_end": (0.01, 0.0), "steps": (0.02, 0.0), "max_area_drift": (0.0, 1e-4),
@@ -60,7 +62,10 @@ def quick(root, tmp_path_factory):
     for item in ("Snakefile", "workflow", "config"):
         src = root / item
         (shutil.copytree if src.is_dir() else shutil.copy)(src, work / item)
-    proc = snakemake("--cores", "2", "--configfile", "config/quick.yaml", cwd=work)
+    # a calibrated series beside the printed constants (workflow.calibration_overlay)
+    (work / "series.yaml").write_text("workflow:\n  calibration_overlay: overlay.yaml\n")
+    (work / "overlay.yaml").write_text("fluid:\n  inner_viscosity_ratio: 0.5\n")
+    proc = snakemake("--cores", "2", *QUICK, cwd=work)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     return work
 
@@ -71,6 +76,15 @@ def test_quick_workflow_makes_every_output(quick):
         assert (res / "figures" / f"{name}.png").stat().st_size > 10_000, name
     for name in ("sweep.nc", "sweep.csv", "comparison.csv", "comparison.md"):
         assert (res / "summary" / name).stat().st_size > 0
+    # the calibrated series (workflow.calibration_overlay): its own sweep and figures, and
+    # one table of both series
+    from hctsweep.analysis.calibration import point_label, read_overlay
+
+    label = point_label(read_overlay(quick / "overlay.yaml"))
+    assert (res / "summary" / label / "sweep.nc").stat().st_size > 0
+    assert (res / "figures" / label / "fig12_dp_vs_hct.png").stat().st_size > 10_000
+    table = (res / "summary" / "comparison_series.md").read_text()
+    assert "printed" in table and "calibrated" in table
     # every rule left a benchmark record
     bench = {p.relative_to(res / "rule_usage").parts[0].split("_")[0].removesuffix(".tsv")
              for p in (res / "rule_usage").rglob("*.tsv")}
@@ -78,12 +92,12 @@ def test_quick_workflow_makes_every_output(quick):
     # checkpoints are removed once a run's dataset is written (wherever they were written)
     assert not list(res.rglob("*.ckpt"))
     # a second run has nothing to do
-    proc = snakemake("-n", "--cores", "2", "--configfile", "config/quick.yaml", cwd=quick)
+    proc = snakemake("-n", "--cores", "2", *QUICK, cwd=quick)
     assert "Nothing to be done" in proc.stdout + proc.stderr
 
 
 def test_report_builds(quick):
-    proc = snakemake("--configfile", "config/quick.yaml", "--report", "report.html", cwd=quick)
+    proc = snakemake(*QUICK, "--report", "report.html", cwd=quick)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     assert (quick / "report.html").stat().st_size > 100_000
 

@@ -14,18 +14,16 @@ CDIR = f"{RESULTS}/calibration"
 CAL_KEYS = [k for k, _ in CAL.parameters]
 CAL_STAGES = calib.stage_names(CAL)
 CAL_HCTS = {hct_tag(h): float(h) for h in CAL.hct}
-CAL_SHAPE_KEYS = [k for k in CAL_KEYS if k.split(".")[0] in SHAPE_SECTIONS]
-# a plasma run has no inner fluid: it does not read fluid.inner_viscosity_ratio
-CAL_PLASMA_KEYS = [k for k in CAL_KEYS if k.split(".")[0] in PLASMA_SECTIONS and k != "fluid.inner_viscosity_ratio"]
+CAL_TAGS = {hct_tag(h): float(h) for h in (*CAL.hct, *CAL.predict_hct)}  # every run name of the stages
 
 
 rule cal_shape:
     output:
         nc=f"{CDIR}/{{stage}}/shape/{{slabel}}/rbc_shape.nc",
     wildcard_constraints:
-        stage="search|finish",
+        stage="search|finish|predict",
     params:
-        cfg=lambda w: cal_json(w.stage, cal_sub_values(w.slabel, CAL_SHAPE_KEYS), SHAPE_SECTIONS),
+        cfg=lambda w: cal_json(w.stage, cal_sub_values(w.stage, w.slabel, SHAPE_SECTIONS), SHAPE_SECTIONS),
         version=VERSION,
     log:
         f"{LOGS}/calibration/{{stage}}/shape_{{slabel}}.log",
@@ -47,9 +45,10 @@ rule cal_plasma:
     output:
         nc=f"{CDIR}/{{stage}}/plasma/{{plabel}}/plasma.nc",
     wildcard_constraints:
-        stage="search|finish",
+        stage="search|finish|predict",
     params:
-        cfg=lambda w: cal_json(w.stage, cal_sub_values(w.plabel, CAL_PLASMA_KEYS), PLASMA_SECTIONS),
+        cfg=lambda w: cal_json(w.stage, cal_sub_values(w.stage, w.plabel, PLASMA_SECTIONS, IGNORED["plasma"]),
+                               PLASMA_SECTIONS),
         version=VERSION,
     log:
         f"{LOGS}/calibration/{{stage}}/plasma_{{plabel}}.log",
@@ -69,15 +68,15 @@ rule cal_plasma:
 rule cal_rbc:
     input:
         warm=rules.warmup.output,
-        shape=lambda w: cal_shape_path(w.stage, calib.parse_point_label(w.point, CAL_KEYS)),
+        shape=lambda w: cal_shape_path(w.stage, cal_values(w.stage, w.point)),
     output:
         nc=f"{CDIR}/{{stage}}/runs/{{point}}/{{tag}}.nc",
     wildcard_constraints:
-        stage="search|finish",
+        stage="search|finish|predict",
         tag=r"hct[0-9]\.[0-9]+",
     params:
-        cfg=lambda w: cal_json(w.stage, calib.parse_point_label(w.point, CAL_KEYS), RUN_SECTIONS),
-        hct=lambda w: CAL_HCTS[w.tag],
+        cfg=lambda w: cal_json(w.stage, cal_values(w.stage, w.point), RUN_SECTIONS),
+        hct=lambda w: CAL_TAGS[w.tag],
         scene=RBC_SCENE,
         ckpt=lambda w: f"{CDIR}/{w.stage}/checkpoints/{w.point}/{w.tag}.ckpt",
         version=VERSION,
@@ -99,12 +98,12 @@ rule cal_rbc:
 
 rule cal_summarize:
     input:
-        runs=lambda w: [f"{CDIR}/{w.stage}/runs/{w.point}/{t}.nc" for t in CAL_HCTS],
-        plasma=lambda w: cal_plasma_path(w.stage, calib.parse_point_label(w.point, CAL_KEYS)),
+        runs=lambda w: [f"{CDIR}/{w.stage}/runs/{w.point}/{t}.nc" for t in cal_tags(w.stage, cal_values(w.stage, w.point))],
+        plasma=lambda w: cal_plasma_path(w.stage, cal_values(w.stage, w.point)),
     output:
         nc=f"{CDIR}/{{stage}}/evals/{{point}}/sweep.nc",
     wildcard_constraints:
-        stage="search|finish",
+        stage="search|finish|predict",
     params:
         cfg=json.dumps({"analysis": config["analysis"]}, sort_keys=True),
         version=VERSION,
@@ -174,3 +173,32 @@ rule cal_report:
 rule calibrate:
     input:
         rules.cal_report.output,
+
+
+# Predictions with the calibrated values (workflow.calibration_overlay), never fitted:
+# `snakemake --cores 2 predict` -> results/calibration/predict/predictions.{nc,csv,md}
+rule cal_predictions:
+    input:
+        lambda w: [cal_eval_path("predict", v) for v in pred_points()],
+    output:
+        nc=f"{CDIR}/predict/predictions.nc",
+        csv=f"{CDIR}/predict/predictions.csv",
+        md=f"{CDIR}/predict/predictions.md",
+    params:
+        stem=lambda w, output: os.path.splitext(output.nc)[0],
+        version=VERSION,
+    log:
+        f"{LOGS}/calibration/predictions.log",
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    conda:
+        "../envs/hctsweep.yaml"
+    shell:
+        "hctsweep calibrate predictions --sweeps {input} --out {params.stem} > {log} 2>&1"
+
+
+rule predict:
+    input:
+        rules.cal_predictions.output,

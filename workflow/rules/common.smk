@@ -49,18 +49,36 @@ def _fmt(v):
 
 COMBOS = [dict(zip(GRID, values)) for values in itertools.product(*GRID.values())]  # [{} ] without a grid
 
+# the calibration overlay (workflow.calibration_overlay): OVERLAY its values ({} if none);
+# without a grid the default target runs the sweep once more with them, as one more
+# combination, CALIBRATED ({} if none, or if they are the config's own values)
+OVERLAY, CALIBRATED = {}, {}
+if config["workflow"]["calibration_overlay"]:
+    from hctsweep.analysis.calibration import read_overlay
 
-def combo_sub(combo, sections):
+    try:
+        OVERLAY = read_overlay(config["workflow"]["calibration_overlay"])
+    except ConfigError as exc:
+        raise WorkflowError(f"invalid config: {exc}") from None
+if OVERLAY and not GRID and any(config[k.split(".")[0]][k.split(".")[1]] != v for k, v in OVERLAY.items()):
+    CALIBRATED = OVERLAY
+    COMBOS.append(CALIBRATED)
+    _NAMES = [k.split(".")[1] for k in CALIBRATED]
+# keys a rule's path ignores although its sections hold them: a plasma run has no inner fluid
+IGNORED = {"plasma": ("fluid.inner_viscosity_ratio",)}
+
+
+def combo_sub(combo, sections, ignore=()):
     """Path prefix of a combo, for the rules that read ``sections`` ('k_b=5e-10/' or '')."""
-    parts = [f"{_label(k)}={_fmt(v)}" for k, v in combo.items() if k.split(".")[0] in sections]
+    parts = [f"{_label(k)}={_fmt(v)}" for k, v in combo.items() if k.split(".")[0] in sections and k not in ignore]
     return f"{','.join(parts)}/" if parts else ""
 
 
-def combo_of(sub, sections):
-    """The combo (restricted to ``sections``) whose prefix is ``sub``."""
+def combo_of(sub, sections, ignore=()):
+    """The combo (restricted to ``sections``, without ``ignore``) whose prefix is ``sub``."""
     for c in COMBOS:
-        if combo_sub(c, sections) == sub:
-            return {k: v for k, v in c.items() if k.split(".")[0] in sections}
+        if combo_sub(c, sections, ignore) == sub:
+            return {k: v for k, v in c.items() if k.split(".")[0] in sections and k not in ignore}
     raise WorkflowError(f"no sweep.grid combination has the path prefix {sub!r}")
 
 
@@ -111,7 +129,7 @@ def shape_path(combo):
 
 
 def plasma_path(combo):
-    return f"{RESULTS}/runs/{combo_sub(combo, PLASMA_SECTIONS)}plasma.nc"
+    return f"{RESULTS}/runs/{combo_sub(combo, PLASMA_SECTIONS, IGNORED['plasma'])}plasma.nc"
 
 
 def hct_tag(h):
@@ -125,6 +143,14 @@ def runs_of(sub):
 
 def summary_dir(combo):
     return f"{RESULTS}/summary/{combo_sub(combo, RBC_SECTIONS)}"
+
+
+def series_sweeps(w):
+    """Input of the figure rule: the calibrated series' sweep for Figs. 7 and 12 of the
+    printed constants (none otherwise)."""
+    if CALIBRATED and w.sub == "" and FIGURE_OF[w.name] in SERIES_FIGURES:
+        return [summary_dir(CALIBRATED) + "sweep.nc"]
+    return []
 
 
 # the benchmark target (benchmark.smk; config/benchmark.yaml in BENCH)
@@ -180,12 +206,25 @@ def validation_analysis_json(window):
 # the calibration target (calibrate.smk; CAL, CDIR and the key lists defined there)
 
 
-def cal_sub_label(values, keys):
-    """Directory name of the part of a point that a rule reads ('base' when none)."""
-    return calib.point_label({k: values[k] for k in keys}) or "base"
+def cal_keys(stage):
+    """The keys of a stage's point names: the fitted ones, or for predict the gap and the
+    overlay's."""
+    return ["geometry.gap", *OVERLAY] if stage == "predict" else CAL_KEYS
 
 
-def cal_sub_values(label, keys):
+def cal_values(stage, label):
+    return calib.parse_point_label(label, cal_keys(stage))
+
+
+def cal_sub_label(values, sections, ignore=()):
+    """Directory name of the part of a point that a rule reading ``sections`` reads ('base'
+    when none)."""
+    sub = {k: v for k, v in values.items() if k.split(".")[0] in sections and k not in ignore}
+    return calib.point_label(sub) or "base"
+
+
+def cal_sub_values(stage, label, sections, ignore=()):
+    keys = [k for k in cal_keys(stage) if k.split(".")[0] in sections and k not in ignore]
     return {} if label == "base" else calib.parse_point_label(label, keys)
 
 
@@ -195,15 +234,33 @@ def cal_json(stage, values, sections):
 
 
 def cal_shape_path(stage, values):
-    return f"{CDIR}/{stage}/shape/{cal_sub_label(values, CAL_SHAPE_KEYS)}/rbc_shape.nc"
+    return f"{CDIR}/{stage}/shape/{cal_sub_label(values, SHAPE_SECTIONS)}/rbc_shape.nc"
 
 
 def cal_plasma_path(stage, values):
-    return f"{CDIR}/{stage}/plasma/{cal_sub_label(values, CAL_PLASMA_KEYS)}/plasma.nc"
+    return f"{CDIR}/{stage}/plasma/{cal_sub_label(values, PLASMA_SECTIONS, IGNORED['plasma'])}/plasma.nc"
 
 
 def cal_eval_path(stage, values):
     return f"{CDIR}/{stage}/evals/{calib.point_label(values)}/sweep.nc"
+
+
+def cal_tags(stage, values):
+    """Run names (tag -> H_D) of a point: the calibration Hct; for predict at the config's
+    gap the prediction Hct."""
+    if stage == "predict" and values["geometry.gap"] == config["geometry"]["gap"]:
+        return {hct_tag(h): float(h) for h in CAL.predict_hct}
+    return CAL_HCTS
+
+
+def pred_points():
+    """The prediction points: the config's gap (at calibration.predict_hct) and each of
+    calibration.predict_gaps (at calibration.hct), all with the overlay's values."""
+    if not OVERLAY:
+        raise WorkflowError("predict: needs the calibrated values; set workflow.calibration_overlay "
+                            "(e.g. config/calibrated.yaml, made by `snakemake --cores 2 calibrate`)")
+    gaps = [config["geometry"]["gap"], *CAL.predict_gaps]
+    return [{"geometry.gap": g, **OVERLAY} for g in dict.fromkeys(gaps)]
 
 
 def cal_record(stage, r):

@@ -31,7 +31,7 @@ rule plasma:
     wildcard_constraints:
         sub=SUB,
     params:
-        cfg=lambda w: config_json(*PLASMA_SECTIONS, combo=combo_of(w.sub, PLASMA_SECTIONS)),
+        cfg=lambda w: config_json(*PLASMA_SECTIONS, combo=combo_of(w.sub, PLASMA_SECTIONS, IGNORED["plasma"])),
         version=VERSION,
     log:
         f"{LOGS}/{{sub}}plasma.log",

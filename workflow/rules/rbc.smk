@@ -26,8 +26,13 @@ FIGURE_OF = {v[:-4]: k for k, v in FIGURES.items()}  # file stem -> `hctsweep pl
 SUMMARIES = [summary_dir(c) + "sweep.nc" for c in COMBOS]
 FIGURE_FILES = [f"{RESULTS}/figures/{combo_sub(c, RBC_SECTIONS)}{v}" for c in COMBOS for v in FIGURES.values()]
 EXTRA_FIGURES = [f"{RESULTS}/figures/{combo_sub(c, SHAPE_SECTIONS)}shape_relaxation.png" for c in COMBOS] + \
-    [f"{RESULTS}/figures/{combo_sub(c, PLASMA_SECTIONS)}plasma_verification.png" for c in COMBOS]
+    [f"{RESULTS}/figures/{combo_sub(c, PLASMA_SECTIONS, IGNORED['plasma'])}plasma_verification.png" for c in COMBOS]
 COMBINED = [f"{RESULTS}/summary/sweep.nc", f"{RESULTS}/summary/sweep.csv"] if GRID else []
+# with a calibrated series: Figs. 7 and 12 of the printed constants show it too, and one
+# table holds both series
+SERIES_FIGURES = ("eps", "dp")
+SERIES_TABLE = [f"{RESULTS}/summary/comparison_series.md", f"{RESULTS}/summary/comparison_series.csv"] \
+    if CALIBRATED else []
 
 
 rule rbc:
@@ -123,12 +128,14 @@ rule figure:
     input:
         sweep=f"{RESULTS}/summary/{{sub}}sweep.nc",
         runs=lambda w: runs_of(w.sub),
+        series=lambda w: series_sweeps(w),
     output:
         report(f"{RESULTS}/figures/{{sub}}{{name}}.png", caption="../report/figure.rst", category="Figures"),
     params:
         what=lambda w: FIGURE_OF[w.name],
         inputs=lambda w, input: (str(input.sweep) if FIGURE_OF[w.name] in ("eps", "force", "dp", "fahraeus")
-                                 else " ".join(input.runs) + f" --sweep {input.sweep}"),
+                                 else " ".join(input.runs) + f" --sweep {input.sweep}")
+                                + "".join(f" --also calibrated={p}" for p in input.series),
         version=VERSION,
     wildcard_constraints:
         name="fig[0-9_]+[a-z_]+",
@@ -145,3 +152,27 @@ rule figure:
         "../envs/hctsweep.yaml"
     shell:
         "hctsweep plot {params.what} {params.inputs} --out {output} > {log} 2>&1"
+
+
+if CALIBRATED:
+
+    rule series_table:
+        input:
+            printed=f"{RESULTS}/summary/sweep.nc",
+            calibrated=summary_dir(CALIBRATED) + "sweep.nc",
+        output:
+            md=report(f"{RESULTS}/summary/comparison_series.md", caption="../report/table.rst", category="Tables"),
+            csv=f"{RESULTS}/summary/comparison_series.csv",
+        params:
+            stem=lambda w, output: os.path.splitext(output.csv)[0],
+            version=VERSION,
+        log:
+            f"{LOGS}/series_table.log",
+        threads: 1
+        resources:
+            mem_mb=1000,
+            runtime=5,
+        conda:
+            "../envs/hctsweep.yaml"
+        shell:
+            "hctsweep table printed={input.printed} calibrated={input.calibrated} --out {params.stem} > {log} 2>&1"

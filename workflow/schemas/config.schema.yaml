@@ -555,6 +555,12 @@ properties:
         default: periodic
         description: 'scene of the RBC runs: periodic (the fast path) or channel (the paper''s channel,
           RBCs entering and leaving, config/channel.yaml); docs/decisions.md#rbc-scene'
+      calibration_overlay:
+        type: string
+        default: ''
+        description: 'calibration overlay (hctsweep calibrate''s calibrated.yaml) whose values the default
+          target runs as a second, labelled sweep beside the printed constants, without a sweep.grid ('''':
+          none)'
   calibration:
     type: object
     description: Fit of the RBC parameters the paper does not print to the in-vitro formula (hctsweep
@@ -637,3 +643,29 @@ properties:
         default: 0.01
         description: a stage ends when its surrogate's best point is within tol (log10 units) of an evaluated
           one [1]
+      predict_hct:
+        type: array
+        items:
+          type: number
+          exclusiveMinimum: 0.0
+          exclusiveMaximum: 1.0
+        uniqueItems: true
+        default:
+        - 0.15
+        - 0.25
+        - 0.35
+        - 0.45
+        description: 'predict target: discharge hematocrits run at the config''s gap with the calibrated
+          values (not fitted) [1]'
+        minItems: 1
+      predict_gaps:
+        type: array
+        items:
+          type: number
+          exclusiveMinimum: 0.0
+        uniqueItems: true
+        default:
+        - 8.75e-06
+        - 1.2e-05
+        description: 'predict target: other plate gaps D, each run at the calibration hematocrits with
+          the calibrated values (not fitted) [m]'

@@ -43,7 +43,7 @@ from ..errors import UserError
 __all__ = [
     "Evaluation", "stage_names", "stage_config", "continuum_equivalent", "point_label",
     "parse_point_label", "propose", "best_evaluation", "evaluation_from_sweep",
-    "load_stage", "calibration_dataset", "write_overlay", "write_report",
+    "load_stage", "calibration_dataset", "write_overlay", "read_overlay", "write_report",
 ]
 
 PENALTY = 10.0  # weight of the constraint violation in the surrogate merit
@@ -73,11 +73,12 @@ def continuum_equivalent(data: Mapping, spacing: float) -> dict:
 
 
 def stage_config(data: Mapping, stage: str, values: Mapping[str, float], spec: Calibration) -> dict:
-    """The resolved config dict of one evaluation: ``values`` set, then the stage's resolution."""
+    """The resolved config dict of one evaluation: ``values`` set, then the stage's
+    resolution (search: ``coarse_spacing``; finish and predict: the config's own)."""
     out = with_values(data, values)
     if stage == "search":
         out = continuum_equivalent(out, spec.coarse_spacing)
-    elif stage != "finish":
+    elif stage not in ("finish", "predict"):
         raise ValueError(f"unknown calibration stage {stage!r}")
     try:
         return config_from_dict(out).to_dict()
@@ -405,6 +406,76 @@ def write_overlay(path, values: Mapping[str, float], header: Sequence[str]) -> N
     text = "".join(f"# {line}\n" for line in header) + yaml.safe_dump(_nested(values), sort_keys=False)
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
+
+
+def read_overlay(path) -> dict[str, float]:
+    """The values of a calibration overlay as ``{'section.key': value}`` (validated: fluid
+    and membrane keys only, as ``hctsweep calibrate`` writes them)."""
+    import yaml
+
+    from ..config import CALIBRATED_SECTIONS
+
+    try:
+        data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"workflow.calibration_overlay: {path!r} not found (make it with `snakemake --cores 2 "
+                          "calibrate`, or set workflow.calibration_overlay to '')") from None
+    if not isinstance(data, Mapping) or not data:
+        raise ConfigError(f"{path}: expected a mapping of sections to keys")
+    values = {}
+    for sec, keys in data.items():
+        if sec not in CALIBRATED_SECTIONS or not isinstance(keys, Mapping):
+            raise ConfigError(f"{path}: section {sec!r}: a calibration overlay holds only "
+                              f"{', '.join(CALIBRATED_SECTIONS)} keys")
+        values.update({f"{sec}.{k}": v for k, v in keys.items()})
+    cfg = config_from_dict(data).to_dict()  # (unknown keys and bad values are refused here)
+    return {k: cfg[k.split(".")[0]][k.split(".")[1]] for k in values}
+
+
+def prediction_table(sweep_paths, stem) -> str:
+    """The predictions (sweeps with the calibrated values at Hct or gaps not fitted) against
+    Pries(D, H_D): STEM.nc, STEM.csv and STEM.md; returns the Markdown text."""
+    import pandas as pd
+
+    from ..io.netcdf import atomic_path, write_netcdf
+
+    rows = []
+    for path in sweep_paths:
+        with xr.open_dataset(path) as ds:
+            ds = ds.load()
+        cfg = json.loads(ds.attrs["run_config"])
+        for j, h in enumerate(ds.hct.values):
+            rows.append(dict(gap=cfg["geometry"]["gap"], hct=float(h), hct_discharge=float(ds.hct_discharge[j]),
+                             dp_ratio=float(ds.dp_ratio[j]), dp_ratio_sem=float(ds.dp_ratio_sem[j]),
+                             pries=float(ds.pries[j]), eps_M_mean=float(ds.eps_M_mean[j]), dp0=float(ds.attrs["dp0"]),
+                             inner_viscosity_ratio=cfg["fluid"]["inner_viscosity_ratio"], k_b=cfg["membrane"]["k_b"]))
+    if not rows:
+        raise UserError("calibrate predictions: no sweep datasets given")
+    df = pd.DataFrame(rows).sort_values(["gap", "hct"], kind="stable").reset_index(drop=True)
+    df["error"] = df.dp_ratio / df.pries - 1.0
+    units = dict(gap="m", hct="1", hct_discharge="1", dp_ratio="1", dp_ratio_sem="1", pries="1", eps_M_mean="1",
+                 dp0="Pa", inner_viscosity_ratio="1", k_b="N m", error="1")
+    names = dict(gap="plate gap D", hct="requested discharge hematocrit", hct_discharge="measured discharge hematocrit",
+                 dp_ratio="Δp/Δp0", dp_ratio_sem="SEM of Δp/Δp0", pries="Pries et al. (1992) at D and the measured H_D",
+                 eps_M_mean="ε̄_M", dp0="(Δp)0 of the gap's plasma run", inner_viscosity_ratio="inner viscosity ratio",
+                 k_b="bending constant k_b", error="Δp/Δp0 / Pries - 1 (out of sample)")
+    ds = xr.Dataset({c: ("run", df[c].values, dict(units=units[c], long_name=names[c])) for c in df.columns},
+                    coords=dict(run=("run", np.arange(len(df)), dict(units="1", long_name="prediction"))))
+    ds.attrs = dict(title="hctsweep predictions with calibrated values (not fitted)")
+    write_netcdf(ds, f"{stem}.nc")
+    with atomic_path(f"{stem}.csv") as tmp:
+        df.to_csv(tmp, index=False, float_format="%.6g")
+    lines = ["| D (µm) | Hct | H_D | Δp/Δp0 | ± SEM | Pries(D, H_D) | error | ε̄_M |", "|" + "---:|" * 8]
+    for r in df.itertuples():
+        lines.append(f"| {r.gap * 1e6:g} | {r.hct:.2f} | {r.hct_discharge:.3f} | {r.dp_ratio:.3f} | {r.dp_ratio_sem:.3f} "
+                     f"| {r.pries:.3f} | {r.error * 100:+.1f} % | {r.eps_M_mean:.4f} |")
+    worst = df.loc[df.error.abs().idxmax()]
+    lines += ["", f"Largest |error| {abs(worst.error) * 100:.1f} % (D {worst.gap * 1e6:g} µm, Hct {worst.hct:.2f}); "
+                  f"values: inner_viscosity_ratio {df.inner_viscosity_ratio.iloc[0]:g}, k_b {df.k_b.iloc[0]:g} N m."]
+    text = "\n".join(lines) + "\n"
+    with atomic_path(f"{stem}.md") as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    return text
 
 
 def _commit() -> str:

@@ -144,13 +144,36 @@ def plot_fahraeus(sweep_nc, out) -> None:
     _save(fig, out)
 
 
-def plot_eps_vs_hct(sweep_nc, out) -> None:
-    """Fig. 7: mean deformation index ε̄_M against Hct (error bars: block-averaged SEM)."""
-    with xr.open_dataset(sweep_nc) as s:
-        h, e, se = s.hct_discharge.values, s.eps_M_mean.values, s.eps_M_mean_sem.values
-        a = s.attrs
+def _series(sweep_nc, also):
+    """[(label, dataset)] of the main sweep and the ``also`` ones ({label: path}); the labels
+    name the fluid and membrane values in which a series differs from the main one."""
+    def load(path):
+        with xr.open_dataset(path) as ds:
+            return ds.load()
+
+    main = load(sweep_nc)
+    if not also:
+        return [("hctsweep", main)]
+    base = json.loads(main.attrs["run_config"])
+    out = [("hctsweep, printed constants", main)]
+    for label, path in also.items():
+        ds = load(path)
+        cfg = json.loads(ds.attrs["run_config"])
+        diff = [f"{k}={v:g}" for sec in ("fluid", "membrane") for k, v in cfg[sec].items()
+                if isinstance(v, (int, float)) and v != base[sec].get(k)]
+        out.append((f"hctsweep, {label}" + (f" ({', '.join(diff)})" if diff else ""), ds))
+    return out
+
+
+def plot_eps_vs_hct(sweep_nc, out, also=None) -> None:
+    """Fig. 7: mean deformation index ε̄_M against Hct (error bars: block-averaged SEM);
+    ``also``: more labelled sweeps ({label: path}) drawn beside it."""
+    series = _series(sweep_nc, also)
+    a = series[0][1].attrs
     fig, ax = plt.subplots(figsize=(5, 3.8))
-    ax.errorbar(h, e, yerr=se, marker="o", capsize=3, label="hctsweep")
+    for (label, s), m in zip(series, "osd^v"):
+        ax.errorbar(s.hct_discharge.values, s.eps_M_mean.values, yerr=s.eps_M_mean_sem.values, marker=m, capsize=3,
+                    label=label)
     ax.set_xlabel(HD_LABEL)
     ax.set_ylabel(r"mean deformation index $\bar\varepsilon_M$ [-]")
     ax.set_title(f"Fig. 7: RBC deformation vs Hct (t/T0 in [{a['t_start']:g}, {a['t_end']:g}])", fontsize=9)
@@ -180,26 +203,32 @@ def plot_force_vs_hct(sweep_nc, out) -> None:
     _save(fig, out)
 
 
-def plot_dp_vs_hct(sweep_nc, out) -> None:
-    """Fig. 12: Δp/Δp0 vs Hct with the Pries (1992) curve and the paper's endpoints."""
+def plot_dp_vs_hct(sweep_nc, out, also=None) -> None:
+    """Fig. 12: Δp/Δp0 vs Hct with the Pries (1992) curve and the paper's endpoints;
+    ``also``: more labelled sweeps ({label: path}) drawn beside it."""
     from ..physics.pries import relative_viscosity
     from .summary import PAPER_DP_RATIO
 
-    with xr.open_dataset(sweep_nc) as s:
-        h, hse, a, gap_um = _measured_hd(s)
-        r, se = s.dp_ratio.values, s.dp_ratio_sem.values
+    series = _series(sweep_nc, also)
+    _, _, a, gap_um = _measured_hd(series[0][1])
     hh = np.linspace(0.0, 0.6, 121)
     fig, ax = plt.subplots(figsize=(5, 3.8))
     ax.plot(hh, [relative_viscosity(gap_um, x) for x in hh], ":", color="k",
             label=f"Pries et al. 1992 (in vitro, D = {gap_um:g} µm)")
-    ax.errorbar(h, r, xerr=hse, yerr=se, marker="o", capsize=3, label="hctsweep (at its measured H_D)")
+    for (label, s), m in zip(series, "osd^v"):
+        h, hse, _, _ = _measured_hd(s)
+        ax.errorbar(h, s.dp_ratio.values, xerr=hse, yerr=s.dp_ratio_sem.values, marker=m, capsize=3,
+                    label=f"{label} (at its measured H_D)")
     ax.plot(list(PAPER_DP_RATIO), list(PAPER_DP_RATIO.values()), "x", color="C3", ms=8,
             label="Tsubota et al. 2006 (reported, at its inflow Hct)")
     ax.set_xlabel(HD_LABEL)
     ax.set_ylabel(r"pressure drop $\overline{\Delta p}/(\Delta p)_0$ [-]")
     ax.set_title(f"Fig. 12: apparent pressure drop vs H_D ((Δp)0 = {a['dp0']:.4g} Pa)", fontsize=9)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="upper left")
+    if also:  # below the axes, clear of the points
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), frameon=False)
+    else:
+        ax.legend(fontsize=8, loc="upper left")
     _save(fig, out)
 
 

@@ -312,3 +312,45 @@ def write_table(sweep: xr.Dataset, csv_path, md_path) -> str:
     with atomic_path(md_path) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return text
+
+
+def series_table(sweeps: dict, csv_path, md_path) -> str:
+    """One comparison table of several labelled sweeps (``{label: dataset}``, e.g. the
+    printed constants and the calibrated ones) against Pries and the paper; returns the
+    Markdown text."""
+    frames = []
+    for label, sw in sweeps.items():
+        df = comparison_table(sw)
+        df.insert(0, "series", label)
+        frames.append(df)
+    out = pd.concat(frames, ignore_index=True)
+    from ..io.netcdf import atomic_path
+
+    Path(csv_path).parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(csv_path) as tmp:
+        out.to_csv(tmp, index=False, float_format="%.6g")
+    labels = list(sweeps)
+    lines = ["| Hct | " + " | ".join(f"H_D, Δp/Δp0 ({lab})" for lab in labels) + " | Pries at H_D | paper | "
+             + " | ".join(f"vs Pries ({lab})" for lab in labels) + " | " + " | ".join(f"ε̄_M ({lab})" for lab in labels)
+             + " |", "|" + "---:|" * (3 + 3 * len(labels))]
+    first = frames[0]
+    for i, h in enumerate(first.hct):
+        rows = [f[f.hct == h] for f in frames]
+        if any(r.empty for r in rows):
+            continue
+        r0 = rows[0].iloc[0]
+        paper = "" if not np.isfinite(r0.paper) else f"{r0.paper:.2f}"
+        pries = " / ".join(f"{r.iloc[0].pries:.3f}" for r in rows)
+        lines.append(f"| {h:.2f} | " + " | ".join(f"{r.iloc[0].hct_discharge:.3f}, {r.iloc[0].dp_ratio:.3f}"
+                                                 for r in rows)
+                     + f" | {pries} | {paper} | "
+                     + " | ".join(f"{r.iloc[0].diff_vs_pries * 100:+.1f} %" for r in rows) + " | "
+                     + " | ".join(f"{r.iloc[0].eps_M_mean:.4f}" for r in rows) + " |")
+    ratios = "; ".join(f"{lab}: {eps_ratio(sw):.3f}" for lab, sw in sweeps.items())
+    lines += ["", "Hct: the requested discharge hematocrit; Pries at each series' measured H_D (in the order of the "
+                  "series); the paper's points at its Hct.", "",
+              f"ε̄_M(0.49) / ε̄_M(0.10) (paper 0.63): {ratios}. Run configs differ only in the calibrated values."]
+    text = "\n".join(lines) + "\n"
+    with atomic_path(md_path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    return text
