@@ -337,6 +337,18 @@ def _check_number(key: str, value, kind: type, meta) -> float | int:
     return value
 
 
+def _section_key(key: str, path, sections) -> tuple[str, str, dataclasses.Field]:
+    """(section, name, field) of a 'section.key' entry of the mapping ``key``."""
+    parts = str(path).split(".")
+    if len(parts) != 2 or parts[0] not in sections:
+        raise ConfigError(f"{key}.{path}: expected 'section.key' with a section of {', '.join(sections)}")
+    sec, name = parts
+    known = {f.name: f for f in fields(SECTIONS[sec])}
+    if name not in known:
+        raise ConfigError(f"{key}.{path}: unknown key; allowed in '{sec}': {', '.join(known)}")
+    return sec, name, known[name]
+
+
 def _check_grid(key: str, value) -> tuple:
     if value is None:
         return ()
@@ -344,18 +356,12 @@ def _check_grid(key: str, value) -> tuple:
         raise ConfigError(f"{key}: expected a mapping 'section.key' -> list of values, got {type(value).__name__}")
     out = []
     for path, values in value.items():
-        parts = str(path).split(".")
-        if len(parts) != 2 or parts[0] not in SECTIONS:
-            raise ConfigError(f"{key}.{path}: expected 'section.key' with a section of {', '.join(SECTIONS)}")
-        sec, name = parts
+        sec, name, f = _section_key(key, path, SECTIONS)
         if sec in ("sweep", "workflow", "output", "calibration"):
             raise ConfigError(f"{key}.{path}: the {sec} section cannot be swept")
-        known = {f.name: f for f in fields(SECTIONS[sec])}
-        if name not in known:
-            raise ConfigError(f"{key}.{path}: unknown key; allowed in '{sec}': {', '.join(known)}")
         if not isinstance(values, (list, tuple)) or not values:
             raise ConfigError(f"{key}.{path}: expected a non-empty list of values")
-        checked = tuple(_check_value(f"{key}.{path}[{i}]", v, known[name]) for i, v in enumerate(values))
+        checked = tuple(_check_value(f"{key}.{path}[{i}]", v, f) for i, v in enumerate(values))
         if len(set(checked)) != len(checked):
             raise ConfigError(f"{key}.{path}: values must be distinct, got {list(checked)}")
         out.append((f"{sec}.{name}", checked))
@@ -372,17 +378,13 @@ def _check_bounds(key: str, value) -> tuple:
         raise ConfigError(f"{key}: at most two fitted parameters, got {len(value)}")
     out = []
     for path, pair in value.items():
-        parts = str(path).split(".")
-        if len(parts) != 2 or parts[0] not in CALIBRATED_SECTIONS:
-            raise ConfigError(f"{key}.{path}: expected 'section.key' with a section of {', '.join(CALIBRATED_SECTIONS)}")
-        sec, name = parts
-        known = {f.name: f for f in fields(SECTIONS[sec])}
-        if name not in known or known[name].type not in ("float", float):
-            allowed = [n for n, f in known.items() if f.type in ("float", float)]
+        sec, name, f = _section_key(key, path, CALIBRATED_SECTIONS)
+        if f.type not in ("float", float):
+            allowed = [g.name for g in fields(SECTIONS[sec]) if g.type in ("float", float)]
             raise ConfigError(f"{key}.{path}: not a real-valued key; allowed in '{sec}': {', '.join(allowed)}")
         if not isinstance(pair, (list, tuple)) or len(pair) != 2:
             raise ConfigError(f"{key}.{path}: expected [lower, upper]")
-        lo, hi = (_check_value(f"{key}.{path}[{i}]", v, known[name]) for i, v in enumerate(pair))
+        lo, hi = (_check_value(f"{key}.{path}[{i}]", v, f) for i, v in enumerate(pair))
         if not 0.0 < lo < hi:
             raise ConfigError(f"{key}.{path}: expected 0 < lower < upper (searched in log space), got [{lo:g}, {hi:g}]")
         out.append((f"{sec}.{name}", (lo, hi)))

@@ -179,3 +179,17 @@ def test_read_overlay_takes_fluid_and_membrane_keys_only(tmp_path):
             cal.read_overlay(bad)
     with pytest.raises(cal.ConfigError, match="not found"):
         cal.read_overlay(tmp_path / "missing.yaml")
+
+
+@pytest.mark.parametrize("parameters, match", [
+    ({"geometry.gap": [1e-6, 2e-5]}, "with a section of fluid, membrane"),
+    ({"membrane.n_particles": [10, 100]}, "not a real-valued key"),
+    ({"membrane.k_q": [1.0, 2.0]}, "unknown key"),
+    ({"fluid.viscosity": [2e-3, 1e-3]}, "0 < lower < upper"),
+    ({"fluid.viscosity": [1e-3]}, r"expected \[lower, upper\]"),
+    ({"fluid.viscosity": [1e-4, 1e-2], "fluid.density": [1e2, 1e4], "membrane.k_b": [1e-10, 1e-9]}, "at most two"),
+    ({}, "one or two keys"),
+])
+def test_calibration_parameters_are_validated(parameters, match):
+    with pytest.raises(cal.ConfigError, match=match):
+        config_from_dict({"calibration": {"parameters": parameters}})
