@@ -312,12 +312,15 @@ def _bounds_text(meta) -> str:
 
 def _check_number(key: str, value, kind: type, meta) -> float | int:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        # YAML reads 1e-6 (no dot) as a string; accept numeric strings like that
+        # YAML reads 1e-6 (no dot) as a string, and Snakemake's --config "section={'key': 1}"
+        # passes every nested value as one; accept numeric strings like those
         if isinstance(value, str) and kind is float:
             try:
                 value = float(value)
             except ValueError:
                 raise ConfigError(f"{key}: expected a number ({meta['unit']}), got {value!r}") from None
+        elif isinstance(value, str) and kind is int and value.strip().lstrip("+-").isdigit():
+            value = int(value)
         else:
             what = "an integer" if kind is int else "a number"
             raise ConfigError(f"{key}: expected {what}, got {type(value).__name__} {value!r}")

@@ -49,6 +49,8 @@ def test_partial_config_and_overrides():
     # YAML-1.1 reads "1e-6" as a string; the loader takes it as the number it means
     assert load_config(data={"geometry": {"spacing": "5e-7"}}).geometry.spacing == 5e-7
     assert load_config(data={"membrane": {"n_particles": 76.0}}).membrane.n_particles == 76
+    # (Snakemake's --config "section={'key': 2}" passes nested values as strings)
+    assert load_config(data={"calibration": {"finish_rounds": "3"}}).calibration.finish_rounds == 3
     with pytest.raises(Exception):
         Config().geometry.length = 1.0  # frozen
 
@@ -60,6 +62,8 @@ BAD = [
     ({"geometry": {"spacing": 0.0}}, "geometry.spacing: 0.0 is out of range"),
     ({"membrane": {"n_particles": 0}}, "membrane.n_particles: 0 is out of range; allowed: >= 8"),
     ({"membrane": {"n_particles": 7.5}}, "membrane.n_particles: expected an integer"),
+    ({"membrane": {"n_particles": "7.5"}}, "membrane.n_particles: expected an integer"),
+    ({"workflow": {"calibration_overlay": 3}}, "workflow.calibration_overlay: expected a string"),
     ({"fluid": {"viscosity": float("nan")}}, "fluid.viscosity: must be a finite number"),
     ({"fluid": {"density": float("inf")}}, "fluid.density: must be a finite number"),
     ({"sweep": {"hct": [0.1, 0.0]}}, "sweep.hct[1]: 0.0 is out of range; allowed: > 0 and < 1"),
