@@ -128,7 +128,7 @@ class Evaluation:
     dp_ratio_sem: np.ndarray
     pries: np.ndarray  # Pries et al. (1992) at the measured H_D
     eps: np.ndarray  # ε̄_M
-    wall_time: float  # summed run wall time (s)
+    wall_time: float  # summed wall time of the accepted runs (s; the H_D search's earlier iterates not counted)
 
     @property
     def errors(self) -> np.ndarray:
@@ -365,7 +365,9 @@ def calibration_dataset(evals: Sequence[Evaluation], spec: Calibration) -> xr.Da
                           dict(units="1", long_name="ε̄_M at the largest / at the smallest calibration Hct")),
             "violation": ("evaluation", [e.violation(spec) for e in evals],
                           dict(units="1", long_name="constraint violation (0: ε̄_M ratio within its band and ε̄_M > 0)")),
-            "wall_time": ("evaluation", [e.wall_time for e in evals], dict(units="s", long_name="summed run wall time")),
+            "wall_time": ("evaluation", [e.wall_time for e in evals],
+                          dict(units="s", long_name="summed wall time of the accepted runs (without the H_D search's "
+                                                    "earlier iterates)")),
             "hct_discharge": (dims, [e.hd for e in evals], dict(units="1", long_name="measured discharge hematocrit")),
             "dp_ratio": (dims, [e.dp_ratio for e in evals], dict(units="1", long_name="Δp/Δp0")),
             "dp_ratio_sem": (dims, [e.dp_ratio_sem for e in evals], dict(units="1", long_name="SEM of Δp/Δp0")),
@@ -499,7 +501,8 @@ def summary_lines(best: Evaluation, evals: Sequence[Evaluation], spec: Calibrati
              f"objective max |Δp/Δp0 / Pries(D, H_D) - 1| = {best.objective:.4f}; per Hct {errs}",
              f"ε̄_M({hct_hi:g}) / ε̄_M({hct_lo:g}) = {best.eps_ratio:.3f} (constraint {spec.eps_ratio:g} ± "
              f"{spec.eps_ratio_tol:g}: {'met' if feasible else 'NOT met'}); min ε̄_M = {float(np.min(best.eps)):.4f}",
-             f"{len(evals)} evaluations ({stages}); run wall time {sum(e.wall_time for e in evals) / 60:.1f} min",
+             f"{len(evals)} evaluations ({stages}); wall time of their accepted runs {sum(e.wall_time for e in evals) / 60:.1f} "
+             "min (without the H_D search's earlier iterates)",
              "stages: " + "; ".join(f"{r['stage']} ended at round {r['round']}: {r['reason']}" for r in records
                                      if r["done"])]
     if not feasible:
