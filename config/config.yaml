@@ -98,7 +98,7 @@ output:  # What a run writes, and how often.
 
 workflow:  # Choices of the Snakemake workflow (which scenes its rules run).
   rbc_scene: periodic  # scene of the RBC runs: periodic (the fast path) or channel (the paper's channel, RBCs entering and leaving, config/channel.yaml); docs/decisions.md#rbc-scene
-  calibration_overlay: ''  # calibration overlay whose values the default target also runs, as a second labelled sweep, without a sweep.grid ('': none)
+  calibration_overlay: config/calibrated.yaml  # calibration overlay whose values the default target also runs, as a second labelled sweep, without a sweep.grid ('': none)
 
 calibration:  # Fit of the RBC parameters the paper does not print to the Pries formula (snakemake --cores 2 calibrate; docs/calibration.md).
   parameters: {fluid.inner_viscosity_ratio: [0.2, 10.0]}  # fitted keys 'section.key': [lower, upper] (one or two fluid/membrane keys; searched in log space from the value above)

@@ -213,7 +213,7 @@ class Workflow:
 
     rbc_scene: str = param("periodic", "", "scene of the RBC runs: periodic (the fast path) or channel (the paper's channel, RBCs entering and leaving, config/channel.yaml); docs/decisions.md#rbc-scene",
                            choices=("periodic", "channel"))
-    calibration_overlay: str = param("", "", "calibration overlay (hctsweep calibrate's calibrated.yaml) whose values the default target runs as a second, labelled sweep beside the printed constants, without a sweep.grid ('': none)")
+    calibration_overlay: str = param("config/calibrated.yaml", "", "calibration overlay (hctsweep calibrate's calibrated.yaml) whose values the default target runs as a second, labelled sweep beside the printed constants, without a sweep.grid ('': none)")
 
 
 @dataclass(frozen=True)

@@ -557,7 +557,7 @@ properties:
           RBCs entering and leaving, config/channel.yaml); docs/decisions.md#rbc-scene'
       calibration_overlay:
         type: string
-        default: ''
+        default: config/calibrated.yaml
         description: 'calibration overlay (hctsweep calibrate''s calibrated.yaml) whose values the default
           target runs as a second, labelled sweep beside the printed constants, without a sweep.grid ('''':
           none)'
