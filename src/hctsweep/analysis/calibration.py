@@ -160,7 +160,7 @@ def evaluation_from_sweep(path, stage: str, round_index: int, values: Mapping[st
     """An evaluation from its sweep dataset (``hctsweep summarize``)."""
     with xr.open_dataset(path) as ds:
         ds = ds.load()
-    if not np.all(ds.eps_M_mean.values == ds.eps_M_mean.values) or not np.all(np.isfinite(ds.dp_ratio.values)):
+    if not (np.all(np.isfinite(ds.eps_M_mean.values)) and np.all(np.isfinite(ds.dp_ratio.values))):
         raise UserError(f"{path}: the sweep has missing metrics")
     return Evaluation(stage=stage, round=round_index, values=dict(values), hct=ds.hct.values.astype(float),
                       hd=ds.hct_discharge.values.astype(float), dp_ratio=ds.dp_ratio.values.astype(float),
@@ -288,8 +288,8 @@ def propose(spec: Calibration, stage: str, round_index: int, evals: Sequence[Eva
         if _distinct(z, list(z_eval) + pts, 2.0 * spec.tol):
             pts.append(z)
     record.update(points=[_to_values(keys, z) for z in pts],
-                  reason=f"surrogate ({record['surrogate']['model']}) minimum and {len(pts) - 1} point(s) towards "
-                         "the best evaluation")
+                  reason=f"surrogate ({record['surrogate']['model']}) minimum and {len(pts) - 1} point(s) beside it, "
+                         "the first towards the best evaluation")
     return record
 
 
