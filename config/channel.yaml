@@ -9,5 +9,6 @@
 # Cost at the paper's resolution: docs/performance.md#channel-scene.
 workflow:
   rbc_scene: channel
+  calibration_overlay: ''  # the printed constants only (a calibrated series would double the channel runs)
 analysis:
   window: time
