@@ -78,7 +78,9 @@ rule cal_rbc:
         cfg=lambda w: cal_json(w.stage, cal_values(w.stage, w.point), RUN_SECTIONS),
         hct=lambda w: CAL_TAGS[w.tag],
         scene=RBC_SCENE,
-        ckpt=lambda w: f"{CDIR}/{w.stage}/checkpoints/{w.point}/{w.tag}.ckpt",
+        # (named with a hash of the run's config, as the sweep's: a changed config starts afresh)
+        ckpt=lambda w: (f"{CDIR}/{w.stage}/checkpoints/{w.point}/{w.tag}-"
+                        f"{short_hash(cal_json(w.stage, cal_values(w.stage, w.point), RUN_SECTIONS))}.ckpt"),
         version=VERSION,
     log:
         f"{LOGS}/calibration/{{stage}}/{{point}}/{{tag}}.log",
