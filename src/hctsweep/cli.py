@@ -356,8 +356,10 @@ def cmd_calibrate(args) -> int:
             rec = cal.stage_result(Path(args.dir) / "search")
             start = rec["best"]["values"]
         else:
+            from .config import value_of
+
             data = cfg.to_dict()
-            start = {k: data[k.split(".")[0]][k.split(".")[1]] for k, _ in spec.parameters}
+            start = {k: value_of(data, k) for k, _ in spec.parameters}
         rec = cal.propose(spec, args.stage, args.round, evals, start)
         from .io.netcdf import atomic_path
 

@@ -485,6 +485,19 @@ def with_values(data: Mapping | None, values: Mapping | None) -> dict:
     return out
 
 
+def value_of(data: Mapping, key: str):
+    """The value of ``"section.key"`` in the nested config ``data`` (the inverse of
+    :func:`with_values`)."""
+    sec, name = str(key).split(".", 1)
+    return data[sec][name]
+
+
+def key_meta(key: str) -> Mapping:
+    """Unit, meaning and range of the config key ``"section.key"`` (its field's metadata)."""
+    sec, name = str(key).split(".", 1)
+    return {f.name: f.metadata for f in fields(SECTIONS[sec])}[name]
+
+
 def apply_overrides(data: dict, overrides: list[str]) -> dict:
     """Apply ``section.key=value`` overrides (values parsed as YAML) to a nested dict."""
     data = json.loads(json.dumps(data or {}))

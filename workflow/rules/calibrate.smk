@@ -15,6 +15,7 @@ CAL_KEYS = [k for k, _ in CAL.parameters]
 CAL_STAGES = calib.stage_names(CAL)
 CAL_HCTS = {hct_tag(h): float(h) for h in CAL.hct}
 CAL_TAGS = {hct_tag(h): float(h) for h in (*CAL.hct, *CAL.predict_hct)}  # every run name of the stages
+CAL_JSON = json.dumps({s: config[s] for s in ("fluid", "membrane", "calibration")}, sort_keys=True)  # what propose/report read
 
 
 rule cal_shape:
@@ -131,7 +132,7 @@ checkpoint cal_propose:
         stage="search|finish",
         round="[0-9]+",
     params:
-        cfg=json.dumps({s: config[s] for s in ("fluid", "membrane", "calibration")}, sort_keys=True),
+        cfg=CAL_JSON,
         dir=lambda w, output: os.path.dirname(os.path.dirname(output.json)),
         version=VERSION,
     log:
@@ -157,7 +158,7 @@ rule cal_report:
         figure=f"{CDIR}/convergence.png",
         overlay=f"{CDIR}/calibrated.yaml",
     params:
-        cfg=json.dumps({s: config[s] for s in ("fluid", "membrane", "calibration")}, sort_keys=True),
+        cfg=CAL_JSON,
         dir=lambda w, output: os.path.dirname(output.nc),
         version=VERSION,
     log:

@@ -5,7 +5,7 @@ import os
 from snakemake.utils import validate
 
 import hctsweep
-from hctsweep.config import ConfigError, config_from_dict, with_values
+from hctsweep.config import ConfigError, config_from_dict, value_of, with_values
 
 # The package's strict loader first (one-line errors; it also reads YAML-1.1 numbers such as
 # 1e-6, which PyYAML leaves as strings), then the JSON Schema on the resolved values.
@@ -60,7 +60,7 @@ if config["workflow"]["calibration_overlay"]:
         OVERLAY = read_overlay(config["workflow"]["calibration_overlay"])
     except ConfigError as exc:
         raise WorkflowError(f"invalid config: {exc}") from None
-if OVERLAY and not GRID and any(config[k.split(".")[0]][k.split(".")[1]] != v for k, v in OVERLAY.items()):
+if OVERLAY and not GRID and any(value_of(config, k) != v for k, v in OVERLAY.items()):
     CALIBRATED = OVERLAY
     COMBOS.append(CALIBRATED)
     _NAMES = [k.split(".")[1] for k in CALIBRATED]

@@ -37,7 +37,7 @@ from typing import Mapping, Sequence
 import numpy as np
 import xarray as xr
 
-from ..config import Calibration, ConfigError, config_from_dict, with_values
+from ..config import Calibration, ConfigError, config_from_dict, key_meta, value_of, with_values
 from ..errors import UserError
 
 __all__ = [
@@ -47,8 +47,7 @@ __all__ = [
 ]
 
 PENALTY = 10.0  # weight of the constraint violation in the surrogate merit
-FIRST_STEP = {"search": 0.3, "finish": 0.1}  # round 0's step below the start, log10 units
-MIN_TRUST = {"search": 0.3, "finish": 0.1}  # smallest trust-region radius, log10 units
+FIRST_STEP = {"search": 0.3, "finish": 0.1}  # round 0's step below the start, and the smallest trust radius (log10)
 
 
 # ----------------------------------------------------------------------------- stages, points
@@ -259,7 +258,7 @@ def propose(spec: Calibration, stage: str, round_index: int, evals: Sequence[Eva
     y = np.array([np.concatenate([e.errors, [e.eps_ratio], e.eps]) for e in evals])
     coef = _fit(z_eval[use], y[use], quadratic)
     spread = float(np.max(np.abs(z_eval[use] - z_best))) if len(use) > 1 else 0.0
-    radius = max(2.0 * spread, MIN_TRUST[stage])
+    radius = max(2.0 * spread, FIRST_STEP[stage])
     grid = _grid(np.maximum(z_best - radius, zlo), np.minimum(z_best + radius, zhi))
     pred = _features(grid, quadratic) @ coef
     m = len(best.hct)
@@ -355,7 +354,7 @@ def calibration_dataset(evals: Sequence[Evaluation], spec: Calibration) -> xr.Da
     ds = xr.Dataset(
         {
             **{_short(k): ("evaluation", [e.values[k] for e in evals],
-                           dict(units=_unit(k), long_name=f"fitted parameter {k} (its value at the config's resolution)"))
+                           dict(units=key_meta(k)["unit"] or "1", long_name=f"fitted parameter {k} (its value at the config's resolution)"))
                for k in keys},
             "stage": ("evaluation", [e.stage for e in evals], dict(units="", long_name="search (coarse) or finish")),
             "round": ("evaluation", [e.round for e in evals], dict(units="1", long_name="proposal round of its stage")),
@@ -383,21 +382,6 @@ def calibration_dataset(evals: Sequence[Evaluation], spec: Calibration) -> xr.Da
     return ds
 
 
-def _unit(key: str) -> str:
-    from ..config import SECTIONS
-
-    sec, name = key.split(".", 1)
-    return {f.name: f.metadata for f in dataclasses.fields(SECTIONS[sec])}[name]["unit"] or "1"
-
-
-def _nested(values: Mapping[str, float]) -> dict:
-    out: dict = {}
-    for k, v in values.items():
-        sec, name = k.split(".", 1)
-        out.setdefault(sec, {})[name] = v
-    return out
-
-
 def write_overlay(path, values: Mapping[str, float], header: Sequence[str]) -> None:
     """A config overlay (usable with ``--configfile``): ``values`` under their sections,
     ``header`` as comment lines."""
@@ -405,7 +389,7 @@ def write_overlay(path, values: Mapping[str, float], header: Sequence[str]) -> N
 
     from ..io.netcdf import atomic_path
 
-    text = "".join(f"# {line}\n" for line in header) + yaml.safe_dump(_nested(values), sort_keys=False)
+    text = "".join(f"# {line}\n" for line in header) + yaml.safe_dump(with_values({}, values), sort_keys=False)
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
 
@@ -431,7 +415,7 @@ def read_overlay(path) -> dict[str, float]:
                               f"{', '.join(CALIBRATED_SECTIONS)} keys")
         values.update({f"{sec}.{k}": v for k, v in keys.items()})
     cfg = config_from_dict(data).to_dict()  # (unknown keys and bad values are refused here)
-    return {k: cfg[k.split(".")[0]][k.split(".")[1]] for k in values}
+    return {k: value_of(cfg, k) for k in values}
 
 
 def prediction_table(sweep_paths, stem) -> str:
@@ -440,20 +424,21 @@ def prediction_table(sweep_paths, stem) -> str:
     import pandas as pd
 
     from ..io.netcdf import atomic_path, write_netcdf
+    from .summary import comparison_table
 
-    rows = []
+    frames = []
     for path in sweep_paths:
         with xr.open_dataset(path) as ds:
             ds = ds.load()
         cfg = json.loads(ds.attrs["run_config"])
-        for j, h in enumerate(ds.hct.values):
-            rows.append(dict(gap=cfg["geometry"]["gap"], hct=float(h), hct_discharge=float(ds.hct_discharge[j]),
-                             dp_ratio=float(ds.dp_ratio[j]), dp_ratio_sem=float(ds.dp_ratio_sem[j]),
-                             pries=float(ds.pries[j]), eps_M_mean=float(ds.eps_M_mean[j]), dp0=float(ds.attrs["dp0"]),
-                             inner_viscosity_ratio=cfg["fluid"]["inner_viscosity_ratio"], k_b=cfg["membrane"]["k_b"]))
-    if not rows:
+        df = comparison_table(ds)[["hct", "hct_discharge", "dp_ratio", "dp_ratio_sem", "pries", "eps_M_mean"]]
+        frames.append(df.assign(gap=cfg["geometry"]["gap"], dp0=float(ds.attrs["dp0"]),
+                                inner_viscosity_ratio=cfg["fluid"]["inner_viscosity_ratio"], k_b=cfg["membrane"]["k_b"]))
+    if not frames:
         raise UserError("calibrate predictions: no sweep datasets given")
-    df = pd.DataFrame(rows).sort_values(["gap", "hct"], kind="stable").reset_index(drop=True)
+    df = pd.concat(frames, ignore_index=True)[["gap", "hct", "hct_discharge", "dp_ratio", "dp_ratio_sem", "pries",
+                                               "eps_M_mean", "dp0", "inner_viscosity_ratio", "k_b"]]
+    df = df.sort_values(["gap", "hct"], kind="stable").reset_index(drop=True)
     df["error"] = df.dp_ratio / df.pries - 1.0
     units = dict(gap="m", hct="1", hct_discharge="1", dp_ratio="1", dp_ratio_sem="1", pries="1", eps_M_mean="1",
                  dp0="Pa", inner_viscosity_ratio="1", k_b="N m", error="1")
@@ -522,8 +507,9 @@ def write_report(cal_dir, spec: Calibration, out_dir=None, command: str = "snake
     out_dir = Path(out_dir or cal_dir)
     records, evals = [], []
     for stage in stage_names(spec):
-        stage_result(cal_dir / stage)  # (error unless the stage has ended)
         r, e = load_stage(cal_dir / stage)
+        if not r or not r[-1]["done"]:
+            raise UserError(f"{cal_dir / stage}: the stage has not ended")
         records += r
         evals += e
     if not evals:

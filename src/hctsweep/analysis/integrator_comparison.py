@@ -58,6 +58,7 @@ import numpy as np
 
 from . import metrics
 from ..config import load_config
+from .calibration import continuum_equivalent
 from ..scheme.coupling import explicit_spring_dt_limit
 from ..errors import SimulationError
 from ..scenes.rbc import periodic_rbc_channel
@@ -67,11 +68,9 @@ from ..state import DUMMY, INNER, MEMBRANE, PLASMA
 
 __all__ = ["RESOLUTIONS", "DRIVES", "Setup", "compare_integrators"]
 
-RESOLUTIONS = {
-    "coarse": ["geometry.spacing=0.5e-6", "membrane.n_particles=38", "membrane.rest_length=0.5e-6",
-               "membrane.k_l=1.0e-7", "membrane.k_b=2.5e-10"],
-    "paper": [],
-}
+#: spacing of each resolution (None: the config's own); the membrane is rescaled
+#: continuum-equivalently (analysis.calibration.continuum_equivalent)
+RESOLUTIONS = {"coarse": 0.5e-6, "paper": None}
 DRIVES = ("flow_rate", "body_force")
 #: rest shape of the paper resolution, if the workflow made it (relative to the working directory)
 DEFAULT_SHAPE = os.path.join("results", "shape", "rbc_shape.nc")
@@ -95,13 +94,14 @@ class Setup:
 
 def config(setup, resolution, integrator, extra=(), dt=None, tau=None):
     visc = "implicit" if integrator == "implicit" else "explicit"
-    ov = RESOLUTIONS[resolution] + [f"numerics.integrator={integrator}", f"numerics.viscosity={visc}",
-                                    "numerics.ppe_solver=cg"] + list(extra) + list(setup.extra)
+    ov = [f"numerics.integrator={integrator}", f"numerics.viscosity={visc}",
+          "numerics.ppe_solver=cg"] + list(extra) + list(setup.extra)
     if integrator == "explicit":
         ov += list(setup.extra_reference)
     if dt is not None and tau is not None:
         ov += [f"mps.relaxation={min(dt / tau, 1.0):.6g}", f"mps.relaxation_time={tau:.6g}"]
-    return load_config(overrides=ov)
+    spacing = RESOLUTIONS[resolution]
+    return load_config(overrides=ov, data=continuum_equivalent({}, spacing) if spacing else None)
 
 
 def build(setup, cfg, resolution, hct):

@@ -235,14 +235,11 @@ def combine_sweeps(paths, grid: dict) -> xr.Dataset:
     for name, var in parts[0].variables.items():  # variable attributes (units, long_name) as in the inputs
         if name in out.variables:
             out[name].attrs = dict(var.attrs)
-    from dataclasses import fields
-
-    from ..config import SECTIONS
+    from ..config import key_meta
 
     for key in grid:
         lab = grid_label(key, grid)
-        sec, name = key.split(".")
-        meta = {f.name: f.metadata for f in fields(SECTIONS[sec])}[name]
+        meta = key_meta(key)
         out[lab].attrs = dict(units=meta["unit"] or "1", long_name=f"sweep.grid axis {key}: {meta['doc']}")
     out.attrs = dict(keep, title="hctsweep sweep summary (grid)", grid=json.dumps(grid))
     out.attrs.pop("run_config", None)
