@@ -204,6 +204,19 @@ def test_coupled_pcg_matches_a_direct_solve():
     ref = spla.spsolve(M.tocsc(), np.concatenate([ru, rv]))
     np.testing.assert_allclose(np.concatenate([uu, vv]), ref, rtol=0, atol=1e-6 * np.abs(ref).max())
     assert info["iterations"] < 200
+    # the threaded CG sums in fixed chunks: the same iterates bit for bit with 1 and 2 threads
+    import numba
+
+    before = numba.get_num_threads()
+    try:
+        for threads in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+            numba.set_num_threads(threads)
+            u2, v2, info2 = memc.solve_coupled(A, unk, ru, rv, dt, np.zeros(m), np.zeros(m))
+            np.testing.assert_array_equal(u2, uu)
+            np.testing.assert_array_equal(v2, vv)
+            assert info2["iterations"] == info["iterations"]
+    finally:
+        numba.set_num_threads(before)
 
 
 def test_ring_smoothing_removes_the_alternating_mode_and_keeps_the_sum():

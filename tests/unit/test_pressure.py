@@ -278,6 +278,46 @@ def test_hierarchy_reuse_converges_and_rebuilds_on_schedule(amg_kind):
     assert solver.solve(A, b)[1]["rebuilt"]
 
 
+@pytest.mark.parametrize("amg_kind", ["rs", "sa"])
+@pytest.mark.parametrize("reuse", [4, 3])
+def test_solve_pair_is_two_solves_bit_for_bit(amg_kind, reuse):
+    """solve_pair (the two solves of a step side by side on the threads) gives the iterates,
+    iterations and rebuild schedule of two solve calls, with 1 and 2 numba threads; with an
+    odd reuse a rebuild can fall between the two (then it solves them in turn)."""
+    import numba
+
+    s = _setup(nx=80, ny=16, seed=4)
+    systems = []
+    for step in range(4):
+        st = _perturbed(s, 0.01 * step, seed=10 + step)
+        A, b, _ = assemble_ppe(st.nl, st.kind, st.dirichlet, st.re, st.n0, st.lam, RHO, DT, st.n_star)
+        b2 = np.random.default_rng(step).normal(size=b.shape[0]) * np.abs(b).max()
+        systems.append((A, b, b2))
+    seq = PressureSolver("amg", 1e-8, amg_reuse=reuse, amg_kind=amg_kind)
+    ref = []
+    x0 = None
+    for A, b, b2 in systems:
+        r1 = seq.solve(A, b, x0=x0)
+        r2 = seq.solve(A, b2, rtol=1e-6)
+        ref.append((r1, r2))
+        x0 = r1[0]
+    before = numba.get_num_threads()
+    try:
+        for threads in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+            numba.set_num_threads(threads)
+            pair = PressureSolver("amg", 1e-8, amg_reuse=reuse, amg_kind=amg_kind)
+            x0 = None
+            for (A, b, b2), (r1, r2) in zip(systems, ref):
+                p1, p2 = pair.solve_pair(A, b, b2, x0=x0, rtol2=1e-6)
+                for got, want in ((p1, r1), (p2, r2)):
+                    np.testing.assert_array_equal(got[0], want[0])
+                    for key in ("iterations", "residual", "rebuilt"):
+                        assert got[1][key] == want[1][key]
+                x0 = p1[0]
+    finally:
+        numba.set_num_threads(before)
+
+
 @pytest.mark.parametrize("amg_kind", ["sa", "rs"])
 def test_exported_state_restores_the_same_solves(amg_kind):
     """A solver restored from export_state (a checkpoint) solves the next systems

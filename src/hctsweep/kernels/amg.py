@@ -35,8 +35,9 @@ level's dense pseudo-inverse (row-major, n_L x n_L).
 from __future__ import annotations
 
 import numpy as np
+from numba import prange
 
-from ._jit import njit
+from ._jit import njit, njit_parallel
 from .assembly import csr_residual_norm
 
 
@@ -200,3 +201,23 @@ def amg_pcg(indptr, indices, data, b, x, rtol, maxiter, nlev, vo, a_ptr, a_ind, 
     out[0] = it
     out[1] = csr_residual_norm(indptr, indices, data, b, x)
     return 0 if converged else 1
+
+
+@njit_parallel
+def amg_pcg_pair(par, indptr, indices, data, b2, x2, rtol2, maxiter, nlev, vo, a_ptr, a_ind, a_dat, a_po, a_eo,
+                 p_ptr, p_ind, p_dat, p_po, p_eo, r_ptr, r_ind, r_dat, r_po, r_eo, cinv, pre, post, out2, fail2):
+    """Two independent :func:`amg_pcg` solves with one matrix and hierarchy, side by side
+    on numba's threads: row k of ``b2``, ``x2``, ``out2`` and entry k of ``rtol2``,
+    ``fail2`` belong to solve k.  Each solve is the serial one, so the result is the same
+    bit for bit at any thread count (``par`` false, for one thread: the two in turn, without
+    a parallel region)."""
+    if par:
+        for k in prange(2):
+            fail2[k] = amg_pcg(indptr, indices, data, b2[k], x2[k], rtol2[k], maxiter, nlev, vo, a_ptr, a_ind, a_dat,
+                               a_po, a_eo, p_ptr, p_ind, p_dat, p_po, p_eo, r_ptr, r_ind, r_dat, r_po, r_eo, cinv, pre,
+                               post, out2[k])
+    else:
+        for k in range(2):
+            fail2[k] = amg_pcg(indptr, indices, data, b2[k], x2[k], rtol2[k], maxiter, nlev, vo, a_ptr, a_ind, a_dat,
+                               a_po, a_eo, p_ptr, p_ind, p_dat, p_po, p_eo, r_ptr, r_ind, r_dat, r_po, r_eo, cinv, pre,
+                               post, out2[k])

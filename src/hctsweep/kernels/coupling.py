@@ -23,8 +23,9 @@ Units: positions m; stiffness N/m (per unit depth) times the caller's ``scale``
 from __future__ import annotations
 
 import numpy as np
+from numba import prange
 
-from ._jit import njit
+from ._jit import njit, njit_parallel
 
 #: offsets along a ring covered by ``band`` (node a couples with a-2 .. a+2)
 BAND_OFFSETS = 5
@@ -191,41 +192,65 @@ def ring_cholesky(indptr, indices, data, mrow, ring_ptr, band, row_pos, chol):
 
 
 @njit
+def _ring_solve_one(r, mrow, ring_ptr, cf, ru, rv, zu, zv, tmp):
+    """Ring ``r``'s part of :func:`ring_solve` (scratch: its own rows of ``tmp``)."""
+    w = HALF_BAND
+    ww = w + 1
+    a0 = ring_ptr[r]
+    nr = ring_ptr[r + 1] - a0
+    base = 2 * a0
+    m = 2 * nr
+    for k in range(nr):
+        pos = fold_position(k, nr)
+        tmp[base + 2 * pos] = ru[mrow[a0 + k]]
+        tmp[base + 2 * pos + 1] = rv[mrow[a0 + k]]
+    for d in range(m):  # forward: L y = r
+        row = (base + d) * ww + w - d  # L[d, e] = cf[row + e] (e local to the ring)
+        s = tmp[base + d]
+        lo = d - w if d - w > 0 else 0
+        for e in range(lo, d):
+            s -= cf[row + e] * tmp[base + e]
+        tmp[base + d] = s / cf[row + d]
+    for d in range(m - 1, -1, -1):  # backward: L^T z = y
+        s = tmp[base + d]
+        hi = d + w if d + w < m - 1 else m - 1
+        for e in range(d + 1, hi + 1):
+            s -= cf[(base + e) * ww + w + d - e] * tmp[base + e]
+        tmp[base + d] = s / cf[(base + d) * ww + w]
+    for k in range(nr):
+        pos = fold_position(k, nr)
+        zu[mrow[a0 + k]] = tmp[base + 2 * pos]
+        zv[mrow[a0 + k]] = tmp[base + 2 * pos + 1]
+
+
+@njit
 def ring_solve(mrow, ring_ptr, chol, ru, rv, zu, zv, tmp):
-    """zu, zv on the membrane rows = the rings' banded-Cholesky solves of ru, rv there.
+    """zu, zv on the membrane rows = the rings' banded-Cholesky solves of ru, rv there
+    (``tmp``: scratch of ``chol.shape[0]`` entries; ring r uses the rows of its dofs).
 
     (``chol`` is read through a flat view with the row offset hoisted out of the inner
     loops: measured 0.21 -> 0.14 ms for 16 rings of 76 nodes, the same result bit for bit.)
     """
-    w = HALF_BAND
-    ww = w + 1
     cf = chol.ravel()
     for r in range(ring_ptr.shape[0] - 1):
-        a0 = ring_ptr[r]
-        nr = ring_ptr[r + 1] - a0
-        base = 2 * a0
-        m = 2 * nr
-        for k in range(nr):
-            pos = fold_position(k, nr)
-            tmp[2 * pos] = ru[mrow[a0 + k]]
-            tmp[2 * pos + 1] = rv[mrow[a0 + k]]
-        for d in range(m):  # forward: L y = r
-            row = (base + d) * ww + w - d  # L[d, e] = cf[row + e]
-            s = tmp[d]
-            lo = d - w if d - w > 0 else 0
-            for e in range(lo, d):
-                s -= cf[row + e] * tmp[e]
-            tmp[d] = s / cf[row + d]
-        for d in range(m - 1, -1, -1):  # backward: L^T z = y
-            s = tmp[d]
-            hi = d + w if d + w < m - 1 else m - 1
-            for e in range(d + 1, hi + 1):
-                s -= cf[(base + e) * ww + w + d - e] * tmp[e]
-            tmp[d] = s / cf[(base + d) * ww + w]
-        for k in range(nr):
-            pos = fold_position(k, nr)
-            zu[mrow[a0 + k]] = tmp[2 * pos]
-            zv[mrow[a0 + k]] = tmp[2 * pos + 1]
+        _ring_solve_one(r, mrow, ring_ptr, cf, ru, rv, zu, zv, tmp)
+
+
+@njit
+def _rank1_one(r, mrow, ring_ptr, gvec, hvec, crank, den, zu, zv):
+    """Ring ``r``'s Sherman-Morrison correction (:func:`rank1_correct`)."""
+    c = crank[r]
+    if c == 0.0:
+        return
+    a0 = ring_ptr[r]
+    a1 = ring_ptr[r + 1]
+    gz = 0.0
+    for a in range(a0, a1):
+        gz += gvec[a, 0] * zu[mrow[a]] + gvec[a, 1] * zv[mrow[a]]
+    f = c * gz / den[r]
+    for a in range(a0, a1):
+        zu[mrow[a]] -= f * hvec[a, 0]
+        zv[mrow[a]] -= f * hvec[a, 1]
 
 
 @njit
@@ -233,36 +258,53 @@ def rank1_correct(mrow, ring_ptr, gvec, hvec, crank, den, zu, zv):
     """Sherman-Morrison: turn z = B^-1 r (on the membrane rows, from :func:`ring_solve`) into
     (B + c g g^T)^-1 r per ring, with h = B^-1 g and den = 1 + c g.h precomputed."""
     for r in range(ring_ptr.shape[0] - 1):
-        c = crank[r]
-        if c == 0.0:
-            continue
-        a0 = ring_ptr[r]
-        a1 = ring_ptr[r + 1]
-        gz = 0.0
-        for a in range(a0, a1):
-            gz += gvec[a, 0] * zu[mrow[a]] + gvec[a, 1] * zv[mrow[a]]
-        f = c * gz / den[r]
-        for a in range(a0, a1):
-            zu[mrow[a]] -= f * hvec[a, 0]
-            zv[mrow[a]] -= f * hvec[a, 1]
+        _rank1_one(r, mrow, ring_ptr, gvec, hvec, crank, den, zu, zv)
 
 
 @njit
-def precondition(dinv, mrow, ring_ptr, chol, gvec, hvec, crank, den, ru, rv, zu, zv, tmp):
-    """z = P^-1 r: Jacobi on fluid rows; on membrane rows the exact inverse of each ring's
-    block (banded Cholesky, plus the rank-1 area term by Sherman-Morrison)."""
-    n = ru.shape[0]
-    for i in range(n):
-        zu[i] = dinv[i] * ru[i]
-        zv[i] = dinv[i] * rv[i]
-    ring_solve(mrow, ring_ptr, chol, ru, rv, zu, zv, tmp)
-    rank1_correct(mrow, ring_ptr, gvec, hvec, crank, den, zu, zv)
+def _ring_matvec_one(r, mrow, ring_ptr, band, gvec, crank, pu, pv, qu, qv):
+    """Add ring ``r``'s stiffness (band and rank-1 area term) times p to q on its rows."""
+    a0 = ring_ptr[r]
+    nr = ring_ptr[r + 1] - a0
+    for k in range(nr):
+        a = a0 + k
+        ra = mrow[a]
+        su = 0.0
+        sv = 0.0
+        for o in range(BAND_OFFSETS):
+            rb = mrow[a0 + (k + o - 2) % nr]
+            su += band[a, o, 0, 0] * pu[rb] + band[a, o, 0, 1] * pv[rb]
+            sv += band[a, o, 1, 0] * pu[rb] + band[a, o, 1, 1] * pv[rb]
+        qu[ra] += su
+        qv[ra] += sv
+    c = crank[r]
+    if c != 0.0:
+        gp = 0.0
+        for a in range(a0, a0 + nr):
+            gp += gvec[a, 0] * pu[mrow[a]] + gvec[a, 1] * pv[mrow[a]]
+        for a in range(a0, a0 + nr):
+            qu[mrow[a]] += c * gp * gvec[a, 0]
+            qv[mrow[a]] += c * gp * gvec[a, 1]
+
+
+#: fixed number of row chunks of the coupled CG's loops: every reduction sums each chunk in
+#: row order, then the chunks (and the rings) in order, so the result does not depend on how
+#: many threads share the chunks (bit-identical with 1 and 2 threads)
+N_CHUNKS = 64
 
 
 @njit
-def _matvec(indptr, indices, data, mrow, ring_ptr, band, gvec, crank, pu, pv, qu, qv):
-    n = pu.shape[0]
-    for i in range(n):
+def _chunk_bounds(c, n):
+    return c * n // N_CHUNKS, (c + 1) * n // N_CHUNKS
+
+
+@njit
+def _csr_chunk(c, indptr, indices, data, is_mem, pu, pv, qu, qv):
+    """q = A p on chunk c's rows (both components); returns p.q over its non-membrane rows
+    (their q is complete here)."""
+    lo, hi = _chunk_bounds(c, pu.shape[0])
+    acc = 0.0
+    for i in range(lo, hi):
         au = 0.0
         av = 0.0
         for t in range(indptr[i], indptr[i + 1]):
@@ -271,56 +313,175 @@ def _matvec(indptr, indices, data, mrow, ring_ptr, band, gvec, crank, pu, pv, qu
             av += data[t] * pv[j]
         qu[i] = au
         qv[i] = av
-    for r in range(ring_ptr.shape[0] - 1):
-        a0 = ring_ptr[r]
-        nr = ring_ptr[r + 1] - a0
-        for k in range(nr):
-            a = a0 + k
-            ra = mrow[a]
-            su = 0.0
-            sv = 0.0
-            for o in range(BAND_OFFSETS):
-                rb = mrow[a0 + (k + o - 2) % nr]
-                su += band[a, o, 0, 0] * pu[rb] + band[a, o, 0, 1] * pv[rb]
-                sv += band[a, o, 1, 0] * pu[rb] + band[a, o, 1, 1] * pv[rb]
-            qu[ra] += su
-            qv[ra] += sv
-        c = crank[r]
-        if c != 0.0:
-            gp = 0.0
-            for a in range(a0, a0 + nr):
-                gp += gvec[a, 0] * pu[mrow[a]] + gvec[a, 1] * pv[mrow[a]]
-            for a in range(a0, a0 + nr):
-                qu[mrow[a]] += c * gp * gvec[a, 0]
-                qv[mrow[a]] += c * gp * gvec[a, 1]
+        if not is_mem[i]:
+            acc += pu[i] * au + pv[i] * av
+    return acc
 
 
 @njit
-def coupled_residual_norm2(indptr, indices, data, mrow, ring_ptr, band, gvec, crank, bu, bv, xu, xv):
+def _ring_chunk(r, mrow, ring_ptr, band, gvec, crank, pu, pv, qu, qv):
+    """Ring r's stiffness added to q on its rows; returns p.q over them."""
+    _ring_matvec_one(r, mrow, ring_ptr, band, gvec, crank, pu, pv, qu, qv)
+    acc = 0.0
+    for a in range(ring_ptr[r], ring_ptr[r + 1]):
+        ra = mrow[a]
+        acc += pu[ra] * qu[ra] + pv[ra] * qv[ra]
+    return acc
+
+
+@njit
+def _update_chunk(c, alpha, dinv, is_mem, pu, pv, qu, qv, xu, xv, ru, rv, zu, zv, rr_part, rz_part):
+    """x += alpha p, r -= alpha q and the Jacobi part of the preconditioner z = D^-1 r on
+    chunk c's rows; r.r into ``rr_part[c]``, r.z over the non-membrane rows into
+    ``rz_part[c]`` (the rings' rows are preconditioned by :func:`_ring_solve_chunk`)."""
+    lo, hi = _chunk_bounds(c, pu.shape[0])
+    rr = 0.0
+    rz = 0.0
+    for i in range(lo, hi):
+        xu[i] += alpha * pu[i]
+        xv[i] += alpha * pv[i]
+        r1 = ru[i] - alpha * qu[i]
+        r2 = rv[i] - alpha * qv[i]
+        ru[i] = r1
+        rv[i] = r2
+        rr += r1 * r1 + r2 * r2
+        z1 = dinv[i] * r1
+        z2 = dinv[i] * r2
+        zu[i] = z1
+        zv[i] = z2
+        if not is_mem[i]:
+            rz += r1 * z1 + r2 * z2
+    rr_part[c] = rr
+    rz_part[c] = rz
+
+
+@njit
+def _ring_solve_chunk(r, mrow, ring_ptr, cf, gvec, hvec, crank, den, ru, rv, zu, zv, tmp):
+    """Ring r's exact block inverse on its rows (z there); returns r.z over them."""
+    _ring_solve_one(r, mrow, ring_ptr, cf, ru, rv, zu, zv, tmp)
+    _rank1_one(r, mrow, ring_ptr, gvec, hvec, crank, den, zu, zv)
+    acc = 0.0
+    for a in range(ring_ptr[r], ring_ptr[r + 1]):
+        ra = mrow[a]
+        acc += ru[ra] * zu[ra] + rv[ra] * zv[ra]
+    return acc
+
+
+@njit
+def _p_chunk(c, beta, zu, zv, pu, pv):
+    lo, hi = _chunk_bounds(c, pu.shape[0])
+    for i in range(lo, hi):
+        pu[i] = zu[i] + beta * pu[i]
+        pv[i] = zv[i] + beta * pv[i]
+
+
+@njit
+def _sum_parts(part, rpart):
+    s = 0.0
+    for c in range(part.shape[0]):
+        s += part[c]
+    for r in range(rpart.shape[0]):
+        s += rpart[r]
+    return s
+
+
+# Each pass below runs its chunks (or rings) on numba's threads when ``par`` is true and in
+# a plain loop otherwise: the arithmetic is the same, and one thread is spared the cost of
+# starting a parallel region (about five per CG iteration).
+@njit_parallel
+def _matvec_dot(par, indptr, indices, data, is_mem, mrow, ring_ptr, band, gvec, crank, pu, pv, qu, qv, part,
+                rpart):
+    """q = (A + K) p; returns p.q (chunk-ordered sum)."""
+    if par:
+        for c in prange(N_CHUNKS):
+            part[c] = _csr_chunk(c, indptr, indices, data, is_mem, pu, pv, qu, qv)
+        for r in prange(ring_ptr.shape[0] - 1):
+            rpart[r] = _ring_chunk(r, mrow, ring_ptr, band, gvec, crank, pu, pv, qu, qv)
+    else:
+        for c in range(N_CHUNKS):
+            part[c] = _csr_chunk(c, indptr, indices, data, is_mem, pu, pv, qu, qv)
+        for r in range(ring_ptr.shape[0] - 1):
+            rpart[r] = _ring_chunk(r, mrow, ring_ptr, band, gvec, crank, pu, pv, qu, qv)
+    return _sum_parts(part, rpart)
+
+
+@njit_parallel
+def _update_and_jacobi(par, alpha, dinv, is_mem, pu, pv, qu, qv, xu, xv, ru, rv, zu, zv, rr_part, rz_part):
+    """:func:`_update_chunk` on every chunk; returns r.r (chunk-ordered sum)."""
+    if par:
+        for c in prange(N_CHUNKS):
+            _update_chunk(c, alpha, dinv, is_mem, pu, pv, qu, qv, xu, xv, ru, rv, zu, zv, rr_part, rz_part)
+    else:
+        for c in range(N_CHUNKS):
+            _update_chunk(c, alpha, dinv, is_mem, pu, pv, qu, qv, xu, xv, ru, rv, zu, zv, rr_part, rz_part)
+    s = 0.0
+    for c in range(N_CHUNKS):
+        s += rr_part[c]
+    return s
+
+
+@njit_parallel
+def _ring_precondition(par, mrow, ring_ptr, cf, gvec, hvec, crank, den, ru, rv, zu, zv, tmp, rz_part, rpart):
+    """The rings' block inverses on their rows; returns r.z (the fluid rows' partial sums
+    ``rz_part`` from the Jacobi pass, then the rings')."""
+    if par:
+        for r in prange(ring_ptr.shape[0] - 1):
+            rpart[r] = _ring_solve_chunk(r, mrow, ring_ptr, cf, gvec, hvec, crank, den, ru, rv, zu, zv, tmp)
+    else:
+        for r in range(ring_ptr.shape[0] - 1):
+            rpart[r] = _ring_solve_chunk(r, mrow, ring_ptr, cf, gvec, hvec, crank, den, ru, rv, zu, zv, tmp)
+    return _sum_parts(rz_part, rpart)
+
+
+@njit_parallel
+def _update_p(par, beta, zu, zv, pu, pv):
+    if par:
+        for c in prange(N_CHUNKS):
+            _p_chunk(c, beta, zu, zv, pu, pv)
+    else:
+        for c in range(N_CHUNKS):
+            _p_chunk(c, beta, zu, zv, pu, pv)
+
+
+@njit
+def coupled_residual_norm2(par, indptr, indices, data, mrow, ring_ptr, band, gvec, crank, bu, bv, xu, xv):
+    """||b - (A + K) x||² (chunk-ordered sums, as in :func:`coupled_pcg`; ``par``: on the threads)."""
     n = bu.shape[0]
     qu = np.empty(n)
     qv = np.empty(n)
-    _matvec(indptr, indices, data, mrow, ring_ptr, band, gvec, crank, xu, xv, qu, qv)
+    part = np.empty(N_CHUNKS)
+    _matvec_dot(par, indptr, indices, data, np.zeros(n, np.bool_), mrow, ring_ptr, band, gvec, crank, xu, xv, qu, qv,
+                part, np.empty(ring_ptr.shape[0] - 1))
+    for c in range(N_CHUNKS):
+        lo, hi = _chunk_bounds(c, n)
+        acc = 0.0
+        for i in range(lo, hi):
+            acc += (bu[i] - qu[i]) ** 2 + (bv[i] - qv[i]) ** 2
+        part[c] = acc
     s = 0.0
-    for i in range(n):
-        s += (bu[i] - qu[i]) ** 2 + (bv[i] - qv[i]) ** 2
+    for c in range(N_CHUNKS):
+        s += part[c]
     return s
 
 
 @njit
-def coupled_pcg(indptr, indices, data, mrow, ring_ptr, band, chol, gvec, hvec, crank, den, bu, bv, xu, xv, rtol,
+def coupled_pcg(par, indptr, indices, data, mrow, ring_ptr, band, chol, gvec, hvec, crank, den, bu, bv, xu, xv, rtol,
                 maxiter, out):
     """PCG for ``[A + K_uu, K_uv; K_vu, A + K_vv] [xu; xv] = [bu; bv]`` (``A`` the CSR
     viscous matrix shared by both components, ``K`` the ring-banded stiffness on the
     membrane rows ``mrow`` plus the rank-1 area terms ``crank[r] g_r g_r^T``),
     preconditioned by Jacobi on fluid rows and the exact inverse of each ring's block on
-    membrane rows (:func:`precondition`).
+    membrane rows.
 
-    Stops when ``||r|| <= rtol ||b||`` (both components together); ``xu``, ``xv`` hold the
-    guess and are overwritten.  ``out`` = (iterations, true relative residual).  Returns 0
-    if converged, 1 otherwise.
+    With ``par`` (the caller's: more than one numba thread) the row loops run on the threads in :data:`N_CHUNKS`
+    fixed chunks (the ring loops one ring per task); every dot product adds the chunks' and
+    rings' partial sums in a fixed order, so the iterates are the same bit for bit at any
+    thread count.  Stops when ``||r|| <= rtol ||b||`` (both components together); ``xu``,
+    ``xv`` hold the guess and are overwritten.  ``out`` = (iterations, true relative
+    residual).  Returns 0 if converged, 1 otherwise.
     """
     n = bu.shape[0]
+    nring = ring_ptr.shape[0] - 1
     dinv = np.empty(n)
     for i in range(n):
         dd = 0.0
@@ -328,6 +489,10 @@ def coupled_pcg(indptr, indices, data, mrow, ring_ptr, band, chol, gvec, hvec, c
             if indices[t] == i:
                 dd = data[t]
         dinv[i] = 1.0 / dd
+    is_mem = np.zeros(n, np.bool_)
+    for a in range(mrow.shape[0]):
+        is_mem[mrow[a]] = True
+    cf = chol.ravel()
     ru = np.empty(n)
     rv = np.empty(n)
     zu = np.empty(n)
@@ -337,6 +502,9 @@ def coupled_pcg(indptr, indices, data, mrow, ring_ptr, band, chol, gvec, hvec, c
     qu = np.empty(n)
     qv = np.empty(n)
     tmp = np.empty(chol.shape[0])
+    part = np.empty(N_CHUNKS)
+    rz_part = np.empty(N_CHUNKS)
+    rpart = np.empty(nring)
     bb = 0.0
     for i in range(n):
         bb += bu[i] * bu[i] + bv[i] * bv[i]
@@ -347,49 +515,36 @@ def coupled_pcg(indptr, indices, data, mrow, ring_ptr, band, chol, gvec, hvec, c
         out[1] = 0.0
         return 0
     tol2 = rtol * rtol * bb
-    _matvec(indptr, indices, data, mrow, ring_ptr, band, gvec, crank, xu, xv, qu, qv)
-    rr = 0.0
-    for i in range(n):
-        ru[i] = bu[i] - qu[i]
-        rv[i] = bv[i] - qv[i]
-        rr += ru[i] * ru[i] + rv[i] * rv[i]
+    # r = b - (A + K) x, and its Jacobi part z = D^-1 r, through the update pass (alpha = -1
+    # on q = (A + K) x, from r = b and x, p untouched: p = 0 there)
+    _matvec_dot(par, indptr, indices, data, is_mem, mrow, ring_ptr, band, gvec, crank, xu, xv, qu, qv, part, rpart)
+    ru[:] = bu
+    rv[:] = bv
+    pu[:] = 0.0
+    pv[:] = 0.0
+    rr = _update_and_jacobi(par, 1.0, dinv, is_mem, pu, pv, qu, qv, xu, xv, ru, rv, zu, zv, part, rz_part)
     it = 0
     if rr > tol2:
-        precondition(dinv, mrow, ring_ptr, chol, gvec, hvec, crank, den, ru, rv, zu, zv, tmp)
-        rz = 0.0
-        for i in range(n):
-            pu[i] = zu[i]
-            pv[i] = zv[i]
-            rz += ru[i] * zu[i] + rv[i] * zv[i]
+        rz = _ring_precondition(par, mrow, ring_ptr, cf, gvec, hvec, crank, den, ru, rv, zu, zv, tmp, rz_part, rpart)
+        pu[:] = zu
+        pv[:] = zv
         while it < maxiter:
             it += 1
-            _matvec(indptr, indices, data, mrow, ring_ptr, band, gvec, crank, pu, pv, qu, qv)
-            pq = 0.0
-            for i in range(n):
-                pq += pu[i] * qu[i] + pv[i] * qv[i]
+            pq = _matvec_dot(par, indptr, indices, data, is_mem, mrow, ring_ptr, band, gvec, crank, pu, pv, qu, qv,
+                             part, rpart)
             if not pq > 0.0:
                 break
             alpha = rz / pq
-            rr = 0.0
-            for i in range(n):
-                xu[i] += alpha * pu[i]
-                xv[i] += alpha * pv[i]
-                ru[i] -= alpha * qu[i]
-                rv[i] -= alpha * qv[i]
-                rr += ru[i] * ru[i] + rv[i] * rv[i]
+            rr = _update_and_jacobi(par, alpha, dinv, is_mem, pu, pv, qu, qv, xu, xv, ru, rv, zu, zv, part, rz_part)
             if rr <= tol2:
                 break
-            precondition(dinv, mrow, ring_ptr, chol, gvec, hvec, crank, den, ru, rv, zu, zv, tmp)
-            rz_new = 0.0
-            for i in range(n):
-                rz_new += ru[i] * zu[i] + rv[i] * zv[i]
+            rz_new = _ring_precondition(par, mrow, ring_ptr, cf, gvec, hvec, crank, den, ru, rv, zu, zv, tmp, rz_part,
+                                        rpart)
             beta = rz_new / rz
             rz = rz_new
-            for i in range(n):
-                pu[i] = zu[i] + beta * pu[i]
-                pv[i] = zv[i] + beta * pv[i]
-    res = np.sqrt(coupled_residual_norm2(indptr, indices, data, mrow, ring_ptr, band, gvec, crank, bu, bv, xu, xv)
-                  / bb)
+            _update_p(par, beta, zu, zv, pu, pv)
+    res = np.sqrt(coupled_residual_norm2(par, indptr, indices, data, mrow, ring_ptr, band, gvec, crank, bu, bv, xu,
+                                         xv) / bb)
     out[0] = it
     out[1] = res
     return 0 if res <= rtol * 1.01 else 1

@@ -15,6 +15,11 @@ Solvers (``PressureSolver``, method by name through :data:`PPE_SOLVERS`):
 - ``cg``: Jacobi-preconditioned CG, a numba kernel (:mod:`hctsweep.kernels.assembly`).
 - ``direct``: sparse LU (SuperLU, symmetric mode); ``x0`` is accepted and ignored.
 
+``PressureSolver.solve_pair`` solves two right-hand sides with one matrix (the step's
+divergence and density parts): with the numba cycle the two AMG-PCG solves run side by
+side on numba's threads, each one the serial solve, so the result is that of two calls
+bit for bit at any thread count.
+
 Measured on this machine (``benchmarks/bench_solvers.py``: 10:1 channel, 13 644 unknowns,
 re = 2.1 d0, rtol 1e-8, one thread).  One solve from scratch: RS-AMG + CG 6 iterations,
 14 ms setup + 11 ms solve; SA-AMG + CG 12 iterations, 24 + 25 ms; Jacobi-CG 539
@@ -29,6 +34,7 @@ from __future__ import annotations
 
 import time
 
+import numba
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
@@ -107,6 +113,10 @@ class _Backend:
 
     def import_state(self, d: dict) -> None:
         pass
+
+    def solve_pair(self, A, b, x0, rtol):
+        """Two solves with one matrix (pairs of ``b``, ``x0``, ``rtol``): :meth:`solve` in turn."""
+        return [self.solve(A, b[k], x0[k], rtol[k]) for k in range(2)]
 
 
 class _JacobiCG(_Backend):
@@ -194,6 +204,17 @@ class _Hierarchy:
                             *self.r, self.cinv, self.pre, self.post, out)
         return int(out[0]), float(out[1]), not fail
 
+    def pcg_pair(self, A, b2, x2, rtol2, maxiter: int):
+        """Two :meth:`pcg` solves with this hierarchy side by side on numba's threads
+        (rows of ``b2``, ``x2``; the same iterates as two calls): a list of two
+        ``(iterations, true residual, converged)``."""
+        ptr, ind, data = _csr_views(A)
+        out2 = np.zeros((2, 2))
+        fail2 = np.zeros(2, np.int64)
+        _amg.amg_pcg_pair(numba.get_num_threads() > 1, ptr, ind, data, b2, x2, np.asarray(rtol2, dtype=np.float64), int(maxiter), self.nlev,
+                          self.vo, *self.a, *self.p, *self.r, self.cinv, self.pre, self.post, out2, fail2)
+        return [(int(out2[k, 0]), float(out2[k, 1]), not fail2[k]) for k in range(2)]
+
 
 class _AMGCG(_Backend):
     """pyamg's hierarchy as the preconditioner of CG.  For the Gauss-Seidel hierarchies
@@ -241,10 +262,40 @@ class _AMGCG(_Backend):
             self._setup(sp.csr_matrix((d["data"], d["indices"], d["indptr"]), shape=shape))
             self.uses = int(d["uses"])
 
+    def _stale(self, A) -> bool:
+        return self.ml is None or self.uses >= self.amg_reuse or A.shape != self.shape
+
+    def solve_pair(self, A, b, x0, rtol):
+        """Two solves with one matrix (``b``, ``x0``, ``rtol``: pairs), side by side on
+        numba's threads when the cycle runs in numba and one hierarchy serves both (as two
+        calls of :meth:`solve` would use it); otherwise the two calls in turn."""
+        if self.amg_kind not in _NUMBA_CYCLE or (not self._stale(A) and self.uses + 1 >= self.amg_reuse):
+            return super().solve_pair(A, b, x0, rtol)
+        setup_s = 0.0
+        rebuilt = False
+        if self._stale(A):
+            t = time.perf_counter()
+            self._setup(A)
+            setup_s = time.perf_counter() - t
+            rebuilt = True
+        self.uses += 2
+        maxiter = self.maxiter if self.maxiter is not None else 1000
+        n = b[0].shape[0]
+        x2 = np.zeros((2, n))
+        for k in range(2):
+            if x0[k] is not None:
+                x2[k] = x0[k]
+        b2 = np.ascontiguousarray(np.stack(b), dtype=np.float64)
+        out = []
+        for k, (iters, res, conv) in enumerate(self.hier.pcg_pair(A, b2, x2, rtol, maxiter)):
+            ok = conv and np.isfinite(res) and res <= 10.0 * rtol[k]
+            out.append((x2[k], iters, res, setup_s if k == 0 else 0.0, rebuilt and k == 0, ok))
+        return out
+
     def solve(self, A, b, x0, rtol):
         rebuilt = False
         setup_s = 0.0
-        if self.ml is None or self.uses >= self.amg_reuse or A.shape != self.shape:
+        if self._stale(A):
             t = time.perf_counter()
             self._setup(A)
             setup_s = time.perf_counter() - t
@@ -329,6 +380,39 @@ class PressureSolver:
     def import_state(self, d: dict) -> None:
         """Restore what :meth:`export_state` gave (amg: rebuilds the same hierarchy)."""
         self._backend.import_state(d)
+
+    def solve_pair(self, A, b1, b2, x0=None, rtol2=None):
+        """Two solves with one matrix, ``A x1 = b1`` from ``x0`` at the solver's tolerance and
+        ``A x2 = b2`` from zero at ``rtol2`` (default the solver's): the results of
+        ``solve(A, b1, x0)`` and ``solve(A, b2, rtol=rtol2)`` in turn, bit for bit, but the
+        two AMG-PCG solves run side by side on numba's threads.  Returns ``((x1, info1),
+        (x2, info2))``."""
+        rtols = (self.rtol, self.rtol if rtol2 is None else float(rtol2))
+        bs = []
+        for b in (b1, b2):
+            b = np.ascontiguousarray(b, dtype=np.float64)
+            if A.shape[0] != A.shape[1] or A.shape[0] != b.shape[0]:
+                raise ValueError(f"matrix {A.shape} and right-hand side {b.shape} do not match")
+            bs.append(b)
+        if not 0.0 < rtols[1] < 1.0:
+            raise ValueError(f"rtol must be in (0, 1), got {rtols[1]!r}")
+        if x0 is not None:
+            x0 = np.asarray(x0, dtype=np.float64)
+            if x0.shape != bs[0].shape:
+                raise ValueError(f"x0 has shape {x0.shape}, expected {bs[0].shape}")
+        t = time.perf_counter()
+        results = self._backend.solve_pair(A, bs, (x0, None), rtols)
+        total = time.perf_counter() - t
+        setup = sum(r[3] for r in results)
+        out = []
+        for k, (x, iters, res, setup_s, rebuilt, ok) in enumerate(results):
+            info = {"iterations": int(iters), "residual": float(res), "setup_s": float(setup_s),
+                    "solve_s": float(total - setup) / 2.0, "rebuilt": bool(rebuilt), "method": self.method}
+            if not ok:
+                raise SolverError(f"pressure solve ({self.method}) did not converge: relative residual "
+                                  f"{res:.3e} after {iters} iterations, tolerance {rtols[k]:.1e}")
+            out.append((x, info))
+        return tuple(out)
 
     def solve(self, A, b, x0=None, rtol=None):
         """Solve ``A x = b`` from ``x0``; ``rtol`` overrides the solver's tolerance for this call."""

@@ -106,18 +106,20 @@ def solve_pressure(sim, nl2, us, vs, dt: float, rebuild: bool) -> Projection:
             sim._since_rebuild = 0
             sim._force_rebuild = False
         A, b, unk = sys_[:3]
+        # (full pressure: the previous pressure is the warm start of the solve)
+        x0 = s.p[unk] if sim.full_pressure else None
+        dens_a = None
         if split:  # numerics.density_correction = position: the density part on its own
             b_dens = sys_[3]
-            b = b - b_dens
-        # (full pressure: the previous pressure is the warm start of the solve)
-        dp, info = sim.ppe.solve(A, b, x0=s.p[unk] if sim.full_pressure else None)
-        dens_a = None
-        if split:
-            # (from zero: a warm start from the previous step's q saved 1.6 iterations of
-            # 17 but is not in the checkpoint, so a resumed run would differ at 1e-10)
-            q, info_q = sim.ppe.solve(A, b_dens, x0=None, rtol=cfg.numerics.density_rtol)
+            # the two solves side by side; q from zero (a warm start from the previous step's
+            # q saved 1.6 iterations of 17 but is not in the checkpoint, so a resumed run
+            # would differ at 1e-10)
+            (dp, info), (q, info_q) = sim.ppe.solve_pair(A, b - b_dens, b_dens, x0=x0,
+                                                          rtol2=cfg.numerics.density_rtol)
             info = dict(info, iterations=info["iterations"] + info_q["iterations"])
             dens_a = sim._scatter_ppe(q, unk, solve_mask)
+        else:
+            dp, info = sim.ppe.solve(A, b, x0=x0)
         sim._since_rebuild += 1
     p_old = s.p.copy()
     dpa = sim._scatter_ppe(dp, unk, solve_mask)
