@@ -210,6 +210,13 @@ def cmd_benchmark_table(args) -> int:
     return 0
 
 
+def cmd_perf_table(args) -> int:
+    from .analysis.perf import perf_table, write_perf
+
+    print(write_perf(perf_table(args.runs), args.out), end="")
+    return 0
+
+
 def cmd_stress(args) -> int:
     import yaml
 
@@ -552,6 +559,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--hct", nargs="+", type=float, required=True, help="hematocrit values")
     s.add_argument("--reference", required=True, help="reference variant (errors are relative to it)")
     s.set_defaults(func=cmd_benchmark_table)
+
+    s = sub.add_parser("perf-table", help="speed of whole runs: ms/step per phase, iterations, throughput",
+                       description="Lay run datasets side by side (wall time, steps, ms/step per phase of the step, "
+                                   "mean iterations per step, fluid-particle steps per second, numba threads): "
+                                   "STEM.csv, STEM.md and a per-phase bar chart STEM.png.")
+    s.add_argument("runs", nargs="+", metavar="RUN.nc", help="run datasets (hctsweep run ... --out)")
+    s.add_argument("--out", required=True, metavar="STEM", help="output path without suffix")
+    s.set_defaults(func=cmd_perf_table)
 
     s = sub.add_parser("stress", help="numerical-stability stress map of short RBC runs",
                        description="Run the cases of a stress spec (config/stress.yaml) and record, per case, "

@@ -50,7 +50,10 @@ def test_rules_call_only_the_cli_in_their_conda_environment(root):
         assert "hctsweep " in shell and "python" not in shell, f"{name}: rule {rule}"
         assert '"../envs/hctsweep.yaml"' in body, f"{name}: rule {rule} has no conda:"
         if "--threads" in shell:  # Snakemake's threads, explicitly
-            assert "--threads {threads}" in shell, f"{name}: rule {rule}"
+            # (a benchmark whose variable is the thread count claims every core instead, so
+            # that nothing runs beside it)
+            claims_all = "threads: workflow.cores" in body and "--threads {wildcards.n}" in shell
+            assert "--threads {threads}" in shell or claims_all, f"{name}: rule {rule}"
         checked.append(rule)
     assert {"shape", "rbc"} <= set(checked), checked  # (the pattern found the rules)
 

@@ -170,6 +170,62 @@ rule benchmark:
         [f"{BDIR}/integrators/hct{h}.txt" for h in BENCH_INTEGRATOR_HCTS],
 
 
+# Speed of whole runs (`snakemake --cores 2 perf`): the paper's channel at Hct 0.49 to
+# analysis.t_end and the plasma run, each once with 1 and once with 2 numba threads;
+# results/benchmark/perf.{csv,md,png}. Each run claims every core (threads: workflow.cores)
+# so that nothing runs beside it, and is given its thread count from the file name.
+PERF_CASES = {"channel": ("channel", "--hct 0.49"), "plasma": ("plasma-periodic", "")}
+PERF_THREADS = (1, 2)
+
+
+rule perf_run:
+    input:
+        warm=rules.warmup.output,
+        shape=shape_path({}),
+    output:
+        nc=f"{BDIR}/perf/{{case}}_threads{{n}}.nc",
+    wildcard_constraints:
+        case="|".join(PERF_CASES),
+        n="[0-9]+",
+    params:
+        scene=lambda w: PERF_CASES[w.case][0],
+        args=lambda w: PERF_CASES[w.case][1],
+        cfg=config_json(*RUN_SECTIONS),
+        version=VERSION,
+    log:
+        f"{LOGS}/perf/{{case}}_threads{{n}}.log",
+    threads: workflow.cores
+    resources:
+        mem_mb=3000,
+        runtime=60,
+    conda:
+        "../envs/hctsweep.yaml"
+    shell:
+        "OPENBLAS_NUM_THREADS=1 hctsweep run {params.scene} {params.args} --shape {input.shape} "
+        "--config-json {params.cfg:q} --threads {wildcards.n} --out {output.nc} > {log} 2>&1"
+
+
+rule perf:
+    input:
+        runs=[f"{BDIR}/perf/{c}_threads{n}.nc" for c in PERF_CASES for n in PERF_THREADS],
+    output:
+        csv=f"{BDIR}/perf.csv",
+        md=f"{BDIR}/perf.md",
+        png=f"{BDIR}/perf.png",
+    params:
+        stem=lambda w, output: output.csv[: -len(".csv")],
+    log:
+        f"{LOGS}/perf/table.log",
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    conda:
+        "../envs/hctsweep.yaml"
+    shell:
+        "hctsweep perf-table {input.runs} --out {params.stem} > {log} 2>&1"
+
+
 # Numerical-stability stress map (config/stress.yaml): `snakemake --cores 2 stress`
 rule stress:
     input:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 
+import numba
 import numpy as np
 import xarray as xr
 
@@ -97,6 +98,7 @@ def run_dataset(res: RunResult, cfg: Config) -> xr.Dataset:
         records=int(len(res.t)),
         fluid_particle_steps_per_s=c["fluid_particle_steps"] / max(res.wall_time, 1e-9),
         ms_per_step=json.dumps({k: round(v, 3) for k, v in sim.timing_table().items()}),
+        numba_threads=int(numba.get_num_threads()),
         mean_ppe_iterations=c["ppe_iterations"] / max(c["steps"], 1),
         mean_visc_iterations=c["visc_iterations"] / max(c["steps"], 1),
         ppe_rebuilds=int(c["ppe_rebuilds"]),
