@@ -16,6 +16,9 @@ CAL_STAGES = calib.stage_names(CAL)
 CAL_HCTS = {hct_tag(h): float(h) for h in CAL.hct}
 CAL_TAGS = {hct_tag(h): float(h) for h in (*CAL.hct, *CAL.predict_hct)}  # every run name of the stages
 CAL_JSON = json.dumps({s: config[s] for s in ("fluid", "membrane", "calibration")}, sort_keys=True)  # what propose/report read
+# the command of this calibration as the overlay's header names it (the command line's config files)
+CAL_COMMAND = "snakemake --cores 2 calibrate" + "".join(
+    f" --configfile {os.path.relpath(p)}" for p in (workflow.overwrite_configfiles or ()))
 
 
 rule cal_shape:
@@ -160,6 +163,7 @@ rule cal_report:
     params:
         cfg=CAL_JSON,
         dir=lambda w, output: os.path.dirname(output.nc),
+        command=CAL_COMMAND,
         version=VERSION,
     log:
         f"{LOGS}/calibration/report.log",
@@ -170,7 +174,8 @@ rule cal_report:
     conda:
         "../envs/hctsweep.yaml"
     shell:
-        "hctsweep calibrate report --dir {params.dir} --config-json {params.cfg:q} > {log} 2>&1"
+        "hctsweep calibrate report --dir {params.dir} --config-json {params.cfg:q} --command {params.command:q} "
+        "> {log} 2>&1"
 
 
 rule calibrate:
