@@ -319,14 +319,20 @@ def _csr_chunk(c, indptr, indices, data, is_mem, pu, pv, qu, qv):
 
 
 @njit
-def _ring_chunk(r, mrow, ring_ptr, band, gvec, crank, pu, pv, qu, qv):
-    """Ring r's stiffness added to q on its rows; returns p.q over them."""
-    _ring_matvec_one(r, mrow, ring_ptr, band, gvec, crank, pu, pv, qu, qv)
+def _ring_dot(r, mrow, ring_ptr, au, av, bu, bv):
+    """a.b over ring r's rows (both components)."""
     acc = 0.0
     for a in range(ring_ptr[r], ring_ptr[r + 1]):
         ra = mrow[a]
-        acc += pu[ra] * qu[ra] + pv[ra] * qv[ra]
+        acc += au[ra] * bu[ra] + av[ra] * bv[ra]
     return acc
+
+
+@njit
+def _ring_chunk(r, mrow, ring_ptr, band, gvec, crank, pu, pv, qu, qv):
+    """Ring r's stiffness added to q on its rows; returns p.q over them."""
+    _ring_matvec_one(r, mrow, ring_ptr, band, gvec, crank, pu, pv, qu, qv)
+    return _ring_dot(r, mrow, ring_ptr, pu, pv, qu, qv)
 
 
 @njit
@@ -360,11 +366,7 @@ def _ring_solve_chunk(r, mrow, ring_ptr, cf, gvec, hvec, crank, den, ru, rv, zu,
     """Ring r's exact block inverse on its rows (z there); returns r.z over them."""
     _ring_solve_one(r, mrow, ring_ptr, cf, ru, rv, zu, zv, tmp)
     _rank1_one(r, mrow, ring_ptr, gvec, hvec, crank, den, zu, zv)
-    acc = 0.0
-    for a in range(ring_ptr[r], ring_ptr[r + 1]):
-        ra = mrow[a]
-        acc += ru[ra] * zu[ra] + rv[ra] * zv[ra]
-    return acc
+    return _ring_dot(r, mrow, ring_ptr, ru, rv, zu, zv)
 
 
 @njit

@@ -271,15 +271,7 @@ class _AMGCG(_Backend):
         calls of :meth:`solve` would use it); otherwise the two calls in turn."""
         if self.amg_kind not in _NUMBA_CYCLE or (not self._stale(A) and self.uses + 1 >= self.amg_reuse):
             return super().solve_pair(A, b, x0, rtol)
-        setup_s = 0.0
-        rebuilt = False
-        if self._stale(A):
-            t = time.perf_counter()
-            self._setup(A)
-            setup_s = time.perf_counter() - t
-            rebuilt = True
-        self.uses += 2
-        maxiter = self.maxiter if self.maxiter is not None else 1000
+        setup_s, rebuilt, maxiter = self._prepare(A, 2)
         n = b[0].shape[0]
         x2 = np.zeros((2, n))
         for k in range(2):
@@ -292,16 +284,21 @@ class _AMGCG(_Backend):
             out.append((x2[k], iters, res, setup_s if k == 0 else 0.0, rebuilt and k == 0, ok))
         return out
 
-    def solve(self, A, b, x0, rtol):
-        rebuilt = False
+    def _prepare(self, A, uses: int):
+        """Rebuild the hierarchy if it is stale, count ``uses`` solves on it: ``(setup
+        seconds, rebuilt, maxiter)``."""
         setup_s = 0.0
+        rebuilt = False
         if self._stale(A):
             t = time.perf_counter()
             self._setup(A)
             setup_s = time.perf_counter() - t
             rebuilt = True
-        self.uses += 1
-        maxiter = self.maxiter if self.maxiter is not None else 1000
+        self.uses += uses
+        return setup_s, rebuilt, self.maxiter if self.maxiter is not None else 1000
+
+    def solve(self, A, b, x0, rtol):
+        setup_s, rebuilt, maxiter = self._prepare(A, 1)
         if self.hier is not None:
             x = np.zeros(b.shape[0]) if x0 is None else np.array(x0, dtype=np.float64)
             iters, res, conv = self.hier.pcg(A, b, x, rtol, maxiter)
