@@ -52,7 +52,7 @@ def test_rules_call_only_the_cli_in_their_conda_environment(root):
         if "--threads" in shell:  # Snakemake's threads, explicitly
             # (a benchmark whose variable is the thread count claims every core instead, so
             # that nothing runs beside it)
-            claims_all = "threads: workflow.cores" in body and "--threads {wildcards.n}" in shell
+            claims_all = "threads: lambda wildcards: workflow.cores" in body and "--threads {wildcards.n}" in shell
             assert "--threads {threads}" in shell or claims_all, f"{name}: rule {rule}"
         checked.append(rule)
     assert {"shape", "rbc"} <= set(checked), checked  # (the pattern found the rules)

@@ -172,7 +172,7 @@ rule benchmark:
 
 # Speed of whole runs (`snakemake --cores 2 perf`): the paper's channel at Hct 0.49 to
 # analysis.t_end and the plasma run, each once with 1 and once with 2 numba threads;
-# results/benchmark/perf.{csv,md,png}. Each run claims every core (threads: workflow.cores)
+# results/benchmark/perf.{csv,md,png}. Each run claims every core (its threads: workflow.cores)
 # so that nothing runs beside it, and is given its thread count from the file name.
 PERF_CASES = {"channel": ("channel", "--hct 0.49"), "plasma": ("plasma-periodic", "")}
 PERF_THREADS = (1, 2)
@@ -194,7 +194,7 @@ rule perf_run:
         version=VERSION,
     log:
         f"{LOGS}/perf/{{case}}_threads{{n}}.log",
-    threads: workflow.cores
+    threads: lambda wildcards: workflow.cores  # (a callable: --report and --lint run without --cores)
     resources:
         mem_mb=3000,
         runtime=60,
