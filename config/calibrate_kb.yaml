@@ -1,5 +1,5 @@
 # Two-parameter calibration, the inner viscosity and the bending constant, started from the
-# one-parameter fit (the shipped config/calibrated.yaml was made this way):
+# one-parameter fit of config/calibrated.yaml; config/calibrated_kb.yaml was made this way:
 #   snakemake --cores 2 calibrate --configfile config/calibrate_kb.yaml
 fluid:
   inner_viscosity_ratio: 0.2203  # start of the fit: the one-parameter fit with the defaults of config/config.yaml [1]
