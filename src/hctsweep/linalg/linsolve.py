@@ -211,7 +211,8 @@ class _Hierarchy:
         ptr, ind, data = _csr_views(A)
         out2 = np.zeros((2, 2))
         fail2 = np.zeros(2, np.int64)
-        _amg.amg_pcg_pair(numba.get_num_threads() > 1, ptr, ind, data, b2, x2, np.asarray(rtol2, dtype=np.float64), int(maxiter), self.nlev,
+        par = numba.get_num_threads() > 1
+        _amg.amg_pcg_pair(par, ptr, ind, data, b2, x2, np.asarray(rtol2, dtype=np.float64), int(maxiter), self.nlev,
                           self.vo, *self.a, *self.p, *self.r, self.cinv, self.pre, self.post, out2, fail2)
         return [(int(out2[k, 0]), float(out2[k, 1]), not fail2[k]) for k in range(2)]
 

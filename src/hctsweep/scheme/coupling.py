@@ -229,7 +229,8 @@ class MembraneCoupling:
         xv = np.array(x0_v, dtype=np.float64)
         out = np.zeros(2)
         maxiter = max(1000, 4 * A.shape[0])
-        fail = _kc.coupled_pcg(numba.get_num_threads() > 1, ptr, ind, data, mrow, self._local_ptr, band, chol, self._gvec, hvec, crank, den,
+        par = numba.get_num_threads() > 1  # (the CG's loops on the threads; the same iterates either way)
+        fail = _kc.coupled_pcg(par, ptr, ind, data, mrow, self._local_ptr, band, chol, self._gvec, hvec, crank, den,
                                np.ascontiguousarray(ru, dtype=np.float64), np.ascontiguousarray(rv, dtype=np.float64),
                                xu, xv, self.rtol, maxiter, out)
         self._band, self._mrow, self._crank = band, mrow, crank
