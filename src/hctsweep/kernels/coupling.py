@@ -238,7 +238,9 @@ def ring_solve(mrow, ring_ptr, chol, ru, rv, zu, zv, tmp):
 
 @njit
 def _rank1_one(r, mrow, ring_ptr, gvec, hvec, crank, den, zu, zv):
-    """Ring ``r``'s Sherman-Morrison correction (:func:`rank1_correct`)."""
+    """Sherman-Morrison on ring ``r``: turn z = B^-1 r (on its rows, from
+    :func:`_ring_solve_one`) into (B + c g g^T)^-1 r, with h = B^-1 g and den = 1 + c g.h
+    precomputed."""
     c = crank[r]
     if c == 0.0:
         return
@@ -251,14 +253,6 @@ def _rank1_one(r, mrow, ring_ptr, gvec, hvec, crank, den, zu, zv):
     for a in range(a0, a1):
         zu[mrow[a]] -= f * hvec[a, 0]
         zv[mrow[a]] -= f * hvec[a, 1]
-
-
-@njit
-def rank1_correct(mrow, ring_ptr, gvec, hvec, crank, den, zu, zv):
-    """Sherman-Morrison: turn z = B^-1 r (on the membrane rows, from :func:`ring_solve`) into
-    (B + c g g^T)^-1 r per ring, with h = B^-1 g and den = 1 + c g.h precomputed."""
-    for r in range(ring_ptr.shape[0] - 1):
-        _rank1_one(r, mrow, ring_ptr, gvec, hvec, crank, den, zu, zv)
 
 
 @njit

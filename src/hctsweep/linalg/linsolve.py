@@ -379,41 +379,8 @@ class PressureSolver:
         """Restore what :meth:`export_state` gave (amg: rebuilds the same hierarchy)."""
         self._backend.import_state(d)
 
-    def solve_pair(self, A, b1, b2, x0=None, rtol2=None):
-        """Two solves with one matrix, ``A x1 = b1`` from ``x0`` at the solver's tolerance and
-        ``A x2 = b2`` from zero at ``rtol2`` (default the solver's): the results of
-        ``solve(A, b1, x0)`` and ``solve(A, b2, rtol=rtol2)`` in turn, bit for bit, but the
-        two AMG-PCG solves run side by side on numba's threads.  Returns ``((x1, info1),
-        (x2, info2))``."""
-        rtols = (self.rtol, self.rtol if rtol2 is None else float(rtol2))
-        bs = []
-        for b in (b1, b2):
-            b = np.ascontiguousarray(b, dtype=np.float64)
-            if A.shape[0] != A.shape[1] or A.shape[0] != b.shape[0]:
-                raise ValueError(f"matrix {A.shape} and right-hand side {b.shape} do not match")
-            bs.append(b)
-        if not 0.0 < rtols[1] < 1.0:
-            raise ValueError(f"rtol must be in (0, 1), got {rtols[1]!r}")
-        if x0 is not None:
-            x0 = np.asarray(x0, dtype=np.float64)
-            if x0.shape != bs[0].shape:
-                raise ValueError(f"x0 has shape {x0.shape}, expected {bs[0].shape}")
-        t = time.perf_counter()
-        results = self._backend.solve_pair(A, bs, (x0, None), rtols)
-        total = time.perf_counter() - t
-        setup = sum(r[3] for r in results)
-        out = []
-        for k, (x, iters, res, setup_s, rebuilt, ok) in enumerate(results):
-            info = {"iterations": int(iters), "residual": float(res), "setup_s": float(setup_s),
-                    "solve_s": float(total - setup) / 2.0, "rebuilt": bool(rebuilt), "method": self.method}
-            if not ok:
-                raise SolverError(f"pressure solve ({self.method}) did not converge: relative residual "
-                                  f"{res:.3e} after {iters} iterations, tolerance {rtols[k]:.1e}")
-            out.append((x, info))
-        return tuple(out)
-
-    def solve(self, A, b, x0=None, rtol=None):
-        """Solve ``A x = b`` from ``x0``; ``rtol`` overrides the solver's tolerance for this call."""
+    def _check(self, A, b, x0, rtol):
+        """The call's tolerance, right-hand side and guess, validated and as float64."""
         rtol = self.rtol if rtol is None else float(rtol)
         if not 0.0 < rtol < 1.0:
             raise ValueError(f"rtol must be in (0, 1), got {rtol!r}")
@@ -424,12 +391,36 @@ class PressureSolver:
             x0 = np.asarray(x0, dtype=np.float64)
             if x0.shape != b.shape:
                 raise ValueError(f"x0 has shape {x0.shape}, expected {b.shape}")
-        t = time.perf_counter()
-        x, iters, res, setup_s, rebuilt, ok = self._backend.solve(A, b, x0, rtol)
-        total = time.perf_counter() - t
-        info = {"iterations": int(iters), "residual": float(res), "setup_s": float(setup_s),
-                "solve_s": float(total - setup_s), "rebuilt": bool(rebuilt), "method": self.method}
+        return b, x0, rtol
+
+    def _info(self, iters, res, setup_s, solve_s, rebuilt, ok, rtol) -> dict:
+        """A solve's info dict; raises :class:`SolverError` if it missed its tolerance."""
         if not ok:
             raise SolverError(f"pressure solve ({self.method}) did not converge: relative residual "
                               f"{res:.3e} after {iters} iterations, tolerance {rtol:.1e}")
-        return x, info
+        return {"iterations": int(iters), "residual": float(res), "setup_s": float(setup_s),
+                "solve_s": float(solve_s), "rebuilt": bool(rebuilt), "method": self.method}
+
+    def solve_pair(self, A, b1, b2, x0=None, rtol2=None):
+        """Two solves with one matrix, ``A x1 = b1`` from ``x0`` at the solver's tolerance and
+        ``A x2 = b2`` from zero at ``rtol2`` (default the solver's): the results of
+        ``solve(A, b1, x0)`` and ``solve(A, b2, rtol=rtol2)`` in turn, bit for bit, but the
+        two AMG-PCG solves run side by side on numba's threads.  Returns ``((x1, info1),
+        (x2, info2))``."""
+        b1, x0, r1 = self._check(A, b1, x0, None)
+        b2, _, r2 = self._check(A, b2, None, rtol2)
+        rtols = (r1, r2)
+        t = time.perf_counter()
+        results = self._backend.solve_pair(A, (b1, b2), (x0, None), rtols)
+        total = time.perf_counter() - t
+        solve_s = (total - sum(r[3] for r in results)) / 2.0
+        return tuple((x, self._info(iters, res, setup_s, solve_s, rebuilt, ok, rtols[k]))
+                     for k, (x, iters, res, setup_s, rebuilt, ok) in enumerate(results))
+
+    def solve(self, A, b, x0=None, rtol=None):
+        """Solve ``A x = b`` from ``x0``; ``rtol`` overrides the solver's tolerance for this call."""
+        b, x0, rtol = self._check(A, b, x0, rtol)
+        t = time.perf_counter()
+        x, iters, res, setup_s, rebuilt, ok = self._backend.solve(A, b, x0, rtol)
+        total = time.perf_counter() - t
+        return x, self._info(iters, res, setup_s, total - setup_s, rebuilt, ok, rtol)
