@@ -14,6 +14,7 @@ geometry:  # Channel between parallel plates (paper Sec. 2.2, Fig. 3).
   rbc_box_length: 1.5  # periodic RBC scene: shortest box; it holds the fewest whole pitches (at least rbc_pitches) that reach this length; docs/decisions.md#box-length [D]
   rbc_removal_fade: 4.5e-6  # channel scene: distance before the removal line 5L/6 over which a leaving RBC's stretch and bending springs fade out linearly (0: off; must not reach into the middle part); docs/decisions.md#rbc-removal-fade [m]
   rbc_arrangement: single-file  # periodic RBC scene: single-file (the paper: long axis across the flow, on the centre line) or random (random rotation and offset per RBC, geometry.seed)
+  rbc_offset: 0.0  # periodic RBC scene: shift of every RBC along x relative to the particle lattice (placement studies); docs/decisions.md#lattice-placement [d0]
   jitter: 0.0  # random initial displacement of the lattice fluid particles, uniform in +-jitter*d0 per coordinate (0: none; stress tests) [d0]
   seed: 0  # seed of the random arrangement and jitter [1]
 

@@ -79,6 +79,7 @@ class Geometry:
     rbc_removal_fade: float = param(4.5e-6, "m", "channel scene: distance before the removal line 5L/6 over which a leaving RBC's stretch and bending springs fade out linearly (0: off; must not reach into the middle part); docs/decisions.md#rbc-removal-fade", ge=0.0)
     rbc_arrangement: str = param("single-file", "", "periodic RBC scene: single-file (the paper: long axis across the flow, on the centre line) or random (random rotation and offset per RBC, geometry.seed)",
                                  choices=("single-file", "random"))
+    rbc_offset: float = param(0.0, "d0", "periodic RBC scene: shift of every RBC along x relative to the particle lattice (placement studies); docs/decisions.md#lattice-placement", ge=0.0, le=1.0)
     jitter: float = param(0.0, "d0", "random initial displacement of the lattice fluid particles, uniform in +-jitter*d0 per coordinate (0: none; stress tests)", ge=0.0, le=0.45)
     seed: int = param(0, "1", "seed of the random arrangement and jitter", ge=0)
 

@@ -26,6 +26,7 @@ def test_periodic_run_delivers_the_requested_discharge_hematocrit(tmp_path):
         assert ds.attrs["hct"] == 0.3 and ds.attrs["hct_meaning"] == "discharge"
         assert abs(hist[-1]["hct_discharge"] - 0.3) <= load_config(QUICK).analysis.hd_tolerance
         assert ds.attrs["hct_box"] == hist[-1]["box_hct"] < 0.3  # RBCs outrun the mean flow
+        assert hist[-1]["n_rbc"] == ds.sizes["rbc"] >= 1
         for v in ("hct_tube", "rbc_flux", "total_flux"):
             assert ds[v].attrs["units"] and ds[v].attrs["long_name"]
     assert not (tmp_path / "hd.ckpt").exists() and not (tmp_path / "hd.ckpt.search.json").exists()

@@ -104,6 +104,17 @@ def test_box_holds_the_fewest_whole_pitches_that_reach_the_box_length():
     assert box_pitches(load_config(overrides=["geometry.rbc_box_length=0"]), 0.425) == 1
 
 
+def test_rbc_offset_moves_the_rbcs_and_not_the_lattice():
+    st0, geo0, _ = periodic_rbc_channel(coarse(), 0.3, n_pitch=2)
+    st1, geo1, _ = periodic_rbc_channel(coarse("geometry.rbc_offset=0.5"), 0.3, n_pitch=2)
+    m0, m1 = st0.kind == MEMBRANE, st1.kind == MEMBRANE
+    assert geo1 == geo0 and m0.sum() == m1.sum()
+    dx = np.mod(st1.x[m1] - st0.x[m0] + 0.5 * geo0.length, geo0.length) - 0.5 * geo0.length
+    assert np.allclose(dx, 0.5 * geo0.d0, rtol=0, atol=1e-15) and np.array_equal(st1.y[m1], st0.y[m0])
+    # the same lattice and particle count (geo1 == geo0 above): only the carving differs
+    assert st1.fluid.sum() == st0.fluid.sum()
+
+
 def test_state_keeps_ring_topology_consistent():
     st, _, _ = periodic_rbc_channel(coarse(), 0.3, n_pitch=2)
     xy = np.column_stack([st.x[st.rings.idx], st.y[st.rings.idx]])

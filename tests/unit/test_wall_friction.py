@@ -30,6 +30,19 @@ def test_poiseuille_profile_gives_the_analytic_pressure_drop():
     assert wall_dp(sim) == 0.0
 
 
+def test_the_pressure_drop_does_not_depend_on_the_lattice_stretch():
+    """A period that is not a whole number of spacings stretches the lattice in x (here by
+    -1.2 % and +1.2 %); each particle then stands for dx d0 of fluid, and the same flow must
+    give the same Δp (with a particle mass of rho d0² it was off by d0/dx)."""
+    cfg = load_config(overrides=COARSE)
+    dps = []
+    for length in (19.76e-6, 20e-6, 20.24e-6):
+        st, geo = periodic_channel(cfg, length, initial="poiseuille")
+        dps.append(wall_dp(Simulation(cfg, st, geo, drive="flow_rate")))
+        assert geo.cell_area == pytest.approx(length / round(length / geo.d0) * geo.d0, rel=1e-12)
+    assert dps[0] == pytest.approx(dps[1], rel=1e-4) and dps[2] == pytest.approx(dps[1], rel=1e-4)
+
+
 @pytest.mark.parametrize("ratio", [1.0, 5.0])
 def test_fluid_pairs_cancel_so_the_plates_carry_the_net_viscous_force(ratio):
     """Any velocity field: the viscous force summed over the fluid (membrane and inner

@@ -74,6 +74,13 @@ properties:
         default: single-file
         description: 'periodic RBC scene: single-file (the paper: long axis across the flow, on the centre
           line) or random (random rotation and offset per RBC, geometry.seed)'
+      rbc_offset:
+        type: number
+        minimum: 0.0
+        maximum: 1.0
+        default: 0.0
+        description: 'periodic RBC scene: shift of every RBC along x relative to the particle lattice
+          (placement studies); docs/decisions.md#lattice-placement [d0]'
       jitter:
         type: number
         minimum: 0.0

@@ -43,10 +43,11 @@ def _middle(s: State, length: float) -> np.ndarray:
     return m & (s.x >= length / 3) & (s.x < 2 * length / 3)
 
 
-def flow_rate(s: State, length: float, gap: float, d0: float) -> float:
-    """Flow rate per unit depth through the middle part (m²/s): D * volume-mean of u."""
+def flow_rate(s: State, length: float, cell_area: float) -> float:
+    """Flow rate per unit depth through the middle part (m²/s): D * volume-mean of u, each
+    particle standing for ``cell_area`` (m², :attr:`ChannelGeometry.cell_area`)."""
     sel = _middle(s, length)
-    return float(s.u[sel].sum() * d0 * d0 / (length / 3))
+    return float(s.u[sel].sum() * cell_area / (length / 3))
 
 
 def velocity_profile(s: State, length: float, gap: float, d0: float, kinds=None):

@@ -48,6 +48,7 @@ class Iterate:
     hct_tube: float  # measured H_T (1)
     hct_discharge: float  # measured H_D (1)
     hct_discharge_sem: float  # its standard error (1)
+    n_rbc: int = 0  # RBCs in the box (scenes.rbc.box_pitches; 0: not recorded)
 
     @property
     def ratio(self) -> float:
@@ -135,7 +136,7 @@ def run_at_discharge(cfg, target: float, *, t_end=None, shape_path=None, checkpo
                         "t/T0 in [%.4g, %.4g]", t_last, lo, hi)
         h = hematocrit_summary(ds, lo, hi)
         it = Iterate(box_hct=box_hct, hct_tube=h["hct_tube"], hct_discharge=h["hct_discharge"],
-                     hct_discharge_sem=h["hct_discharge_sem"])
+                     hct_discharge_sem=h["hct_discharge_sem"], n_rbc=int(ds.sizes["rbc"]))
         kept["ds"] = ds
         if checkpoint is not None:  # the next iterate is another box: its run starts afresh
             Path(checkpoint).unlink(missing_ok=True)

@@ -47,7 +47,7 @@ def measure(sim: Simulation, res: RunResult, info) -> None:
     res.t.append(s.t)
     res.dp.append(wall_dp(sim, nl))
     res.dp_drive.append(drive_dp(sim))
-    res.flow.append(metrics.flow_rate(s, geo.length, geo.gap, geo.d0))
+    res.flow.append(metrics.flow_rate(s, geo.length, geo.cell_area))
     res.g.append(sim.g)
     res.dt.append(info.dt if info else 0.0)
     res.n_fluid.append(int(s.fluid.sum()))
@@ -155,12 +155,14 @@ def wall_dp(sim, nl=None) -> float:
     (:func:`hct_region`: the whole periodic box, the channel's middle part): in developed
     flow the pressure drop over a length l balances the plates' friction there, Δp D = F,
     so Δp(L/3) = F (L/3) / (D l), F = -sum_i m_i a_wall,i
-    (:meth:`~hctsweep.scheme.solver.Simulation.wall_friction`, m_i = rho d0²); ``nl``: a
-    neighbour list at the current positions (default: built)."""
+    (:meth:`~hctsweep.scheme.solver.Simulation.wall_friction`, m_i = rho dx d0, the mass of
+    the fluid a particle of the lattice stands for, :attr:`ChannelGeometry.cell_area`; with
+    rho d0² a box whose period is not a whole number of spacings would be off by d0/dx);
+    ``nl``: a neighbour list at the current positions (default: built)."""
     s, geo, cfg = sim.state, sim.geo, sim.cfg
     lo, hi = hct_region(sim)
     sel = s.fluid & (s.x >= lo) & (s.x < hi)
-    force = -cfg.fluid.density * geo.d0**2 * float(sim.wall_friction(nl)[sel].sum())
+    force = -cfg.fluid.density * geo.cell_area * float(sim.wall_friction(nl)[sel].sum())
     return force * (cfg.geometry.length / 3.0) / (geo.gap * (hi - lo))
 
 

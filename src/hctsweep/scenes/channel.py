@@ -42,6 +42,13 @@ class ChannelGeometry:
     def rows_y(self) -> np.ndarray:
         return (np.arange(self.ny) + 0.5) * self.d0
 
+    @property
+    def cell_area(self) -> float:
+        """Area a fluid particle of the lattice stands for, dx d0 (m²): a particle's mass
+        is rho dx d0 per unit depth.  dx differs from d0 where the period is not a whole
+        number of spacings (a periodic RBC box: by up to half a column)."""
+        return self.dx * self.d0
+
 
 def lattice_spacing(cfg: Config) -> float:
     """The lattice spacing the channel builders use: D / round(D / geometry.spacing) (m)."""

@@ -416,7 +416,7 @@ def periodic_rbc_channel(cfg: Config, hct: float, *, n_pitch: int = 1, shape=Non
         ang, offx, offy = placement[k]
         c, s_ = np.cos(ang), np.sin(ang)
         xk, yk = c * xs - s_ * ys + offx, s_ * xs + c * ys + offy  # relative to the pitch centre
-        polygons.append(((k + 0.5) * d_rbc, 0.5 * D, xk, yk))
+        polygons.append(((k + 0.5) * d_rbc + g.rbc_offset * d0, 0.5 * D, xk, yk))
     cut = carve_rbcs(cfg, st, geo, polygons)
     if initial == "poiseuille":
         fl = st.kind <= MEMBRANE
