@@ -10,6 +10,8 @@
 hct: [0.10, 0.30, 0.49]
 reference: d0_0.18_fine
 # the validation target's convergence table (each against `production`): spacing, dt, kernel radii, density relaxation time, tolerances
+# RBC placements on the lattice per convergence variant and Hct (geometry.rbc_offset, in d0); the table averages over them
+placements: [0.0, 0.25, 0.5, 0.75]
 convergence: [d0_0.18, cfl_0.1, re_density_0.8, re_density_1.2, re_laplacian_0.8, re_laplacian_1.2, re_pressure_0.8, re_pressure_1.2, tau_x2, tau_x0.5, rtol_x0.01]
 variants:
   production: {}  # the defaults: d0 = 0.25 um, implicit integrator, CFL 0.2, ppe_rtol 1e-6, visc_rtol 1e-8, density relaxation time 12.5 us

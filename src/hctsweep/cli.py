@@ -95,6 +95,22 @@ def cmd_shape(args) -> int:
     return 0
 
 
+def _accepted_box_hct(path) -> tuple[float, float]:
+    """(box hematocrit, requested H_D) of a periodic run dataset (attributes ``hct_box``,
+    ``hct``)."""
+    import xarray as xr
+
+    try:
+        with xr.open_dataset(path) as ds:
+            attrs = dict(ds.attrs)
+    except (OSError, ValueError) as exc:
+        raise UserError(f"--box-hct-of {path}: not a readable run dataset ({exc})") from None
+    if attrs.get("scene") != "periodic" or "hct_box" not in attrs or attrs.get("hct_meaning") != "discharge":
+        raise UserError(f"--box-hct-of {path}: not a periodic run of the H_D search (it needs the attributes hct_box "
+                        "and hct, the requested H_D)")
+    return float(attrs["hct_box"]), float(attrs["hct"])
+
+
 def cmd_run(args) -> int:
     from .driver.run import run_and_write
 
@@ -103,8 +119,13 @@ def cmd_run(args) -> int:
     ckpt = args.checkpoint
     if args.resume and ckpt is None:
         ckpt = args.out + ".ckpt"
+    box_hct, box_for = args.box_hct, None
+    if args.box_hct_of is not None:
+        if box_hct is not None:
+            raise UserError("give --box-hct or --box-hct-of, not both")
+        box_hct, box_for = _accepted_box_hct(args.box_hct_of)
     ds = run_and_write(cfg, args.scene, args.out, t_end=args.t_end, hct=args.hct, shape_path=args.shape,
-                       checkpoint=ckpt, resume=args.resume, box_hct=args.box_hct)
+                       checkpoint=ckpt, resume=args.resume, box_hct=box_hct, box_for=box_for)
     a = ds.attrs
     if "hct" in a:
         from .analysis.summary import run_summary
@@ -176,7 +197,7 @@ def cmd_convergence(args) -> int:
         if not sep or not name or not path:
             raise UserError(f"convergence: {spec!r} is not NAME=SWEEP_NC")
         with xr.open_dataset(path) as ds:
-            sweeps[name] = ds.load()
+            sweeps.setdefault(name, []).append(ds.load())
     print(write_convergence(convergence_dataset(sweeps, args.reference), args.out_dir), end="")
     log.info("wrote convergence.nc, convergence.md and convergence.png in %s", args.out_dir)
     return 0
@@ -481,6 +502,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--box-hct", type=float, default=None, metavar="H",
                    help="periodic scene, in place of --hct: one run of the box at tube hematocrit s0/(D d_RBC) = H, "
                         "without the search")
+    s.add_argument("--box-hct-of", default=None, metavar="NC",
+                   help="periodic scene, in place of --hct: one run of the box that the H_D search of this periodic "
+                        "run dataset accepted (its attribute hct_box), e.g. with other numerics or another "
+                        "geometry.rbc_offset; the dataset's hct is that search's H_D")
     s.add_argument("--checkpoint", default=None, metavar="FILE",
                    help="write a checkpoint every output.checkpoint_interval T0 to FILE (removed when the run "
                         "completes; on a guard failure the failed state goes to FILE.failed)")
@@ -536,7 +561,9 @@ def build_parser() -> argparse.ArgumentParser:
                                    "against the reference (production) sweep, and whether both are within 0.02 and "
                                    "5 %%; writes DIR/convergence.nc, convergence.md, convergence.png and prints the "
                                    "table.")
-    s.add_argument("sweeps", nargs="+", metavar="NAME=NC", help="variant name and its sweep dataset")
+    s.add_argument("sweeps", nargs="+", metavar="NAME=NC",
+                   help="variant name and its sweep dataset; a name given more than once is an ensemble (e.g. one "
+                        "sweep per geometry.rbc_offset), averaged, with the standard error from its spread")
     s.add_argument("--reference", default="production", help="the reference variant (default: production)")
     s.add_argument("--out-dir", required=True, metavar="DIR", help="output directory (results/validation)")
     s.set_defaults(func=cmd_convergence)

@@ -30,6 +30,16 @@ def test_periodic_run_delivers_the_requested_discharge_hematocrit(tmp_path):
         for v in ("hct_tube", "rbc_flux", "total_flux"):
             assert ds[v].attrs["units"] and ds[v].attrs["long_name"]
     assert not (tmp_path / "hd.ckpt").exists() and not (tmp_path / "hd.ckpt.search.json").exists()
+    # the accepted box again, shifted against the lattice: filed under the search's H_D
+    again = tmp_path / "again.nc"
+    run_cli("run", "periodic", "--config", QUICK, "--box-hct-of", out, "--set", "geometry.rbc_offset=0.5",
+            "--t-end", "0.02", "--threads", "1", "--out", again, check=True)
+    with xr.open_dataset(out) as a, xr.open_dataset(again) as b:
+        assert b.attrs["hct_box"] == a.attrs["hct_box"] and b.attrs["hct"] == 0.3
+        assert b.attrs["hct_meaning"] == "discharge" and b.sizes["rbc"] == a.sizes["rbc"]
+    # a path that is not a run dataset is refused
+    proc = run_cli("run", "periodic", "--config", QUICK, "--box-hct-of", tmp_path / "x.nc", "--out", tmp_path / "y.nc")
+    assert proc.returncode == 2 and "not a readable run dataset" in proc.stderr
 
 
 def test_box_hct_is_only_for_the_periodic_scene(tmp_path):

@@ -65,9 +65,30 @@ def test_convergence_changes_against_production(tmp_path):
     # 0.01 and +4.5 % pass, -0.05 fails; +6 % in eps fails
     assert ds.converged.values.tolist() == [[1, 0], [1, 0]]
     text = write_convergence(ds, tmp_path)
-    assert "| cfl_half | +0.010 | -0.050 |" in text and "1/2" in text
+    assert "| cfl_half | +0.010 ± 0.001 | -0.050 ± 0.001 |" in text and "1/2" in text
+    assert "block standard errors" in text and ds.members.values.tolist() == [1, 1]
     assert (tmp_path / "convergence.png").stat().st_size > 0
     with pytest.raises(UserError, match="reference variant"):
         convergence_dataset(sweeps, "fine")
     with pytest.raises(UserError, match="no variant besides"):
         convergence_dataset({"production": sweeps["production"]}, "production")
+
+
+def test_convergence_of_ensembles_averages_the_members_and_takes_the_error_from_their_spread(tmp_path):
+    """A variant given as several sweeps (one per placement of the RBCs on the lattice) is
+    their mean, its standard error the members' s.d. / sqrt(K), not their block errors."""
+    hct = [0.3]
+    prod = [sweep(hct, {"dp_ratio": d, "eps_M_mean": 0.20, "hct_discharge": 0.30}) for d in (1.38, 1.39, 1.40, 1.41)]
+    var = [sweep(hct, {"dp_ratio": d, "eps_M_mean": e, "hct_discharge": 0.302})
+           for d, e in ((1.40, 0.19), (1.42, 0.21))]
+    ds = convergence_dataset({"production": prod, "re_x0.8": var}, "production")
+    assert ds.members.values.tolist() == [2] and ds.attrs["reference_members"] == 4
+    assert np.isclose(ds.dp_ratio_production.values[0], 1.395)
+    sem_prod = np.std([1.38, 1.39, 1.40, 1.41], ddof=1) / 2
+    assert np.isclose(ds.dp_ratio_production_sem.values[0], sem_prod)
+    assert np.isclose(ds.dp_ratio_change.values[0, 0], 1.41 - 1.395)
+    assert np.isclose(ds.dp_ratio_change_sem.values[0, 0], np.hypot(np.std([1.40, 1.42], ddof=1) / np.sqrt(2), sem_prod))
+    assert np.isclose(ds.eps_M_change.values[0, 0], 0.0)  # 0.19 and 0.21 average to production's 0.20
+    assert np.isclose(ds.hct_discharge_change.values[0, 0], 0.002)
+    text = write_convergence(ds, tmp_path)
+    assert "mean of 2/4 runs" in text and "| re_x0.8 | +0.015 ± 0.012 |" in text

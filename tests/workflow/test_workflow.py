@@ -139,7 +139,8 @@ def test_channel_config_runs_under_results_channel_with_the_periodic_plasma_run(
 
 def test_validate_target_dry_run(root):
     """`validate` runs the channel at every sweep Hct beside the periodic sweep, and the
-    benchmark's convergence variants (config/benchmark.yaml: convergence) at its Hct."""
+    benchmark's convergence variants (config/benchmark.yaml: convergence) at its Hct, each
+    in the box the default target's search accepted, once per RBC placement."""
     proc = snakemake("-n", "-p", "--forceall", "--cores", "2", "validate", cwd=root)
     out = proc.stdout + proc.stderr
     assert proc.returncode == 0, out[-3000:]
@@ -149,8 +150,13 @@ def test_validate_target_dry_run(root):
     assert bench["convergence"] and set(bench["convergence"]) <= set(bench["variants"])
     for h in (0.10, 0.20, 0.30, 0.40, 0.49):
         assert f"results/runs/channel/hct{h:.2f}.nc" in out and f"results/runs/periodic/hct{h:.2f}.nc" in out
+    assert len(bench["placements"]) >= 2
     for v in ["production"] + bench["convergence"]:
-        assert f"results/benchmark/summary/{v}/sweep.nc" in out
+        for o in bench["placements"]:
+            assert f"results/validation/placement/{v}/o{float(o):g}/sweep.nc" in out
+            assert ("--box-hct-of results/runs/periodic/hct0.30.nc --config-json" in out
+                    and f"--set geometry.rbc_offset={float(o):g} " in out)
+    assert "results/benchmark/summary/" not in out  # the convergence table no longer needs the searched variants
     assert "hctsweep compare-scenes results/validation/periodic_sweep.nc results/validation/channel_sweep.nc" in out
     assert '"window": "time"' in out  # the channel's summary averages over t/T0 in [t_start, t_end]
     for f in ("scenes", "convergence"):

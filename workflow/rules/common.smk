@@ -197,6 +197,14 @@ def validation_inputs(files):
     return inputs
 
 
+def placement_box(wildcards):
+    """The default target's run whose accepted box a convergence variant reruns."""
+    if wildcards.tag not in HCTS:
+        raise WorkflowError(f"{BENCH_FILE}: the convergence table's Hct {BENCH_HCTS.get(wildcards.tag, wildcards.tag)} "
+                            "is not in sweep.hct (its boxes are the default target's)")
+    return f"{RESULTS}/runs/periodic/{wildcards.tag}.nc"
+
+
 def validation_analysis_json(window):
     """The analysis section as JSON for `hctsweep summarize`, with its averaging window set."""
     cfg = dict(config["analysis"], window=window)

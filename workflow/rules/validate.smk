@@ -1,14 +1,18 @@
 # The validation target: `snakemake --cores 2 validate` -> results/validation/
 #   scenes.{nc,md,png}       the periodic box against the channel at every sweep.hct (same requested H_D)
 #   convergence.{nc,md,png}  the production scheme against the numerical variants listed under
-#                            `convergence` in config/benchmark.yaml, at the benchmark's Hct
+#                            `convergence` in config/benchmark.yaml, at the benchmark's Hct: every
+#                            variant runs the box that the default target's H_D search accepted, once
+#                            per RBC placement on the lattice (`placements`, geometry.rbc_offset), and
+#                            each value is the mean over the placements
 # The channel runs to analysis.t_end and averages over t/T0 in [t_start, t_end]; the periodic
-# sweep and the benchmark runs are those of the default and `benchmark` targets.
+# sweep is the default target's.
 VDIR = f"{RESULTS}/validation"
 VAL_VARIANTS = ["production"] + list(BENCH.get("convergence", []))
 for _v in VAL_VARIANTS:
     if _v not in BENCH["variants"]:
         raise WorkflowError(f"{BENCH_FILE}: convergence variant {_v!r} is not a variant")
+VAL_PLACEMENTS = [f"{float(o):g}" for o in BENCH.get("placements", [0.0])]
 
 
 rule validate_summary:
@@ -60,15 +64,69 @@ rule validate_scenes:
         "hctsweep compare-scenes {input.periodic} {input.channel} --out-dir {params.dir} > {log} 2>&1"
 
 
+rule val_placement_run:
+    input:
+        warm=rules.warmup.output,
+        box=placement_box,
+    output:
+        nc=f"{VDIR}/placement/{{variant}}/o{{off}}/runs/{{tag}}.nc",
+    wildcard_constraints:
+        tag=r"hct[0-9]\.[0-9]+",
+        variant="[A-Za-z0-9_.-]+",
+        off=r"[0-9.]+",
+    params:
+        cfg=lambda w: variant_json(w.variant, RUN_SECTIONS),
+        version=VERSION,
+    log:
+        f"{LOGS}/validation/placement/{{variant}}/o{{off}}/{{tag}}.log",
+    benchmark:
+        f"{RESULTS}/rule_usage/validation/placement/{{variant}}/o{{off}}/{{tag}}.tsv"
+    threads: 1
+    resources:
+        mem_mb=3000,
+        runtime=60,
+    conda:
+        "../envs/hctsweep.yaml"
+    shell:
+        "OPENBLAS_NUM_THREADS=1 hctsweep run periodic --box-hct-of {input.box} --config-json {params.cfg:q} "
+        "--set geometry.rbc_offset={wildcards.off} --threads {threads} --out {output.nc} > {log} 2>&1"
+
+
+rule val_placement_summarize:
+    input:
+        runs=lambda w: [f"{VDIR}/placement/{w.variant}/o{w.off}/runs/{t}.nc" for t in BENCH_HCTS],
+        plasma=lambda w: bench_plasma_path(w.variant),
+    output:
+        nc=f"{VDIR}/placement/{{variant}}/o{{off}}/sweep.nc",
+    wildcard_constraints:
+        variant="[A-Za-z0-9_.-]+",
+        off=r"[0-9.]+",
+    params:
+        cfg=lambda w: variant_json(w.variant, ("analysis",)),
+        version=VERSION,
+    log:
+        f"{LOGS}/validation/placement/{{variant}}/o{{off}}/summarize.log",
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    conda:
+        "../envs/hctsweep.yaml"
+    shell:
+        "hctsweep summarize {input.runs} --plasma {input.plasma} --config-json {params.cfg:q} --out {output.nc} "
+        "> {log} 2>&1"
+
+
 rule validate_convergence:
     input:
-        unpack(validation_inputs({v: f"{BDIR}/summary/{v}/sweep.nc" for v in VAL_VARIANTS})),
+        unpack(validation_inputs({f"{v}_o{o}": f"{VDIR}/placement/{v}/o{o}/sweep.nc"
+                                  for v in VAL_VARIANTS for o in VAL_PLACEMENTS})),
     output:
         nc=f"{VDIR}/convergence.nc",
         md=report(f"{VDIR}/convergence.md", caption="../report/validation.rst", category="Validation"),
         png=report(f"{VDIR}/convergence.png", caption="../report/validation.rst", category="Validation"),
     params:
-        sweeps=" ".join(f"{v}={BDIR}/summary/{v}/sweep.nc" for v in VAL_VARIANTS),
+        sweeps=" ".join(f"{v}={VDIR}/placement/{v}/o{o}/sweep.nc" for v in VAL_VARIANTS for o in VAL_PLACEMENTS),
         dir=lambda w, output: os.path.dirname(output.nc),
         version=VERSION,
     log:

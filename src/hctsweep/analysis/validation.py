@@ -75,44 +75,77 @@ def scenes_dataset(periodic: xr.Dataset, channel: xr.Dataset) -> xr.Dataset:
     return ds
 
 
+def _members(sweeps) -> list:
+    return list(sweeps) if isinstance(sweeps, (list, tuple)) else [sweeps]
+
+
+def _ensemble_at(members: list, hct: np.ndarray) -> dict:
+    """Per Hct, the mean over ``members`` (sweeps of one variant, e.g. its placements) of
+    Δp/Δp0, ε̄_M and H_D, and the standard error of each mean: the members' standard
+    deviation / sqrt(K) for K >= 2 members (it includes everything that differs between
+    them, time-block noise too), the block standard error of the single member for K = 1."""
+    vals = {k: [] for k in ("dp_ratio", "eps_M_mean", "hct_discharge")}
+    sems = {k: [] for k in vals}
+    for m in members:
+        hm = np.round(m.hct.values, 6)
+        j = np.array([int(np.flatnonzero(hm == h)[0]) for h in hct])
+        for k in vals:
+            vals[k].append(m[k].values[j])
+            sems[k].append(m[k + "_sem"].values[j] if k + "_sem" in m else np.full(hct.size, np.nan))
+    out = {}
+    n = len(members)
+    for k in vals:
+        v = np.array(vals[k])
+        out[k] = v.mean(axis=0)
+        out[k + "_sem"] = v.std(axis=0, ddof=1) / np.sqrt(n) if n >= 2 else np.array(sems[k][0])
+    out["members"] = n
+    return out
+
+
 def convergence_dataset(sweeps: dict, reference: str) -> xr.Dataset:
-    """``sweeps``: variant name -> sweep dataset (one of them ``reference``, the production
-    scheme); every variant against it at the common Hct (module docstring)."""
+    """``sweeps``: variant name -> its sweep dataset, or a list of them (an ensemble, e.g.
+    one per placement of the RBCs on the lattice, ``geometry.rbc_offset``: each variant is
+    then the mean of its members); one of the names is ``reference``, the production scheme.
+    Every variant against it at the common Hct (module docstring)."""
     if reference not in sweeps:
         raise UserError(f"convergence: reference variant {reference!r} is not among {', '.join(sweeps)}")
-    ref = sweeps[reference]
+    ref_members = _members(sweeps[reference])
     variants = [v for v in sweeps if v != reference]
     if not variants:
         raise UserError("convergence: no variant besides the reference")
     hct = None
-    for v in variants:
-        h, _, _ = _common_hct(sweeps[v], ref, f"convergence ({v})")
-        hct = h if hct is None else np.intersect1d(hct, h)
+    for v in variants + [reference]:
+        for m in _members(sweeps[v]):
+            for r in ref_members:
+                h, _, _ = _common_hct(m, r, f"convergence ({v})")
+                hct = h if hct is None else np.intersect1d(hct, h)
     if not hct.size:
         raise UserError("convergence: the variants share no Hct")
     shape = (len(variants), hct.size)
     out = {k: np.full(shape, np.nan) for k in ("dp_ratio", "dp_ratio_change", "dp_ratio_change_sem", "eps_M_mean",
-                                               "eps_M_change", "eps_M_change_sem", "hct_discharge")}
-    href = np.round(ref.hct.values, 6)
-    jr = np.array([int(np.flatnonzero(href == h)[0]) for h in hct])
-    d_ref, e_ref = ref.dp_ratio.values[jr], ref.eps_M_mean.values[jr]
-    sd_ref, se_ref = ref.dp_ratio_sem.values[jr], ref.eps_M_mean_sem.values[jr]
+                                               "eps_M_change", "eps_M_change_sem", "hct_discharge",
+                                               "hct_discharge_change")}
+    ref = _ensemble_at(ref_members, hct)
+    d_ref, e_ref, sd_ref, se_ref = ref["dp_ratio"], ref["eps_M_mean"], ref["dp_ratio_sem"], ref["eps_M_mean_sem"]
+    members = np.zeros(len(variants), np.int64)
     for i, v in enumerate(variants):
-        hv = np.round(sweeps[v].hct.values, 6)
-        j = np.array([int(np.flatnonzero(hv == h)[0]) for h in hct])
-        s = sweeps[v]
-        d, e = s.dp_ratio.values[j], s.eps_M_mean.values[j]
-        out["dp_ratio"][i], out["eps_M_mean"][i], out["hct_discharge"][i] = d, e, s.hct_discharge.values[j]
+        ens = _ensemble_at(_members(sweeps[v]), hct)
+        members[i] = ens["members"]
+        d, e = ens["dp_ratio"], ens["eps_M_mean"]
+        out["dp_ratio"][i], out["eps_M_mean"][i], out["hct_discharge"][i] = d, e, ens["hct_discharge"]
+        out["hct_discharge_change"][i] = ens["hct_discharge"] - ref["hct_discharge"]
         out["dp_ratio_change"][i] = d - d_ref
-        out["dp_ratio_change_sem"][i] = np.hypot(s.dp_ratio_sem.values[j], sd_ref)
+        out["dp_ratio_change_sem"][i] = np.hypot(ens["dp_ratio_sem"], sd_ref)
         out["eps_M_change"][i] = e / e_ref - 1.0
-        out["eps_M_change_sem"][i] = np.hypot(s.eps_M_mean_sem.values[j] / e_ref, e * se_ref / e_ref**2)
-    meta = dict(dp_ratio=("1", "Δp/Δp0 of the variant"), dp_ratio_change=("1", "Δp/Δp0(variant) - Δp/Δp0(production)"),
+        out["eps_M_change_sem"][i] = np.hypot(ens["eps_M_mean_sem"] / e_ref, e * se_ref / e_ref**2)
+    meta = dict(dp_ratio=("1", "Δp/Δp0 of the variant (mean over its members)"),
+                dp_ratio_change=("1", "Δp/Δp0(variant) - Δp/Δp0(production)"),
                 dp_ratio_change_sem=("1", "standard error of dp_ratio_change"),
-                eps_M_mean=("1", "mean deformation index of the variant"),
+                eps_M_mean=("1", "mean deformation index of the variant (mean over its members)"),
                 eps_M_change=("1", "eps_M(variant) / eps_M(production) - 1"),
                 eps_M_change_sem=("1", "standard error of eps_M_change"),
-                hct_discharge=("1", "measured discharge hematocrit of the variant"))
+                hct_discharge=("1", "measured discharge hematocrit of the variant (mean over its members)"),
+                hct_discharge_change=("1", "H_D(variant) - H_D(production)"))
     data = {k: (("variant", "hct"), v, dict(units=meta[k][0], long_name=meta[k][1])) for k, v in out.items()}
     tol_d, tol_e = CONVERGENCE_CRITERIA["dp_ratio"], CONVERGENCE_CRITERIA["eps_M_mean"]
     data["converged"] = (("variant", "hct"),
@@ -120,12 +153,16 @@ def convergence_dataset(sweeps: dict, reference: str) -> xr.Dataset:
                          .astype(np.int8),
                          dict(units="1", long_name=f"1 if |dp_ratio_change| <= {tol_d:g} and |eps_M_change| <= "
                                                    f"{tol_e:g}"))
+    data["members"] = ("variant", members, dict(units="1", long_name="runs averaged per variant and Hct"))
     data["dp_ratio_production"] = ("hct", d_ref, dict(units="1", long_name="Δp/Δp0 of the production scheme"))
+    data["dp_ratio_production_sem"] = ("hct", sd_ref, dict(units="1", long_name="its standard error"))
     data["eps_M_production"] = ("hct", e_ref, dict(units="1", long_name="eps_M of the production scheme"))
+    data["eps_M_production_sem"] = ("hct", se_ref, dict(units="1", long_name="its standard error"))
     ds = xr.Dataset(data, coords=dict(
         variant=("variant", np.array(variants, dtype=object), dict(units="1", long_name="numerical variant")),
         hct=("hct", hct, dict(units="1", long_name="requested discharge hematocrit H_D"))))
     ds.attrs = dict(title="hctsweep validation: convergence of the production scheme", reference=reference,
+                    reference_members=int(ref["members"]),
                     criteria=f"|Δ(Δp/Δp0)| <= {tol_d:g}, |Δε̄_M/ε̄_M| <= {tol_e:g}")
     return ds
 
@@ -166,21 +203,28 @@ def scenes_markdown(ds: xr.Dataset) -> str:
 
 
 def convergence_markdown(ds: xr.Dataset) -> str:
-    """The convergence table as Markdown: per variant and Hct, Δ(Δp/Δp0) and Δε̄_M/ε̄_M."""
+    """The convergence table as Markdown: per variant and Hct, Δ(Δp/Δp0) and Δε̄_M/ε̄_M,
+    each ± its standard error."""
     hs = [f"{h:.2f}" for h in ds.hct.values]
     head = "| variant | " + " | ".join(f"Δ(Δp/Δp0) @ {h}" for h in hs) + " | " + \
         " | ".join(f"Δε̄_M @ {h}" for h in hs) + " | converged |"
     lines = [head, "|---|" + "---:|" * (2 * len(hs)) + ":---:|"]
-    prod = " | ".join(f"{d:.3f}" for d in ds.dp_ratio_production.values)
+    prod = " | ".join(f"{d:.3f} ± {e:.3f}" for d, e in zip(ds.dp_ratio_production.values,
+                                                          ds.dp_ratio_production_sem.values))
     prod_e = " | ".join(f"{e:.4f}" for e in ds.eps_M_production.values)
     lines.append(f"| production (value) | {prod} | {prod_e} | |")
     for i, v in enumerate(ds.variant.values):
-        d = " | ".join(f"{x:+.3f}" for x in ds.dp_ratio_change.values[i])
-        e = " | ".join(f"{x * 100:+.1f} %" for x in ds.eps_M_change.values[i])
+        d = " | ".join(f"{x:+.3f} ± {u:.3f}" for x, u in zip(ds.dp_ratio_change.values[i],
+                                                            ds.dp_ratio_change_sem.values[i]))
+        e = " | ".join(f"{x * 100:+.1f} ± {u * 100:.1f} %" for x, u in zip(ds.eps_M_change.values[i],
+                                                                          ds.eps_M_change_sem.values[i]))
         n_ok = int(ds.converged.values[i].sum())
         lines.append(f"| {v} | {d} | {e} | {n_ok}/{len(hs)} |")
-    return (f"Each variant against the production scheme ({ds.attrs['reference']}) at the same requested H_D; "
-            f"converged: {ds.attrs['criteria']}.\n\n" + "\n".join(lines) + "\n")
+    k = sorted({int(ds.attrs.get("reference_members", 1)), *(int(m) for m in ds.members.values)})
+    runs = (f"each value the mean of {'/'.join(map(str, k))} runs per variant and Hct, ± the standard error of "
+            "that mean from their spread" if k != [1] else "one run per variant and Hct, ± block standard errors")
+    return (f"Each variant against the production scheme ({ds.attrs['reference']}) at the same requested H_D "
+            f"({runs}); converged: {ds.attrs['criteria']}.\n\n" + "\n".join(lines) + "\n")
 
 
 def _write_tables(ds: xr.Dataset, directory, stem: str, text: str):

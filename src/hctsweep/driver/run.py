@@ -241,12 +241,15 @@ def _past_transit(res: RunResult, cfg: Config, out_dt: float) -> bool:
 
 
 def run_and_write(cfg: Config, scene: str, out, *, t_end: float | None = None, hct: float | None = None,
-                  shape_path=None, checkpoint=None, resume: bool = False, box_hct: float | None = None) -> xr.Dataset:
+                  shape_path=None, checkpoint=None, resume: bool = False, box_hct: float | None = None,
+                  box_for: float | None = None) -> xr.Dataset:
     """Run, write the dataset atomically, then remove the (now superseded) checkpoint.
 
     ``hct`` is the discharge hematocrit H_D in every RBC scene: the ``periodic`` scene finds
     the box that delivers it (:func:`hctsweep.driver.discharge.run_at_discharge`); ``box_hct``
-    instead runs the periodic box at that tube hematocrit, without the search."""
+    instead runs the periodic box at that tube hematocrit, without the search.  ``box_for``:
+    the requested H_D whose search found ``box_hct`` (then the dataset's ``hct`` is that
+    H_D, as in the search's own run, so that the two sort under the same sweep coordinate)."""
     if box_hct is not None:
         if scene != "periodic" or hct is not None:
             raise UserError("--box-hct applies to the periodic scene, in place of --hct")
@@ -254,6 +257,8 @@ def run_and_write(cfg: Config, scene: str, out, *, t_end: float | None = None, h
                         resume=resume)
         ds = run_dataset(res, cfg)
         ds.attrs.update(hct_box=float(box_hct), hct_meaning="box")
+        if box_for is not None:
+            ds.attrs.update(hct=float(box_for), hct_meaning="discharge")
     elif scene == "periodic" and hct is not None:
         from .discharge import run_at_discharge
 
