@@ -92,7 +92,7 @@ rule val_placement_run:
         "--set geometry.rbc_offset={wildcards.off} --threads {threads} --out {output.nc} > {log} 2>&1"
 
 
-rule val_placement_summarize:
+use rule bench_summarize as val_placement_summarize with:
     input:
         runs=lambda w: [f"{VDIR}/placement/{w.variant}/o{w.off}/runs/{t}.nc" for t in BENCH_HCTS],
         plasma=lambda w: bench_plasma_path(w.variant),
@@ -101,20 +101,10 @@ rule val_placement_summarize:
     wildcard_constraints:
         variant="[A-Za-z0-9_.-]+",
         off=r"[0-9.]+",
-    params:
-        cfg=lambda w: variant_json(w.variant, ("analysis",)),
-        version=VERSION,
     log:
         f"{LOGS}/validation/placement/{{variant}}/o{{off}}/summarize.log",
-    threads: 1
-    resources:
-        mem_mb=1000,
-        runtime=5,
-    conda:
-        "../envs/hctsweep.yaml"
-    shell:
-        "hctsweep summarize {input.runs} --plasma {input.plasma} --config-json {params.cfg:q} --out {output.nc} "
-        "> {log} 2>&1"
+    benchmark:
+        f"{RESULTS}/rule_usage/validation/placement/{{variant}}/o{{off}}/summarize.tsv"
 
 
 rule validate_convergence:

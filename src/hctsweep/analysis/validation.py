@@ -84,21 +84,16 @@ def _ensemble_at(members: list, hct: np.ndarray) -> dict:
     Δp/Δp0, ε̄_M and H_D, and the standard error of each mean: the members' standard
     deviation / sqrt(K) for K >= 2 members (it includes everything that differs between
     them, time-block noise too), the block standard error of the single member for K = 1."""
-    vals = {k: [] for k in ("dp_ratio", "eps_M_mean", "hct_discharge")}
-    sems = {k: [] for k in vals}
-    for m in members:
-        hm = np.round(m.hct.values, 6)
-        j = np.array([int(np.flatnonzero(hm == h)[0]) for h in hct])
-        for k in vals:
-            vals[k].append(m[k].values[j])
-            sems[k].append(m[k + "_sem"].values[j] if k + "_sem" in m else np.full(hct.size, np.nan))
-    out = {}
+    at = [m.isel(hct=[int(np.flatnonzero(np.round(m.hct.values, 6) == h)[0]) for h in hct]) for m in members]
     n = len(members)
-    for k in vals:
-        v = np.array(vals[k])
+    out = {"members": n}
+    for k in ("dp_ratio", "eps_M_mean", "hct_discharge"):
+        v = np.array([m[k].values for m in at])
         out[k] = v.mean(axis=0)
-        out[k + "_sem"] = v.std(axis=0, ddof=1) / np.sqrt(n) if n >= 2 else np.array(sems[k][0])
-    out["members"] = n
+        if n >= 2:
+            out[k + "_sem"] = v.std(axis=0, ddof=1) / np.sqrt(n)
+        else:
+            out[k + "_sem"] = at[0][k + "_sem"].values if k + "_sem" in at[0] else np.full(hct.size, np.nan)
     return out
 
 
@@ -114,11 +109,10 @@ def convergence_dataset(sweeps: dict, reference: str) -> xr.Dataset:
     if not variants:
         raise UserError("convergence: no variant besides the reference")
     hct = None
-    for v in variants + [reference]:
+    for v in [reference] + variants:
         for m in _members(sweeps[v]):
-            for r in ref_members:
-                h, _, _ = _common_hct(m, r, f"convergence ({v})")
-                hct = h if hct is None else np.intersect1d(hct, h)
+            h, _, _ = _common_hct(m, ref_members[0], f"convergence ({v})")
+            hct = h if hct is None else np.intersect1d(hct, h)
     if not hct.size:
         raise UserError("convergence: the variants share no Hct")
     shape = (len(variants), hct.size)

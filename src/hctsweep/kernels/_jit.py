@@ -24,3 +24,10 @@ def njit(*args, **kwargs):
 
 def njit_parallel(fn):
     return numba.njit(**PARALLEL_FLAGS)(fn)
+
+
+def threaded() -> bool:
+    """True when more than one numba thread is in force: the flag ``par`` that the callers
+    of the kernels with a serial and a threaded path pass in (asking numba inside a cached
+    kernel would tie the cache to the thread count)."""
+    return numba.get_num_threads() > 1

@@ -511,8 +511,8 @@ def coupled_pcg(par, indptr, indices, data, mrow, ring_ptr, band, chol, gvec, hv
         out[1] = 0.0
         return 0
     tol2 = rtol * rtol * bb
-    # r = b - (A + K) x, and its Jacobi part z = D^-1 r, through the update pass (alpha = -1
-    # on q = (A + K) x, from r = b and x, p untouched: p = 0 there)
+    # r = b - (A + K) x, and its Jacobi part z = D^-1 r, through the update pass: from r = b
+    # with q = (A + K) x, alpha = 1 and p = 0 (so x stays)
     _matvec_dot(par, indptr, indices, data, is_mem, mrow, ring_ptr, band, gvec, crank, xu, xv, qu, qv, part, rpart)
     ru[:] = bu
     rv[:] = bv

@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import time
 
-import numba
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
@@ -42,6 +41,7 @@ import scipy.sparse.linalg as spla
 from ..errors import SimulationError
 from ..kernels import amg as _amg
 from ..kernels import assembly as _k
+from ..kernels._jit import threaded
 from ..mps.neighbors import unsigned_view
 
 __all__ = ["SolverError", "PressureSolver", "PPE_SOLVERS", "DEFAULT_METHOD", "DEFAULT_AMG_KIND", "AMG_KINDS",
@@ -211,8 +211,7 @@ class _Hierarchy:
         ptr, ind, data = _csr_views(A)
         out2 = np.zeros((2, 2))
         fail2 = np.zeros(2, np.int64)
-        par = numba.get_num_threads() > 1
-        _amg.amg_pcg_pair(par, ptr, ind, data, b2, x2, np.asarray(rtol2, dtype=np.float64), int(maxiter), self.nlev,
+        _amg.amg_pcg_pair(threaded(), ptr, ind, data, b2, x2, np.asarray(rtol2, dtype=np.float64), int(maxiter), self.nlev,
                           self.vo, *self.a, *self.p, *self.r, self.cinv, self.pre, self.post, out2, fail2)
         return [(int(out2[k, 0]), float(out2[k, 1]), not fail2[k]) for k in range(2)]
 

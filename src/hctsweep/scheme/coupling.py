@@ -61,13 +61,13 @@ from __future__ import annotations
 import math
 import time
 
-import numba
 import numpy as np
 
 from ..config import ConfigError
 from ..errors import SimulationError
 from ..kernels import coupling as _kc
 from ..kernels import membrane as _km
+from ..kernels._jit import threaded
 from ..linalg.pressure import SolverError, _csr_views
 
 __all__ = ["INTEGRATORS", "MembraneCoupling", "explicit_spring_dt_limit", "unwrapped_rings"]
@@ -229,8 +229,8 @@ class MembraneCoupling:
         xv = np.array(x0_v, dtype=np.float64)
         out = np.zeros(2)
         maxiter = max(1000, 4 * A.shape[0])
-        par = numba.get_num_threads() > 1  # (the CG's loops on the threads; the same iterates either way)
-        fail = _kc.coupled_pcg(par, ptr, ind, data, mrow, self._local_ptr, band, chol, self._gvec, hvec, crank, den,
+        # (threaded: the CG's loops on the threads; the same iterates either way)
+        fail = _kc.coupled_pcg(threaded(), ptr, ind, data, mrow, self._local_ptr, band, chol, self._gvec, hvec, crank, den,
                                np.ascontiguousarray(ru, dtype=np.float64), np.ascontiguousarray(rv, dtype=np.float64),
                                xu, xv, self.rtol, maxiter, out)
         self._band, self._mrow, self._crank = band, mrow, crank
