@@ -70,9 +70,9 @@ variants:
   # the convergence variants (listed under `convergence` above): kernel radii x0.8 / x1.2,
   # density relaxation time x2 / x0.5, solver tolerances x0.01 (dt halved: cfl_0.1 above)
   re_density_0.8:
-    mps.re_density: 1.68
+    mps.re_density: 2.2
   re_density_1.2:
-    mps.re_density: 2.52
+    mps.re_density: 3.3
   re_laplacian_0.8:
     mps.re_laplacian: 2.48
   re_laplacian_1.2:

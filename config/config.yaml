@@ -57,7 +57,7 @@ analysis:  # Time window of the averages (Sec. 3) and measurement regions (docs/
   hd_tolerance: 5.0e-3  # periodic RBC scene: largest |H_D - requested H_D| of the box-hematocrit search [1]
 
 mps:  # MPS operators (Koshizuka-Oka; Eqs. 5-6).
-  re_density: 2.1  # kernel radius for number density and gradient, in units of d0 [d0]
+  re_density: 2.75  # kernel radius for number density, gradient and divergence, in units of d0; docs/decisions.md#re-density [d0]
   re_laplacian: 3.1  # kernel radius of the viscous Laplacian, in units of d0; docs/decisions.md#re-laplacian [d0]
   re_pressure: 2.1  # kernel radius of the Laplacian of the pressure Poisson equation, in units of d0 [d0]
   relaxation: 0.01  # weight alpha of the number-density error in the mixed PPE source (velocity form; position form only with mps.relaxation_time = 0) [1]

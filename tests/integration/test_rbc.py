@@ -352,7 +352,10 @@ def test_implicit_is_stable_at_2p5us_where_explicit_springs_blow_up():
     st, geo, _ = periodic_rbc_channel(cfg, 0.245)
     sim = Simulation(cfg, st, geo, drive="flow_rate")
     assert sim.choose_dt()[1] == "springs" and sim.choose_dt()[0] < 2e-8
-    with pytest.raises(SimulationError, match=r"step \d+, t = .* s: membrane (strain|bending angle) .* of RBC 0 at"):
+    # the membrane flies apart within a step or two: a membrane guard, or the PPE finds a
+    # particle cut off from the fluid (step 1 with the number-density radius 2.75 d0)
+    blow_up = r"step \d+, t = .* s: (membrane (strain|bending angle) .* of RBC 0 at|number-density collapse)"
+    with pytest.raises(SimulationError, match=blow_up):
         for _ in range(40):
             sim.step(dt)
 

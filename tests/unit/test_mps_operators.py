@@ -18,7 +18,7 @@ from hctsweep.mps import operators as mps
 from hctsweep.mps import neighbors as nb
 
 D0 = 0.25e-6  # m
-LATTICE_TABLE = {2.1: (6.540, 1.388), 3.1: (18.976, 2.449), 4.0: (35.609, 3.707)}
+LATTICE_TABLE = {2.1: (6.540, 1.388), 2.75: (14.117, 2.107), 3.1: (18.976, 2.449), 4.0: (35.609, 3.707)}
 
 
 def lattice(nx, ny, d0=D0, jitter=0.0, seed=0):

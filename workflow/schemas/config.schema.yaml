@@ -307,7 +307,7 @@ properties:
         type: number
         exclusiveMinimum: 1.0
         maximum: 5.0
-        default: 2.1
+        default: 2.75
         description: kernel radius for number density and gradient, in units of d0 [d0]
       re_laplacian:
         type: number

@@ -96,10 +96,12 @@ class Simulation:
         self.re_n = cfg.mps.re_density * d0
         self.re_l = cfg.mps.re_laplacian * d0
         self.re_p = cfg.mps.re_pressure * d0
-        self.radius = max(self.re_n, self.re_l, self.re_p)
         #: radius of the list at the predicted positions r*: the pressure step (number
         #: density, divergence, PPE, correction, shifting) uses only re_n and re_p
         self.radius_star = max(self.re_n, self.re_p)
+        #: radius of the r^n list: the viscous radius, and at least 0.5 d0 beyond r* so
+        #: that the r* list can be taken out of it at CFL <= 0.25 (:meth:`_star_list`)
+        self.radius = max(self.re_l, self.radius_star + 0.5 * d0)
         self.n0_n, _ = mps.lattice_constants(cfg.mps.re_density, d0)
         self.n0_l, self.lam_l = mps.lattice_constants(cfg.mps.re_laplacian, d0)
         self.coef_l = laplacian_coefficient(self.n0_l, self.lam_l)
@@ -308,11 +310,11 @@ class Simulation:
 
         A list of its own at the pressure step's radius max(re_n, re_p), not the r^n list
         moved (that holds the viscous radius re_l: measured at the paper's resolution, Hct
-        0.49 channel, 28 entries a row against 12, so every operator of the pressure step
-        read 2.3x the entries and branched on r < re).  It is taken out of the r^n list's
-        candidates whenever no particle moved far enough to bring in a pair that list lacks
-        (2 x the largest move below re_l - r* = 1.0 d0; at CFL 0.2 about 0.4 d0), else built
-        (counter star_builds).  Measured on a late Hct 0.49 channel state: the neighbour
+        0.49 channel, 28 entries a row against 12 at r* = 2.1 d0, so every operator of the
+        pressure step read 2.3x the entries and branched on r < re).  It is taken out of the
+        r^n list's candidates whenever no particle moved far enough to bring in a pair that
+        list lacks (2 x the largest move below its radius - r*, at least 0.5 d0; at CFL 0.2
+        about 0.4 d0), else built (counter star_builds).  Measured on a late Hct 0.49 channel state: the neighbour
         phase 20.7 / 18.2 -> 16.4 / 14.9 ms a step.
         """
         shift = dt * float(np.sqrt((us[move] ** 2 + vs[move] ** 2).max())) if move.any() else 0.0
