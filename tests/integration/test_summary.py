@@ -94,11 +94,15 @@ def test_sweep_dataset_and_table(runs, tmp_path):
     assert ds.flow_rate_ratio.values[1] == pytest.approx(q.mean()) and ds.flow_rate_ratio_std.values[1] == \
         pytest.approx(q.std())
     assert 0.95 < ds.flow_rate_ratio.values.min() and ds.flow_rate_ratio.values.max() < 1.05  # driven at u0
-    # Pries at the measured H_D (near the requested 0.3 and 0.49: 1.162, 1.344)
+    # Pries at the measured H_D, which the search brought within its tolerance of the
+    # requested 0.3 and 0.49 (where Pries is 1.162, 1.344)
+    from hctsweep.config import Config
     from hctsweep.physics.pries import relative_viscosity
 
+    tol = Config().analysis.hd_tolerance
+    assert ds.hct_discharge.values == pytest.approx([0.3, 0.49], abs=tol)
     assert ds.pries.values == pytest.approx(relative_viscosity(9.0, ds.hct_discharge.values), rel=1e-9)
-    assert ds.pries.values == pytest.approx([1.162, 1.344], abs=5e-3)
+    assert relative_viscosity(9.0, np.array([0.3, 0.49])) == pytest.approx([1.162, 1.344], abs=5e-4)
     df = comparison_table(ds)
     assert df.diff_vs_pries.values == pytest.approx(ds.dp_ratio.values / ds.pries.values - 1)
     assert np.isnan(eps_ratio(ds))  # needs 0.10 and 0.49
