@@ -150,7 +150,7 @@ class Analysis:
 class MPS:
     """MPS operators (Koshizuka-Oka; Eqs. 5-6)."""
 
-    re_density: float = param(2.75, "d0", "kernel radius for number density and gradient, in units of d0", gt=1.0, le=5.0)
+    re_density: float = param(2.75, "d0", "kernel radius for number density, gradient and divergence, in units of d0", gt=1.0, le=5.0)
     re_laplacian: float = param(3.1, "d0", "kernel radius of the viscous Laplacian, in units of d0", gt=1.0, le=5.0)
     re_pressure: float = param(2.1, "d0", "kernel radius of the Laplacian of the pressure Poisson equation, in units of d0", gt=1.0, le=5.0)
     relaxation: float = param(0.01, "1", "weight alpha of the number-density error in the mixed PPE source (velocity form; position form only with mps.relaxation_time = 0)", ge=0.0, le=1.0)

@@ -308,7 +308,7 @@ properties:
         exclusiveMinimum: 1.0
         maximum: 5.0
         default: 2.75
-        description: kernel radius for number density and gradient, in units of d0 [d0]
+        description: kernel radius for number density, gradient and divergence, in units of d0 [d0]
       re_laplacian:
         type: number
         exclusiveMinimum: 1.0

@@ -314,8 +314,8 @@ class Simulation:
         pressure step read 2.3x the entries and branched on r < re).  It is taken out of the
         r^n list's candidates whenever no particle moved far enough to bring in a pair that
         list lacks (2 x the largest move below its radius - r*, at least 0.5 d0; at CFL 0.2
-        about 0.4 d0), else built (counter star_builds).  Measured on a late Hct 0.49 channel state: the neighbour
-        phase 20.7 / 18.2 -> 16.4 / 14.9 ms a step.
+        about 0.4 d0), else built (counter star_builds).  Measured on a late Hct 0.49
+        channel state: the neighbour phase 20.7 / 18.2 -> 16.4 / 14.9 ms a step.
         """
         shift = dt * float(np.sqrt((us[move] ** 2 + vs[move] ** 2).max())) if move.any() else 0.0
         nl2 = self._subset(nl, xs, ys, self.radius_star, shift)
