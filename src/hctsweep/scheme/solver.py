@@ -82,6 +82,11 @@ class StepInfo:
     body_force: float  # acceleration along x (m/s²)
 
 
+#: the r^n list reaches this far beyond the pressure step's radius r* (in d0): the r* list
+#: is taken out of it while 2 x the largest move of a step stays below (CFL <= 0.25)
+STAR_MARGIN = 0.5
+
+
 class Simulation:
     """Advance a particle state with the MPS method (module docstring)."""
 
@@ -99,9 +104,9 @@ class Simulation:
         #: radius of the list at the predicted positions r*: the pressure step (number
         #: density, divergence, PPE, correction, shifting) uses only re_n and re_p
         self.radius_star = max(self.re_n, self.re_p)
-        #: radius of the r^n list: the viscous radius, and at least 0.5 d0 beyond r* so
-        #: that the r* list can be taken out of it at CFL <= 0.25 (:meth:`_star_list`)
-        self.radius = max(self.re_l, self.radius_star + 0.5 * d0)
+        #: radius of the r^n list: the viscous radius, and at least STAR_MARGIN beyond r*
+        #: so that the r* list can be taken out of it (:meth:`_star_list`)
+        self.radius = max(self.re_l, self.radius_star + STAR_MARGIN * d0)
         self.n0_n, _ = mps.lattice_constants(cfg.mps.re_density, d0)
         self.n0_l, self.lam_l = mps.lattice_constants(cfg.mps.re_laplacian, d0)
         self.coef_l = laplacian_coefficient(self.n0_l, self.lam_l)
@@ -313,7 +318,7 @@ class Simulation:
         0.49 channel, 28 entries a row against 12 at r* = 2.1 d0, so every operator of the
         pressure step read 2.3x the entries and branched on r < re).  It is taken out of the
         r^n list's candidates whenever no particle moved far enough to bring in a pair that
-        list lacks (2 x the largest move below its radius - r*, at least 0.5 d0; at CFL 0.2
+        list lacks (2 x the largest move below its radius - r*, at least STAR_MARGIN; at CFL 0.2
         about 0.4 d0), else built (counter star_builds).  Measured on a late Hct 0.49
         channel state: the neighbour phase 20.7 / 18.2 -> 16.4 / 14.9 ms a step.
         """
