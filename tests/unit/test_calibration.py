@@ -19,15 +19,20 @@ B = np.array([0.10, 0.25, 0.32, 0.38, 0.40])  # its slope in log10 of the ratio
 KB0 = 5e-10
 
 
-def synthetic(stage, rnd, values, eps_slope=0.0, eps_ratio0=0.66):
+def synthetic(stage, rnd, values, eps_slope=0.0, eps_ratio0=0.66, noise=0.0):
     """Errors quadratic in z = log10(ratio), Hct-dependent in log10(k_b/KB0); the search
-    stage is offset by 0.01 (a coarser resolution's bias)."""
+    stage is offset by 0.01 (a coarser resolution's bias).  ``noise``: the ε̄_M ratio
+    scatters by about that much from point to point (a fixed function of z), and each ε̄_M
+    carries a SEM that gives the ratio that standard error."""
     z = np.log10(values["fluid.inner_viscosity_ratio"])
     zb = np.log10(values.get("membrane.k_b", KB0) / KB0)
     err = A + B * z + 0.05 * z**2 + 0.1 * zb * (H - 0.3) + (0.01 if stage == "search" else 0.0)
     pries = np.full(H.size, 1.2)
-    eps = np.array([0.20, 0.19, 0.18, 0.16, 0.20 * (eps_ratio0 + eps_slope * zb)])
-    return cal.Evaluation(stage, rnd, dict(values), H, H, (1 + err) * pries, np.zeros(H.size), pries, eps, 1.0)
+    ratio = eps_ratio0 + eps_slope * zb + noise * np.sin(997.0 * z)
+    eps = np.array([0.20, 0.19, 0.18, 0.16, 0.20 * ratio])
+    sem = np.full(H.size, 0.20 * noise / np.sqrt(2.0) / max(ratio, 1e-3)) if noise else None
+    return cal.Evaluation(stage, rnd, dict(values), H, H, (1 + err) * pries, np.zeros(H.size), pries, eps, 1.0,
+                          eps_sem=sem)
 
 
 def calibrate(spec, evaluate, start):
@@ -81,6 +86,41 @@ def test_two_parameters_meet_the_constraint():
     ratio = 0.76 + 0.2 * zb
     obj[np.abs(ratio - 0.63) > 0.05] = np.inf
     assert best.objective < obj.min() + 0.005, (best.objective, obj.min())
+
+
+def test_a_ratio_the_parameters_cannot_move_does_not_steer_the_fit():
+    """The ε̄_M ratio 0.70 ± its noise everywhere (outside 0.63 ± 0.05, as measured at the
+    paper's resolution for the inner viscosity): the fit goes to the objective's minimax,
+    not to wherever the noise puts the ratio nearest the band, and says why."""
+    spec = config_from_dict({"calibration": {"finish_rounds": 4}}).calibration
+
+    def evaluate(stage, rnd, v):
+        return synthetic(stage, rnd, v, eps_ratio0=0.70, noise=0.01)
+
+    evals, records = calibrate(spec, evaluate, {"fluid.inner_viscosity_ratio": 1.0})
+    final = [e for e in evals if e.stage == "finish"]
+    assert not cal.ratio_trend(final, ["fluid.inner_viscosity_ratio"])
+    best = cal.best_evaluation(final, spec)
+    assert not best.feasible(spec)
+    z = np.linspace(np.log10(0.2), 1.0, 200_001)
+    obj = np.max(np.abs(A[:, None] + B[:, None] * z + 0.05 * z**2), axis=0)
+    assert abs(np.log10(best.values["fluid.inner_viscosity_ratio"]) - z[obj.argmin()]) < 2 * spec.tol
+    assert best.objective == min(e.objective for e in final)
+    lines = cal.summary_lines(best, evals, spec, records)
+    assert "cannot meet it" in lines[-1] and "NOT met" in lines[2]
+
+
+def test_the_ratio_counts_when_it_moves_beyond_its_errors():
+    keys = ["fluid.inner_viscosity_ratio", "membrane.k_b"]
+    pts = [{"fluid.inner_viscosity_ratio": 1.0, "membrane.k_b": kb} for kb in (2e-10, 5e-10, 1e-9)]
+    flat = [synthetic("finish", 0, v, eps_ratio0=0.7, noise=0.01) for v in pts]
+    steep = [synthetic("finish", 0, v, eps_ratio0=0.7, eps_slope=0.2, noise=0.01) for v in pts]
+    assert not cal.ratio_trend(flat, keys) and cal.ratio_trend(steep, keys)
+    assert cal.ratio_trend(flat[:2], keys)  # too few points to tell: taken as it is fitted
+    # the search stage's coarse particles do not resolve the ratio: only ε̄_M > 0 counts there
+    spec = config_from_dict({}).calibration
+    far = synthetic("search", 0, pts[0], eps_ratio0=0.9)
+    assert far.violation(spec) == 0.0 and synthetic("finish", 0, pts[0], eps_ratio0=0.9).violation(spec) > 0
 
 
 def test_start_outside_the_bounds_is_refused():

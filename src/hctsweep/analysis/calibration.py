@@ -8,7 +8,10 @@ viscosity.  This module does that fit openly (docs/calibration.md):
   the calibration hematocrits (Pries at each run's measured discharge hematocrit).
 * **Constraints**: ε̄_M(largest Hct) / ε̄_M(smallest Hct) within ``eps_ratio`` ±
   ``eps_ratio_tol`` (the paper: 0.63, "37 % smaller"), and ε̄_M > 0 at every Hct (parachutes,
-  not bullets).  Their violation ``v`` is 0 when both hold.
+  not bullets).  Their violation ``v`` is 0 when both hold.  The ratio acts at the config's
+  resolution only: the search stage's coarse particles do not resolve it (measured at the
+  printed constants: 0.636 at 0.35 µm against 0.703 at 0.25 µm), so there ``v`` is the
+  parachute part alone.
 * **Stages**: a *search* stage at ``coarse_spacing`` (the membrane rescaled
   continuum-equivalently, as the quick config does), then a *finish* stage at the config's
   own resolution started from the search's best point.
@@ -17,13 +20,19 @@ viscosity.  This module does that fit openly (docs/calibration.md):
   Hct error, the ε̄_M ratio and each ε̄_M: linear in log10 of the parameters, quadratic once
   there are enough points) to the stage's evaluations, minimises the surrogate merit
   ``objective + 10 v`` on a grid inside a trust region around the best evaluation, and
-  proposes that point plus ``points_per_round - 1`` points between it and the best.  A stage
-  ends when the surrogate's minimum is within ``tol`` (log10 units) of an evaluated point,
-  or after its round limit.  Everything is a pure function of the evaluations so far, so a
-  calibration is deterministic and resumable: each evaluation is its own workflow job.
-* **Choice**: the best evaluation is the feasible one (v = 0) with the smallest objective,
-  or, if none is feasible, the one with the smallest violation; the overlay
-  ``calibrated.yaml`` holds its values with the provenance in its header.
+  proposes that point plus ``points_per_round - 1`` points between it and the best.  The
+  ε̄_M ratio enters the surrogate as a function of the parameters only if the evaluations
+  show a dependence beyond their standard errors (:func:`ratio_trend`); otherwise as their
+  weighted mean, so that a constraint the parameters cannot move does not steer the search
+  by its noise.  A stage ends when the surrogate's minimum is within ``tol`` (log10 units)
+  of an evaluated point, or after its round limit.  Everything is a pure function of the
+  evaluations so far, so a calibration is deterministic and resumable: each evaluation is
+  its own workflow job.
+* **Choice**: the best evaluation is the feasible one (v = 0) with the smallest objective;
+  if none is feasible, the one with the smallest violation, unless the ratio does not
+  depend on the parameters (:func:`ratio_trend`), when no point is nearer the band than
+  another and the parachute-shaped point with the smallest objective is chosen.  The
+  overlay ``calibrated.yaml`` holds its values with the provenance in its header.
 """
 
 from __future__ import annotations
@@ -41,12 +50,14 @@ from ..config import Calibration, ConfigError, config_from_dict, key_meta, value
 from ..errors import UserError
 
 __all__ = [
-    "Evaluation", "stage_names", "stage_config", "continuum_equivalent", "point_label",
+    "Evaluation", "ratio_trend", "ratio_mean", "stage_names", "stage_config", "continuum_equivalent", "point_label",
     "parse_point_label", "propose", "best_evaluation", "evaluation_from_sweep",
     "load_stage", "calibration_dataset", "write_overlay", "read_overlay", "write_report",
 ]
 
 PENALTY = 10.0  # weight of the constraint violation in the surrogate merit
+BAND_MARGIN = 1e-3  # proposals aim this far inside the ε̄_M band, so that rounding a point to 4 digits keeps it there
+SIGNIFICANCE = 4.0  # chi² drop per fitted slope for the ε̄_M ratio to count as moving with the parameters (2 σ)
 FIRST_STEP = {"search": 0.3, "finish": 0.1}  # round 0's step below the start, and the smallest trust radius (log10)
 
 
@@ -128,6 +139,7 @@ class Evaluation:
     pries: np.ndarray  # Pries et al. (1992) at the measured H_D
     eps: np.ndarray  # ε̄_M
     wall_time: float  # summed wall time of the accepted runs (s; the H_D search's earlier iterates not counted)
+    eps_sem: np.ndarray | None = None  # block SEM of ε̄_M (None: not known, taken as exact)
 
     @property
     def errors(self) -> np.ndarray:
@@ -141,18 +153,63 @@ class Evaluation:
     def eps_ratio(self) -> float:
         return float(self.eps[np.argmax(self.hct)] / self.eps[np.argmin(self.hct)])
 
+    @property
+    def eps_ratio_sem(self) -> float:
+        """Standard error of :attr:`eps_ratio` from the two ε̄_M's SEMs (0 if not known)."""
+        if self.eps_sem is None:
+            return 0.0
+        hi, lo = np.argmax(self.hct), np.argmin(self.hct)
+        return float(self.eps_ratio * np.hypot(self.eps_sem[hi] / self.eps[hi], self.eps_sem[lo] / self.eps[lo]))
+
     def violation(self, spec: Calibration) -> float:
-        return violation(self.eps_ratio, self.eps, spec)
+        """The violation of the constraints that act in this evaluation's stage."""
+        return violation(self.eps_ratio, self.eps, spec, ratio=self.stage != "search")
+
+    def shape_violation(self) -> float:
+        """The parachute part of the violation alone (sum of the negative ε̄_M)."""
+        return float(np.sum(np.maximum(-self.eps, 0.0)))
 
     def feasible(self, spec: Calibration) -> bool:
         return self.violation(spec) == 0.0
 
 
-def violation(eps_ratio, eps, spec: Calibration):
-    """How far the ε̄_M constraints are from holding (0 when they hold)."""
+def violation(eps_ratio, eps, spec: Calibration, ratio: bool = True):
+    """How far the ε̄_M constraints are from holding (0 when they hold); ``ratio=False``:
+    the parachute part alone (the search stage)."""
     ratio_part = np.maximum(np.abs(np.asarray(eps_ratio) - spec.eps_ratio) - spec.eps_ratio_tol, 0.0)
     shape_part = np.sum(np.maximum(-np.asarray(eps), 0.0), axis=-1)
-    return ratio_part + shape_part
+    return ratio_part * float(ratio) + shape_part
+
+
+def _weighted_fit(z: np.ndarray, y: np.ndarray, s: np.ndarray, quadratic: bool) -> tuple[np.ndarray, float]:
+    """Weighted least squares of one response ``y`` (standard errors ``s``, floored at 1e-9)
+    on the surrogate's features: (coefficients, chi²)."""
+    w = 1.0 / np.maximum(s, 1e-9)
+    X = _features(z, quadratic) if z.shape[1] else np.ones((len(y), 1))
+    coef, *_ = np.linalg.lstsq(X * w[:, None], y * w, rcond=None)
+    return coef, float(np.sum((w * (y - X @ coef)) ** 2))
+
+
+def ratio_trend(evals: Sequence[Evaluation], keys: Sequence[str]) -> bool:
+    """Whether the ε̄_M ratio of ``evals`` moves with the fitted parameters beyond its
+    standard errors: a weighted linear fit in log10 of the parameters lowers chi² against
+    the weighted mean by at least ``SIGNIFICANCE`` per slope (2 σ).  Fewer evaluations than
+    slopes + 1 cannot tell: True (the ratio is taken as it is fitted)."""
+    if len(evals) < len(keys) + 1:
+        return True
+    z = np.array([_z(keys, e.values) for e in evals])
+    r = np.array([e.eps_ratio for e in evals])
+    s = np.array([e.eps_ratio_sem for e in evals])
+    _, chi_const = _weighted_fit(np.zeros((len(r), 0)), r, s, False)
+    _, chi_lin = _weighted_fit(z, r, s, False)
+    return chi_const - chi_lin >= SIGNIFICANCE * len(keys)
+
+
+def ratio_mean(evals: Sequence[Evaluation]) -> float:
+    """The SEM-weighted mean ε̄_M ratio of ``evals``."""
+    r = np.array([e.eps_ratio for e in evals])
+    w = 1.0 / np.maximum([e.eps_ratio_sem for e in evals], 1e-9) ** 2
+    return float(np.sum(w * r) / np.sum(w))
 
 
 def evaluation_from_sweep(path, stage: str, round_index: int, values: Mapping[str, float]) -> Evaluation:
@@ -161,18 +218,26 @@ def evaluation_from_sweep(path, stage: str, round_index: int, values: Mapping[st
         ds = ds.load()
     if not (np.all(np.isfinite(ds.eps_M_mean.values)) and np.all(np.isfinite(ds.dp_ratio.values))):
         raise UserError(f"{path}: the sweep has missing metrics")
+    eps_sem = ds.eps_M_mean_sem.values.astype(float) if "eps_M_mean_sem" in ds else None
     return Evaluation(stage=stage, round=round_index, values=dict(values), hct=ds.hct.values.astype(float),
                       hd=ds.hct_discharge.values.astype(float), dp_ratio=ds.dp_ratio.values.astype(float),
                       dp_ratio_sem=ds.dp_ratio_sem.values.astype(float), pries=ds.pries.values.astype(float),
-                      eps=ds.eps_M_mean.values.astype(float), wall_time=float(ds.wall_time.values.sum()))
+                      eps=ds.eps_M_mean.values.astype(float), wall_time=float(ds.wall_time.values.sum()),
+                      eps_sem=eps_sem)
 
 
 def best_evaluation(evals: Sequence[Evaluation], spec: Calibration) -> Evaluation | None:
     """The feasible evaluation with the smallest objective, else the least-violating one
-    (ties: the smaller objective, then the earlier evaluation)."""
+    (ties: the smaller objective, then the earlier evaluation).  ``evals``: one stage's.
+    If none is feasible and the ε̄_M ratio does not move with the parameters
+    (:func:`ratio_trend`), the ratio ranks no point above another: the smallest objective
+    among the parachute-shaped points (ε̄_M > 0), else the least-violating one."""
     if not evals:
         return None
-    return min(evals, key=lambda e: (e.violation(spec) > 0, e.violation(spec), e.objective))
+    best = min(evals, key=lambda e: (e.violation(spec) > 0, e.violation(spec), e.objective))
+    if best.violation(spec) > 0 and not ratio_trend(evals, [k for k, _ in spec.parameters]):
+        best = min(evals, key=lambda e: (e.shape_violation(), e.objective))
+    return best
 
 
 # ------------------------------------------------------------------------------------ proposer
@@ -257,17 +322,24 @@ def propose(spec: Calibration, stage: str, round_index: int, evals: Sequence[Eva
     use = order[: max(_n_terms(n, quadratic) + 1, min(len(evals), 2 * _n_terms(n, quadratic)))]
     y = np.array([np.concatenate([e.errors, [e.eps_ratio], e.eps]) for e in evals])
     coef = _fit(z_eval[use], y[use], quadratic)
+    used = [evals[j] for j in use]
+    trend = ratio_trend(used, keys)
+    if not trend:  # the ratio as a constant: it does not steer the search by its noise
+        coef[:, len(best.hct)] = 0.0
+        coef[0, len(best.hct)] = ratio_mean(used)
     spread = float(np.max(np.abs(z_eval[use] - z_best))) if len(use) > 1 else 0.0
     radius = max(2.0 * spread, FIRST_STEP[stage])
     grid = _grid(np.maximum(z_best - radius, zlo), np.minimum(z_best + radius, zhi))
     pred = _features(grid, quadratic) @ coef
     m = len(best.hct)
     obj = np.max(np.abs(pred[:, :m]), axis=1)
-    viol = violation(pred[:, m], pred[:, m + 1:], spec)
+    aim = dataclasses.replace(spec, eps_ratio_tol=max(spec.eps_ratio_tol - BAND_MARGIN, 0.0))
+    viol = violation(pred[:, m], pred[:, m + 1:], aim, ratio=stage != "search")
     i = int(np.argmin(obj + PENALTY * viol))
     z_star = grid[i]
     record["surrogate"] = dict(values=_to_values(keys, z_star), objective=float(obj[i]), violation=float(viol[i]),
-                               model="quadratic" if quadratic else "linear", points_used=int(len(use)))
+                               model="quadratic" if quadratic else "linear", points_used=int(len(use)),
+                               ratio_trend=bool(trend))
     z_star = _z(keys, _to_values(keys, z_star))
     if not _distinct(z_star, z_eval, 2.0 * spec.tol):
         record.update(done=True, reason=f"converged: the surrogate's minimum is within tol = {spec.tol:g} decades "
@@ -491,10 +563,20 @@ def summary_lines(best: Evaluation, evals: Sequence[Evaluation], spec: Calibrati
              "stages: " + "; ".join(f"{r['stage']} ended at round {r['round']}: {r['reason']}" for r in records
                                      if r["done"])]
     if not feasible:
-        closest = min(evals, key=lambda e: e.violation(spec))
-        lines.append(f"no evaluation inside the bounds {dict(spec.parameters)} meets the ε̄_M constraints; the closest "
-                     f"ratio is {closest.eps_ratio:.3f} at {point_label(closest.values)}; the overlay holds the "
-                     "least-violating point")
+        final = [e for e in evals if e.stage == best.stage]
+        keys = [k for k, _ in spec.parameters]
+        ratios = [e.eps_ratio for e in final]
+        if not ratio_trend(final, keys):
+            lines.append(f"no evaluation inside the bounds {dict(spec.parameters)} meets the ε̄_M constraints, and "
+                         f"the ε̄_M ratio does not move with the fitted parameters beyond its standard errors "
+                         f"({min(ratios):.3f} … {max(ratios):.3f} over the {best.stage} stage's {len(final)} "
+                         f"evaluations, weighted mean {ratio_mean(final):.3f}): these parameters cannot meet it; "
+                         "the overlay holds the parachute-shaped point with the smallest objective")
+        else:
+            closest = min(final, key=lambda e: e.violation(spec))
+            lines.append(f"no evaluation inside the bounds {dict(spec.parameters)} meets the ε̄_M constraints; the "
+                         f"closest ratio of the {best.stage} stage is {closest.eps_ratio:.3f} at "
+                         f"{point_label(closest.values)}; the overlay holds the least-violating point")
     return lines
 
 
