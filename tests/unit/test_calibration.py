@@ -101,13 +101,22 @@ def test_a_ratio_the_parameters_cannot_move_does_not_steer_the_fit():
     final = [e for e in evals if e.stage == "finish"]
     assert not cal.ratio_trend(final, ["fluid.inner_viscosity_ratio"])
     best = cal.best_evaluation(final, spec)
-    assert not best.feasible(spec)
+    assert not cal.constraint_met(best, final, spec)
     z = np.linspace(np.log10(0.2), 1.0, 200_001)
     obj = np.max(np.abs(A[:, None] + B[:, None] * z + 0.05 * z**2), axis=0)
     assert abs(np.log10(best.values["fluid.inner_viscosity_ratio"]) - z[obj.argmin()]) < 2 * spec.tol
     assert best.objective == min(e.objective for e in final)
     lines = cal.summary_lines(best, evals, spec, records)
-    assert "cannot meet it" in lines[-1] and "NOT met" in lines[2]
+    assert "cannot meet the ratio constraint" in lines[-1] and "NOT met" in lines[2]
+    # a point whose scatter alone brings it inside the band is not preferred for it
+    lucky = synthetic("finish", 9, {"fluid.inner_viscosity_ratio": 0.9}, eps_ratio0=0.70, noise=0.01)
+    lucky = cal.dataclasses.replace(lucky, eps=lucky.eps * np.array([1, 1, 1, 1, 0.675 / lucky.eps_ratio]))
+    assert lucky.feasible(spec) and not cal.constraint_met(lucky, final + [lucky], spec)
+    assert cal.best_evaluation(final + [lucky], spec) is best
+    # the same scatter around a mean inside the band: met, judged on the mean
+    inside = [cal.dataclasses.replace(e, eps=e.eps * np.array([1, 1, 1, 1, 0.66 / 0.70])) for e in final]
+    b = cal.best_evaluation(inside, spec)
+    assert cal.constraint_met(b, inside, spec) and b.objective == min(e.objective for e in inside)
 
 
 def test_the_ratio_counts_when_it_moves_beyond_its_errors():
@@ -191,7 +200,7 @@ def test_unreachable_constraint_ends_with_a_message_and_keeps_every_evaluation(t
             made += 1
     assert rec["done"] and made >= 3
     proc = run_cli("calibrate", "report", "--dir", tmp_path, "--config-json", cfg, check=True)
-    assert "meets the ε̄_M constraints" in proc.stdout and "NOT met" in proc.stdout
+    assert "cannot meet the ratio constraint" in proc.stdout and "NOT met" in proc.stdout
     ds = xr.open_dataset(tmp_path / "evaluations.nc")
     assert ds.sizes["evaluation"] == made
     assert np.all(ds.violation.values > 0)

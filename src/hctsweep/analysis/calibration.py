@@ -28,11 +28,12 @@ viscosity.  This module does that fit openly (docs/calibration.md):
   of an evaluated point, or after its round limit.  Everything is a pure function of the
   evaluations so far, so a calibration is deterministic and resumable: each evaluation is
   its own workflow job.
-* **Choice**: the best evaluation is the feasible one (v = 0) with the smallest objective;
-  if none is feasible, the one with the smallest violation, unless the ratio does not
-  depend on the parameters (:func:`ratio_trend`), when no point is nearer the band than
-  another and the parachute-shaped point with the smallest objective is chosen.  The
-  overlay ``calibrated.yaml`` holds its values with the provenance in its header.
+* **Choice**: the best evaluation is the feasible one (v = 0) with the smallest objective,
+  or, if none is feasible, the one with the smallest violation.  Where the ratio does not
+  move with the parameters, every point is judged on the stage's mean ratio
+  (:func:`stage_ratio`): the parachute-shaped point with the smallest objective is chosen,
+  and the constraint holds if the mean is inside the band.  The overlay
+  ``calibrated.yaml`` holds its values with the provenance in its header.
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ from ..config import Calibration, ConfigError, config_from_dict, key_meta, value
 from ..errors import UserError
 
 __all__ = [
-    "Evaluation", "ratio_trend", "ratio_mean", "stage_names", "stage_config", "continuum_equivalent", "point_label",
+    "Evaluation", "ratio_trend", "ratio_mean", "stage_ratio", "constraint_met", "stage_names", "stage_config", "continuum_equivalent", "point_label",
     "parse_point_label", "propose", "best_evaluation", "evaluation_from_sweep",
     "load_stage", "calibration_dataset", "write_overlay", "read_overlay", "write_report",
 ]
@@ -226,18 +227,35 @@ def evaluation_from_sweep(path, stage: str, round_index: int, values: Mapping[st
                       eps_sem=eps_sem)
 
 
+def stage_ratio(evals: Sequence[Evaluation], spec: Calibration) -> float | None:
+    """The ε̄_M ratio that a stage's constraint is judged on when the ratio does not move
+    with the parameters (:func:`ratio_trend`): the weighted mean of ``evals``; None when it
+    does move (each point is judged on its own ratio)."""
+    if not evals or ratio_trend(evals, [k for k, _ in spec.parameters]):
+        return None
+    return ratio_mean(evals)
+
+
+def constraint_met(e: Evaluation, evals: Sequence[Evaluation], spec: Calibration) -> bool:
+    """Whether the constraints hold at ``e``, one of the stage's ``evals``: its own ε̄_M
+    ratio, or the stage's mean ratio where the ratio does not move (:func:`stage_ratio`)."""
+    mean = stage_ratio(evals, spec)
+    if mean is None:
+        return e.feasible(spec)
+    return float(violation(mean, e.eps, spec, ratio=e.stage != "search")) == 0.0
+
+
 def best_evaluation(evals: Sequence[Evaluation], spec: Calibration) -> Evaluation | None:
     """The feasible evaluation with the smallest objective, else the least-violating one
     (ties: the smaller objective, then the earlier evaluation).  ``evals``: one stage's.
-    If none is feasible and the ε̄_M ratio does not move with the parameters
-    (:func:`ratio_trend`), the ratio ranks no point above another: the smallest objective
-    among the parachute-shaped points (ε̄_M > 0), else the least-violating one."""
+    Where the ε̄_M ratio does not move with the parameters (:func:`stage_ratio`), every
+    point has the stage's mean ratio, so the ratio ranks no point above another: the
+    smallest objective among the parachute-shaped points (ε̄_M > 0), else the least-violating."""
     if not evals:
         return None
-    best = min(evals, key=lambda e: (e.violation(spec) > 0, e.violation(spec), e.objective))
-    if best.violation(spec) > 0 and not ratio_trend(evals, [k for k, _ in spec.parameters]):
-        best = min(evals, key=lambda e: (e.shape_violation(), e.objective))
-    return best
+    if stage_ratio(evals, spec) is None:
+        return min(evals, key=lambda e: (e.violation(spec) > 0, e.violation(spec), e.objective))
+    return min(evals, key=lambda e: (e.shape_violation() > 0, e.shape_violation(), e.objective))
 
 
 # ------------------------------------------------------------------------------------ proposer
@@ -550,33 +568,33 @@ def _commit() -> str:
 
 def summary_lines(best: Evaluation, evals: Sequence[Evaluation], spec: Calibration, records: Sequence[dict]) -> list[str]:
     """What the calibration found, in words (the overlay's header, the report, the log)."""
-    feasible = best.feasible(spec)
+    final = [e for e in evals if e.stage == best.stage]
+    feasible = constraint_met(best, final, spec)
+    mean = stage_ratio(final, spec)
     hct_lo, hct_hi = float(np.min(best.hct)), float(np.max(best.hct))
     errs = ", ".join(f"{h:.2f}: {e * 100:+.1f} %" for h, e in zip(best.hct, best.errors))
     stages = ", ".join(f"{s}: {sum(e.stage == s for e in evals)}" for s in dict.fromkeys(e.stage for e in evals))
+    judged = "" if mean is None else f", judged on the {best.stage} stage's mean {mean:.3f}"
     lines = [f"fitted: {point_label(best.values)} (stage {best.stage}, round {best.round})",
              f"objective max |Δp/Δp0 / Pries(D, H_D) - 1| = {best.objective:.4f}; per Hct {errs}",
              f"ε̄_M({hct_hi:g}) / ε̄_M({hct_lo:g}) = {best.eps_ratio:.3f} (constraint {spec.eps_ratio:g} ± "
-             f"{spec.eps_ratio_tol:g}: {'met' if feasible else 'NOT met'}); min ε̄_M = {float(np.min(best.eps)):.4f}",
+             f"{spec.eps_ratio_tol:g}{judged}: {'met' if feasible else 'NOT met'}); min ε̄_M = {float(np.min(best.eps)):.4f}",
              f"{len(evals)} evaluations ({stages}); wall time of their accepted runs {sum(e.wall_time for e in evals) / 60:.1f} "
              "min (without the H_D search's earlier iterates)",
              "stages: " + "; ".join(f"{r['stage']} ended at round {r['round']}: {r['reason']}" for r in records
                                      if r["done"])]
-    if not feasible:
-        final = [e for e in evals if e.stage == best.stage]
-        keys = [k for k, _ in spec.parameters]
+    if mean is not None:
         ratios = [e.eps_ratio for e in final]
-        if not ratio_trend(final, keys):
-            lines.append(f"no evaluation inside the bounds {dict(spec.parameters)} meets the ε̄_M constraints, and "
-                         f"the ε̄_M ratio does not move with the fitted parameters beyond its standard errors "
-                         f"({min(ratios):.3f} … {max(ratios):.3f} over the {best.stage} stage's {len(final)} "
-                         f"evaluations, weighted mean {ratio_mean(final):.3f}): these parameters cannot meet it; "
-                         "the overlay holds the parachute-shaped point with the smallest objective")
-        else:
-            closest = min(final, key=lambda e: e.violation(spec))
-            lines.append(f"no evaluation inside the bounds {dict(spec.parameters)} meets the ε̄_M constraints; the "
-                         f"closest ratio of the {best.stage} stage is {closest.eps_ratio:.3f} at "
-                         f"{point_label(closest.values)}; the overlay holds the least-violating point")
+        lines.append(f"the ε̄_M ratio does not move with the fitted parameters beyond its standard errors "
+                     f"({min(ratios):.3f} … {max(ratios):.3f} over the {best.stage} stage's {len(final)} evaluations, "
+                     f"weighted mean {mean:.3f}), so no point is nearer the band than another: the overlay holds the "
+                     "parachute-shaped point with the smallest objective"
+                     + ("" if feasible else "; these parameters cannot meet the ratio constraint"))
+    elif not feasible:
+        closest = min(final, key=lambda e: e.violation(spec))
+        lines.append(f"no evaluation inside the bounds {dict(spec.parameters)} meets the ε̄_M constraints; the "
+                     f"closest ratio of the {best.stage} stage is {closest.eps_ratio:.3f} at "
+                     f"{point_label(closest.values)}; the overlay holds the least-violating point")
     return lines
 
 
