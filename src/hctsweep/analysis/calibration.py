@@ -51,7 +51,8 @@ from ..config import Calibration, ConfigError, config_from_dict, key_meta, value
 from ..errors import UserError
 
 __all__ = [
-    "Evaluation", "ratio_trend", "ratio_mean", "stage_ratio", "constraint_met", "stage_names", "stage_config", "continuum_equivalent", "point_label",
+    "Evaluation", "ratio_trend", "ratio_mean", "stage_ratio", "constraint_met", "stage_names", "stage_config",
+    "continuum_equivalent", "point_label",
     "parse_point_label", "propose", "best_evaluation", "evaluation_from_sweep",
     "load_stage", "calibration_dataset", "write_overlay", "read_overlay", "write_report",
 ]
