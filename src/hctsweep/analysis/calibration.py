@@ -183,13 +183,16 @@ def violation(eps_ratio, eps, spec: Calibration, ratio: bool = True):
     return ratio_part * float(ratio) + shape_part
 
 
-def _weighted_fit(z: np.ndarray, y: np.ndarray, s: np.ndarray, quadratic: bool) -> tuple[np.ndarray, float]:
-    """Weighted least squares of one response ``y`` (standard errors ``s``, floored at 1e-9)
-    on the surrogate's features: (coefficients, chi²)."""
-    w = 1.0 / np.maximum(s, 1e-9)
-    X = _features(z, quadratic) if z.shape[1] else np.ones((len(y), 1))
-    coef, *_ = np.linalg.lstsq(X * w[:, None], y * w, rcond=None)
-    return coef, float(np.sum((w * (y - X @ coef)) ** 2))
+def _ratio_weights(evals: Sequence[Evaluation]) -> np.ndarray:
+    """1 / SE of each evaluation's ε̄_M ratio (SE floored at 1e-9: an unknown SE counts as exact)."""
+    return 1.0 / np.maximum([e.eps_ratio_sem for e in evals], 1e-9)
+
+
+def ratio_mean(evals: Sequence[Evaluation]) -> float:
+    """The SEM-weighted mean ε̄_M ratio of ``evals``."""
+    r = np.array([e.eps_ratio for e in evals])
+    w2 = _ratio_weights(evals) ** 2
+    return float(np.sum(w2 * r) / np.sum(w2))
 
 
 def ratio_trend(evals: Sequence[Evaluation], keys: Sequence[str]) -> bool:
@@ -201,17 +204,12 @@ def ratio_trend(evals: Sequence[Evaluation], keys: Sequence[str]) -> bool:
         return True
     z = np.array([_z(keys, e.values) for e in evals])
     r = np.array([e.eps_ratio for e in evals])
-    s = np.array([e.eps_ratio_sem for e in evals])
-    _, chi_const = _weighted_fit(np.zeros((len(r), 0)), r, s, False)
-    _, chi_lin = _weighted_fit(z, r, s, False)
+    w = _ratio_weights(evals)
+    X = _features(z, False)
+    coef, *_ = np.linalg.lstsq(X * w[:, None], r * w, rcond=None)
+    chi_lin = float(np.sum((w * (r - X @ coef)) ** 2))
+    chi_const = float(np.sum((w * (r - ratio_mean(evals))) ** 2))
     return chi_const - chi_lin >= SIGNIFICANCE * len(keys)
-
-
-def ratio_mean(evals: Sequence[Evaluation]) -> float:
-    """The SEM-weighted mean ε̄_M ratio of ``evals``."""
-    r = np.array([e.eps_ratio for e in evals])
-    w = 1.0 / np.maximum([e.eps_ratio_sem for e in evals], 1e-9) ** 2
-    return float(np.sum(w * r) / np.sum(w))
 
 
 def evaluation_from_sweep(path, stage: str, round_index: int, values: Mapping[str, float]) -> Evaluation:
