@@ -111,6 +111,21 @@ def _accepted_box_hct(path) -> tuple[float, float]:
     return float(attrs["hct_box"]), float(attrs["hct"])
 
 
+def _search_start(path) -> float:
+    """The start ratio H_D/H_box of ``--search-start NC`` (the search that NC accepted)."""
+    import xarray as xr
+
+    from .driver.discharge import start_ratio_of
+
+    try:
+        with xr.open_dataset(path) as ds:
+            return start_ratio_of(ds)
+    except (OSError, ValueError) as exc:
+        raise UserError(f"--search-start {path}: not a readable run dataset ({exc})") from None
+    except UserError as exc:
+        raise UserError(f"--search-start {path}: {exc}") from None
+
+
 def cmd_run(args) -> int:
     from .driver.run import run_and_write
 
@@ -124,8 +139,9 @@ def cmd_run(args) -> int:
         if box_hct is not None:
             raise UserError("give --box-hct or --box-hct-of, not both")
         box_hct, box_for = _accepted_box_hct(args.box_hct_of)
+    start = None if args.search_start is None else _search_start(args.search_start)
     ds = run_and_write(cfg, args.scene, args.out, t_end=args.t_end, hct=args.hct, shape_path=args.shape,
-                       checkpoint=ckpt, resume=args.resume, box_hct=box_hct, box_for=box_for)
+                       checkpoint=ckpt, resume=args.resume, box_hct=box_hct, box_for=box_for, start_ratio=start)
     a = ds.attrs
     if "hct" in a:
         from .analysis.summary import run_summary
@@ -506,6 +522,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="periodic scene, in place of --hct: one run of the box that the H_D search of this periodic "
                         "run dataset accepted (its attribute hct_box), e.g. with other numerics or another "
                         "geometry.rbc_offset; the dataset's hct is that search's H_D")
+    s.add_argument("--search-start", default=None, metavar="NC",
+                   help="periodic scene with --hct: start the H_D search from the ratio H_D/H_box that the search of "
+                        "this periodic run dataset accepted (a related run, e.g. at nearby parameters; default: "
+                        "the first box at H_T = H_D)")
     s.add_argument("--checkpoint", default=None, metavar="FILE",
                    help="write a checkpoint every output.checkpoint_interval T0 to FILE (removed when the run "
                         "completes; on a guard failure the failed state goes to FILE.failed)")

@@ -37,6 +37,10 @@ def test_periodic_run_delivers_the_requested_discharge_hematocrit(tmp_path):
     with xr.open_dataset(out) as a, xr.open_dataset(again) as b:
         assert b.attrs["hct_box"] == a.attrs["hct_box"] and b.attrs["hct"] == 0.3
         assert b.attrs["hct_meaning"] == "discharge" and b.sizes["rbc"] == a.sizes["rbc"]
+    # a search start must be the accepted run of a search (the box run above is none)
+    proc = run_cli("run", "periodic", "--config", QUICK, "--hct", "0.3", "--search-start", again,
+                   "--out", tmp_path / "y.nc")
+    assert proc.returncode == 2 and "not a periodic run of the H_D search" in proc.stderr
     # a path that is not a run dataset is refused
     proc = run_cli("run", "periodic", "--config", QUICK, "--box-hct-of", tmp_path / "x.nc", "--out", tmp_path / "y.nc")
     assert proc.returncode == 2 and "not a readable run dataset" in proc.stderr
@@ -45,6 +49,19 @@ def test_periodic_run_delivers_the_requested_discharge_hematocrit(tmp_path):
 def test_box_hct_is_only_for_the_periodic_scene(tmp_path):
     proc = run_cli("run", "channel", "--config", QUICK, "--box-hct", "0.3", "--out", tmp_path / "x.nc")
     assert proc.returncode == 2 and "--box-hct applies to the periodic scene" in proc.stderr
+
+
+def test_search_start_is_only_for_the_periodic_search(tmp_path):
+    from hctsweep.driver.run import run_and_write
+    from hctsweep.errors import UserError
+
+    cfg = load_config(QUICK)
+    for scene, kw in (("channel", dict(hct=0.3)), ("periodic", dict(box_hct=0.3)), ("periodic", {})):
+        with pytest.raises(UserError, match="--search-start applies to the periodic scene's H_D search"):
+            run_and_write(cfg, scene, tmp_path / "x.nc", start_ratio=1.2, **kw)
+    proc = run_cli("run", "periodic", "--config", QUICK, "--hct", "0.3", "--search-start", tmp_path / "x.nc",
+                   "--out", tmp_path / "y.nc")
+    assert proc.returncode == 2 and "--search-start" in proc.stderr and "not a readable run dataset" in proc.stderr
 
 
 def test_an_undeliverable_discharge_hematocrit_is_refused_with_the_largest(tmp_path):

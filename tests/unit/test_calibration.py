@@ -155,6 +155,27 @@ def test_point_labels_and_the_search_resolution():
     assert cal.stage_config({}, "finish", v, spec)["membrane"]["k_b"] == 2.506e-10
 
 
+def test_nearest_point_scales_each_parameter_by_its_bounds():
+    spec = config_from_dict({"calibration": {"parameters": {"fluid.inner_viscosity_ratio": [0.2, 10.0],
+                                                            "membrane.k_b": [5e-11, 5e-9]}}}).calibration
+    a = {"fluid.inner_viscosity_ratio": 0.3, "membrane.k_b": 5e-10}
+    b = {"fluid.inner_viscosity_ratio": 0.2, "membrane.k_b": 4e-10}
+    assert cal.nearest_point({"fluid.inner_viscosity_ratio": 0.21, "membrane.k_b": 4.2e-10}, [a, b], spec) == b
+    assert cal.nearest_point({"fluid.inner_viscosity_ratio": 0.3, "membrane.k_b": 4.9e-10}, [a, b], spec) == a
+    assert cal.nearest_point(a, [], spec) is None
+    # equal distances: the first
+    assert cal.nearest_point(a, [dict(b), dict(b)], spec) == b
+
+
+def test_a_round_proposed_again_ignores_the_later_stale_records(tmp_path):
+    # (the workflow reruns a round's proposal when its config changed, e.g. more rounds
+    # allowed: it removes that round's record, and the later ones are about to be rewritten)
+    (tmp_path / "round1.json").write_text("{}")
+    assert cal.round_files(tmp_path, upto=0) == [] and cal.round_files(tmp_path, upto=1) == []
+    with pytest.raises(cal.UserError, match="not consecutive"):
+        cal.round_files(tmp_path)
+
+
 def test_overlay_round_trips_through_the_config_loader(tmp_path):
     values = {"fluid.inner_viscosity_ratio": 0.4321, "membrane.k_b": 3.3e-10}
     path = tmp_path / "calibrated.yaml"

@@ -109,6 +109,35 @@ def test_search_meets_the_tolerance_for_a_slowly_varying_ratio():
     assert calls[0] == 0.49  # starts from H_T = H_D
 
 
+def test_search_started_from_a_related_search_needs_one_run_when_the_ratio_is_unchanged():
+    ratio = lambda h: 1.20 - 0.15 * h  # noqa: E731
+    first = search(0.49, _model(ratio, []), h_max=0.8, tol=1e-3)
+    prior = first[-1].hct_discharge / first[-1].box_hct
+    calls = []
+    hist = search(0.49, _model(ratio, calls), h_max=0.8, tol=1e-3, start_ratio=prior)
+    assert calls == [pytest.approx(0.49 / prior, rel=1e-12)] and len(hist) == 1
+    # a start ratio from somewhat different parameters still converges, from its own first box
+    calls = []
+    hist = search(0.49, _model(lambda h: 1.25 - 0.15 * h, calls), h_max=0.8, tol=1e-3, start_ratio=prior)
+    assert calls[0] == pytest.approx(0.49 / prior, rel=1e-12) and abs(hist[-1].hct_discharge - 0.49) <= 1e-3
+    with pytest.raises(UserError, match="start ratio"):
+        search(0.49, _model(ratio, []), h_max=0.8, tol=1e-3, start_ratio=2.5)
+
+
+def test_start_ratio_of_reads_the_accepted_iterate_and_refuses_other_datasets():
+    import json
+
+    import xarray as xr
+
+    from hctsweep.driver.discharge import start_ratio_of
+
+    its = [{"box_hct": 0.49, "hct_discharge": 0.58}, {"box_hct": 0.41, "hct_discharge": 0.4903}]
+    ds = xr.Dataset(attrs={"scene": "periodic", "hct_search": json.dumps(its)})
+    assert start_ratio_of(ds) == pytest.approx(0.4903 / 0.41, rel=1e-12)
+    with pytest.raises(UserError, match="hct_search"):
+        start_ratio_of(xr.Dataset(attrs={"scene": "channel"}))
+
+
 def test_search_resumes_from_finished_iterates_without_rerunning_them():
     calls = []
     ratio = lambda h: 1.20 - 0.15 * h  # noqa: E731

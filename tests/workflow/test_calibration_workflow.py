@@ -3,12 +3,15 @@ predictions with its overlay (the `predict` target)."""
 
 from __future__ import annotations
 
+import json
 import shutil
 
+import numpy as np
 import pandas as pd
 import pytest
 
 from conftest import snakemake
+from hctsweep.analysis.calibration import point_label
 from hctsweep.config import load_config
 
 pytestmark = pytest.mark.slow
@@ -18,6 +21,8 @@ OVERLAY = """calibration:
   coarse_spacing: 0.0
   finish_rounds: 1
 """
+# (a second round of one point: its runs start their H_D search from the nearest earlier point's)
+ROUND1 = "  finish_rounds: 2\n  points_per_round: 1\n"
 
 
 def test_two_evaluation_calibration_runs_through_snakemake(root, tmp_path):
@@ -45,6 +50,34 @@ def test_two_evaluation_calibration_runs_through_snakemake(root, tmp_path):
     # a rerun with nothing changed does nothing
     proc = snakemake("-n", "--cores", "2", *args, cwd=tmp_path)
     assert "Nothing to be done" in proc.stdout + proc.stderr, proc.stdout[-2000:]
+    import xarray as xr
+
+    from hctsweep.driver.discharge import start_ratio_of
+
+    for run in (out / "finish" / "runs").glob("*/hct*.nc"):  # round 0: searches from H_T = H_D
+        with xr.open_dataset(run) as ds:
+            assert ds.attrs["hct_search_start"] == 0.0
+            assert json.loads(ds.attrs["hct_search"])[0]["box_hct"] == pytest.approx(ds.attrs["hct"], rel=1e-12)
+
+    # a second round: its point's runs start from the nearest round-0 point's accepted ratio
+    (tmp_path / "cal.yaml").write_text(OVERLAY + ROUND1)
+    proc = snakemake("--cores", "2", *args, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    rec = json.loads((out / "finish" / "round1.json").read_text())
+    assert len(rec["points"]) == 1
+    (point,) = rec["points"]
+    near = min(table.inner_viscosity_ratio, key=lambda v: abs(np.log10(v / point["fluid.inner_viscosity_ratio"])))
+    label = point_label(point)
+    for tag in ("hct0.10", "hct0.30"):
+        with xr.open_dataset(out / "finish" / "runs" / point_label({"fluid.inner_viscosity_ratio": near})
+                             / f"{tag}.nc") as ds:
+            prior = start_ratio_of(ds)
+        with xr.open_dataset(out / "finish" / "runs" / label / f"{tag}.nc") as ds:
+            assert ds.attrs["hct_search_start"] == pytest.approx(prior, rel=1e-12)
+            first = json.loads(ds.attrs["hct_search"])[0]
+            assert first["box_hct"] == pytest.approx(ds.attrs["hct"] / prior, rel=1e-12)
+    assert len(pd.read_csv(out / "evaluations.csv")) == 3
+    cfg = load_config(out / "calibrated.yaml")  # (the overlay the predictions below use)
 
     # predictions with the overlay just made: a Hct not fitted at the config's gap, and the
     # calibration Hct at another gap
@@ -53,7 +86,6 @@ def test_two_evaluation_calibration_runs_through_snakemake(root, tmp_path):
     pred = ("predict", "--configfile", "config/quick.yaml", "pred.yaml")
     proc = snakemake("--cores", "2", *pred, cwd=tmp_path)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    import xarray as xr
 
     table = xr.open_dataset(out / "predict" / "predictions.nc").to_dataframe()
     assert len(pd.read_csv(out / "predict" / "predictions.csv")) == 3

@@ -73,6 +73,7 @@ rule cal_rbc:
     input:
         warm=rules.warmup.output,
         shape=lambda w: cal_shape_path(w.stage, cal_values(w.stage, w.point)),
+        start=cal_search_start,
     output:
         nc=f"{CDIR}/{{stage}}/runs/{{point}}/{{tag}}.nc",
     wildcard_constraints:
@@ -82,6 +83,7 @@ rule cal_rbc:
         cfg=lambda w: cal_json(w.stage, cal_values(w.stage, w.point), RUN_SECTIONS),
         hct=lambda w: CAL_TAGS[w.tag],
         scene=RBC_SCENE,
+        start=lambda w, input: f"--search-start {input.start}" if input.start else "",
         # (named with a hash of the run's config, as the sweep's: a changed config starts afresh)
         ckpt=lambda w: (f"{CDIR}/{w.stage}/checkpoints/{w.point}/{w.tag}-"
                         f"{short_hash(cal_json(w.stage, cal_values(w.stage, w.point), RUN_SECTIONS))}.ckpt"),
@@ -97,7 +99,7 @@ rule cal_rbc:
     conda:
         "../envs/hctsweep.yaml"
     shell:
-        "OPENBLAS_NUM_THREADS=1 hctsweep run {params.scene} --hct {params.hct} --shape {input.shape} "
+        "OPENBLAS_NUM_THREADS=1 hctsweep run {params.scene} --hct {params.hct} --shape {input.shape} {params.start} "
         "--config-json {params.cfg:q} --threads {threads} --checkpoint {params.ckpt} --resume "
         "--out {output.nc} > {log} 2>&1"
 

@@ -53,7 +53,7 @@ from ..errors import UserError
 __all__ = [
     "Evaluation", "ratio_trend", "ratio_mean", "stage_ratio", "constraint_met", "stage_names", "stage_config",
     "continuum_equivalent", "point_label",
-    "parse_point_label", "propose", "best_evaluation", "evaluation_from_sweep",
+    "parse_point_label", "propose", "best_evaluation", "evaluation_from_sweep", "nearest_point",
     "load_stage", "calibration_dataset", "write_overlay", "read_overlay", "write_report",
 ]
 
@@ -293,6 +293,20 @@ def _z(keys, values) -> np.ndarray:
     return np.log10([values[k] for k in keys])
 
 
+def nearest_point(values: Mapping[str, float], candidates: Sequence[Mapping[str, float]],
+                  spec: Calibration) -> dict[str, float] | None:
+    """The candidate closest to ``values`` in the fitted parameters (log10, each scaled by
+    its bounds' span; the first of equals), or None without candidates.  A point's runs
+    start their H_D search from this earlier point's (docs/calibration.md#evaluations)."""
+    if not candidates:
+        return None
+    keys = [k for k, _ in spec.parameters]
+    span = np.log10([b[1] / b[0] for _, b in spec.parameters])
+    z = _z(keys, values) / span
+    dist = [float(np.sum((_z(keys, c) / span - z) ** 2)) for c in candidates]
+    return dict(candidates[int(np.argmin(dist))])
+
+
 def _distinct(z, others, tol) -> bool:
     return all(np.max(np.abs(z - o)) >= 0.5 * tol for o in others)
 
@@ -385,10 +399,11 @@ def propose(spec: Calibration, stage: str, round_index: int, evals: Sequence[Eva
 ROUND_FILE = re.compile(r"round(\d+)\.json$")
 
 
-def round_files(stage_dir) -> list[Path]:
-    """The round records of a stage directory, in order."""
+def round_files(stage_dir, upto: int | None = None) -> list[Path]:
+    """The round records of a stage directory, in order (those before round ``upto``: a
+    round being proposed again, e.g. after its config changed, makes the later ones stale)."""
     files = [(int(m.group(1)), p) for p in Path(stage_dir).glob("round*.json") if (m := ROUND_FILE.search(p.name))]
-    files.sort()
+    files = sorted(f for f in files if upto is None or f[0] < upto)
     if [i for i, _ in files] != list(range(len(files))):
         raise UserError(f"{stage_dir}: round records are not consecutive: {[p.name for _, p in files]}")
     return [p for _, p in files]
@@ -402,7 +417,7 @@ def eval_path(stage_dir, values: Mapping[str, float]) -> Path:
 def load_stage(stage_dir, upto: int | None = None) -> tuple[list[dict], list[Evaluation]]:
     """The round records of a stage (rounds < ``upto``, or all) and their evaluations."""
     records, evals, seen = [], [], set()
-    for p in round_files(stage_dir):
+    for p in round_files(stage_dir, upto):
         rec = json.loads(p.read_text(encoding="utf-8"))
         if upto is not None and rec["round"] >= upto:
             break

@@ -14,7 +14,9 @@ is found by the fixed-point iteration
     H_T^(k+1) = H_D^target / (u_RBC/ū)^(k),   H_T^(0) = H_D^target,                (2)
 
 one full run per iterate, until the measured H_D is within ``analysis.hd_tolerance`` of the
-target.  A proposal beyond the largest box hematocrit that fits (the pitch must hold the
+target.  A search may start from a related search instead (``start_ratio``: the ratio
+H_D / H_box that an earlier search accepted, e.g. at nearby parameters in a calibration):
+H_T^(0) = H_D^target / start_ratio, which is usually within the tolerance at once.  A proposal beyond the largest box hematocrit that fits (the pitch must hold the
 RBC's width plus one spacing, the box 8 particle columns) runs at that largest one; if even that delivers too little,
 the request is refused naming the largest H_D the box delivered.
 
@@ -36,7 +38,7 @@ from ..errors import UserError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Iterate", "search", "run_at_discharge", "MAX_ITERATIONS"]
+__all__ = ["Iterate", "search", "start_ratio_of", "run_at_discharge", "MAX_ITERATIONS"]
 
 #: iterates before a search that has not met its tolerance is an error
 MAX_ITERATIONS = 6
@@ -57,12 +59,15 @@ class Iterate:
 
 
 def search(target: float, run: Callable[[float], Iterate], *, h_max: float, tol: float,
-           done: list[Iterate] | None = None, max_iterations: int = MAX_ITERATIONS) -> list[Iterate]:
+           done: list[Iterate] | None = None, max_iterations: int = MAX_ITERATIONS,
+           start_ratio: float | None = None) -> list[Iterate]:
     """Iterate Eq. (2) until ``|H_D - target| <= tol``; returns every iterate, the last
     one the accepted run.
 
     ``run(box_hct)`` makes one run and measures it; ``h_max`` is the largest box hematocrit
-    that fits; ``done``: iterates of an interrupted search, reused in order before new runs.
+    that fits; ``done``: iterates of an interrupted search, reused in order before new runs;
+    ``start_ratio``: H_D / H_box of a related accepted run (:func:`start_ratio_of`), the
+    first box being ``target / start_ratio`` (default: the box at H_T = H_D).
     Raises :class:`UserError` if the target is out of reach or the iteration does not meet
     the tolerance within ``max_iterations`` runs.
     """
@@ -70,9 +75,13 @@ def search(target: float, run: Callable[[float], Iterate], *, h_max: float, tol:
         raise UserError(f"hct: {target!r} is out of range; allowed: 0 < hct < 1")
     if not tol > 0:
         raise UserError(f"analysis.hd_tolerance: {tol!r} must be positive")
+    if start_ratio is not None and not 0.0 < start_ratio < 1.0 / target:
+        raise UserError(f"H_D search: start ratio H_D/H_box {start_ratio!r} must lie in (0, 1/H_D)")
     history: list[Iterate] = []
     done = list(done or [])
-    proposal = min(target, h_max)
+    proposal = min(target if start_ratio is None else target / start_ratio, h_max)
+    if start_ratio is not None:
+        log.info("H_D search: starting from a related search's H_D/H_box = %.4f", start_ratio)
     for k in range(max_iterations):
         if done and abs(done[0].box_hct - proposal) <= 1e-12 * proposal:
             it = done.pop(0)
@@ -101,14 +110,27 @@ def search(target: float, run: Callable[[float], Iterate], *, h_max: float, tol:
                     "H_D scatters more than the tolerance: lengthen the averaging window or raise analysis.hd_tolerance")
 
 
+def start_ratio_of(ds) -> float:
+    """H_D / H_box of the run that a periodic run dataset's H_D search accepted (its last
+    iterate, attribute ``hct_search``): the ``start_ratio`` of a search at nearby
+    parameters."""
+    raw = ds.attrs.get("hct_search") if ds.attrs.get("scene") == "periodic" else None
+    if raw is None:
+        raise UserError("not a periodic run of the H_D search (it needs the attribute hct_search)")
+    last = json.loads(raw)[-1]
+    return float(last["hct_discharge"]) / float(last["box_hct"])
+
+
 def _sidecar(checkpoint) -> Path | None:
     return None if checkpoint is None else Path(str(checkpoint) + ".search.json")
 
 
-def run_at_discharge(cfg, target: float, *, t_end=None, shape_path=None, checkpoint=None, resume: bool = False):
+def run_at_discharge(cfg, target: float, *, t_end=None, shape_path=None, checkpoint=None, resume: bool = False,
+                     start_ratio: float | None = None):
     """The ``periodic`` scene at requested discharge hematocrit ``target``: :func:`search`
-    over full runs; returns the accepted run's dataset, whose attribute ``hct`` is the
-    target, ``hct_box`` the box hematocrit and ``hct_search`` every iterate (JSON)."""
+    over full runs (from ``start_ratio`` if given); returns the accepted run's dataset, whose
+    attribute ``hct`` is the target, ``hct_box`` the box hematocrit, ``hct_search`` every
+    iterate (JSON) and ``hct_search_start`` the start ratio (0: none)."""
     from .run import run_dataset, run_scene
     from ..scenes.rbc import box_pitches, max_hct, rest_shape
     from ..analysis.summary import averaging_window, hematocrit_summary
@@ -151,12 +173,13 @@ def run_at_discharge(cfg, target: float, *, t_end=None, shape_path=None, checkpo
     # bounds the box's column limit
     n_pitch = box_pitches(cfg, min(target, 0.999))
     h_max = max_hct(cfg, rest_shape(cfg, shape_path), n_pitch=n_pitch) * (1.0 - 1e-9)
-    history = search(target, one, h_max=h_max, tol=cfg.analysis.hd_tolerance, done=done)
+    history = search(target, one, h_max=h_max, tol=cfg.analysis.hd_tolerance, done=done, start_ratio=start_ratio)
     if "ds" not in kept:  # the accepted iterate came from the side file: rerun it for its dataset
         one(history[-1].box_hct)
     ds = kept["ds"]
     ds.attrs.update(hct=float(target), hct_box=float(history[-1].box_hct), hct_meaning="discharge",
-                    hct_search=json.dumps([asdict(it) for it in history]))
+                    hct_search=json.dumps([asdict(it) for it in history]),
+                    hct_search_start=float(start_ratio or 0.0))
     if side is not None:
         side.unlink(missing_ok=True)
     return ds

@@ -242,14 +242,17 @@ def _past_transit(res: RunResult, cfg: Config, out_dt: float) -> bool:
 
 def run_and_write(cfg: Config, scene: str, out, *, t_end: float | None = None, hct: float | None = None,
                   shape_path=None, checkpoint=None, resume: bool = False, box_hct: float | None = None,
-                  box_for: float | None = None) -> xr.Dataset:
+                  box_for: float | None = None, start_ratio: float | None = None) -> xr.Dataset:
     """Run, write the dataset atomically, then remove the (now superseded) checkpoint.
 
     ``hct`` is the discharge hematocrit H_D in every RBC scene: the ``periodic`` scene finds
     the box that delivers it (:func:`hctsweep.driver.discharge.run_at_discharge`); ``box_hct``
     instead runs the periodic box at that tube hematocrit, without the search.  ``box_for``:
     the requested H_D whose search found ``box_hct`` (then the dataset's ``hct`` is that
-    H_D, as in the search's own run, so that the two sort under the same sweep coordinate)."""
+    H_D, as in the search's own run, so that the two sort under the same sweep coordinate).
+    ``start_ratio``: the search's start (:func:`hctsweep.driver.discharge.search`)."""
+    if start_ratio is not None and (scene != "periodic" or hct is None or box_hct is not None):
+        raise UserError("--search-start applies to the periodic scene's H_D search (--hct)")
     if box_hct is not None:
         if scene != "periodic" or hct is not None:
             raise UserError("--box-hct applies to the periodic scene, in place of --hct")
@@ -262,7 +265,8 @@ def run_and_write(cfg: Config, scene: str, out, *, t_end: float | None = None, h
     elif scene == "periodic" and hct is not None:
         from .discharge import run_at_discharge
 
-        ds = run_at_discharge(cfg, hct, t_end=t_end, shape_path=shape_path, checkpoint=checkpoint, resume=resume)
+        ds = run_at_discharge(cfg, hct, t_end=t_end, shape_path=shape_path, checkpoint=checkpoint, resume=resume,
+                              start_ratio=start_ratio)
     else:
         res = run_scene(cfg, scene, t_end=t_end, hct=hct, shape_path=shape_path, checkpoint=checkpoint, resume=resume)
         ds = run_dataset(res, cfg)

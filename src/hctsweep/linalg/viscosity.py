@@ -75,15 +75,15 @@ MEASURED_EXPLICIT_LIMIT = 0.494
 
 
 def _roles(kind, wall_kinds, prescribed):
+    """Per particle 1 (velocity unknown: fluid), 2 (fixed neighbour: ``wall_kinds`` and the
+    ``prescribed`` fluid) or 0 (invisible), by a look-up table over the kind codes."""
     kind = np.asarray(kind)
-    fluid = np.isin(kind, FLUID_KINDS)
-    fixed = np.isin(kind, np.asarray(tuple(wall_kinds), dtype=kind.dtype)) & ~fluid
-    role = np.zeros(kind.shape[0], dtype=np.int8)
-    role[fixed] = 2
-    role[fluid] = 1
+    lut = np.zeros(max(int(kind.max(initial=0)), *FLUID_KINDS, *wall_kinds) + 1, dtype=np.int8)
+    lut[list(wall_kinds)] = 2
+    lut[list(FLUID_KINDS)] = 1
+    role = lut[kind]
     if prescribed is not None:
-        prescribed = np.asarray(prescribed, dtype=bool)
-        role[prescribed & fluid] = 2
+        role[np.asarray(prescribed, dtype=bool) & (role == 1)] = 2
     return role
 
 
