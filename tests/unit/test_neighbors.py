@@ -156,6 +156,24 @@ def test_periodic_wraparound_min_image():
     assert nl_np.nnz < nl.nnz
 
 
+def test_rows_mask_leaves_the_masked_rows_empty_and_the_others_whole():
+    rng = np.random.default_rng(5)
+    x = rng.uniform(0.0, 4.0, 800)
+    y = rng.uniform(0.0, 1.0, 800)
+    rows = y > 0.2  # (e.g. the dummy layers below a plate: no row, still a neighbour)
+    full = nb.build(x, y, 0.3, periodic_x=True, x_min=0.0, x_max=4.0)
+    part = nb.build(x, y, 0.3, periodic_x=True, x_min=0.0, x_max=4.0, rows=rows)
+    counts = np.diff(part.ptr)
+    assert (counts[~rows] == 0).all() and (counts[rows] == np.diff(full.ptr)[rows]).all()
+    for i in np.flatnonzero(rows)[:50]:
+        a, b = slice(full.ptr[i], full.ptr[i + 1]), slice(part.ptr[i], part.ptr[i + 1])
+        for f in ("idx", "dx", "dy", "r"):  # the same entries in the same order, bit for bit
+            assert np.array_equal(getattr(full, f)[a], getattr(part, f)[b])
+    assert np.isin(np.flatnonzero(~rows), part.idx).any()  # masked particles remain neighbours
+    with pytest.raises(ValueError, match="rows"):
+        nb.build(x, y, 0.3, rows=rows[:-1])
+
+
 @pytest.mark.parametrize("period_over_radius", [2.0, 2.5, 3.0, 3.5, 4.2])
 def test_periodic_short_periods(period_over_radius):
     # few cell columns (fewer than the stencil width for the shortest periods): wrapped

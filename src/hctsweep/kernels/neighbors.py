@@ -107,8 +107,10 @@ def _column_range(cx, ncx, reach, periodic):
 
 @njit_parallel
 def count_neighbors(xs, ys, order, rank, cell_sorted, cell_start, ncx, ncy, reach, periodic, period, r2_cut,
-                    counts):
-    """Pass 1: ``counts[i]`` = number of j != i with ``dx*dx + dy*dy < r2_cut``.
+                    active, counts):
+    """Pass 1: ``counts[i]`` = number of j != i with ``dx*dx + dy*dy < r2_cut`` for the rows
+    with ``active[i] != 0`` (0 for the others: their rows stay empty, while they remain
+    neighbours of every active row).
 
     The inner loop has no data-dependent branch and vectorises.  Iterations write
     disjoint entries.
@@ -116,6 +118,9 @@ def count_neighbors(xs, ys, order, rank, cell_sorted, cell_start, ncx, ncy, reac
     n = xs.shape[0]
     half = 0.5 * period
     for i in prange(n):
+        if active[i] == 0:
+            counts[i] = 0
+            continue
         s = rank[i]
         xi = xs[s]
         yi = ys[s]
@@ -144,7 +149,7 @@ def count_neighbors(xs, ys, order, rank, cell_sorted, cell_start, ncx, ncy, reac
 
 @njit_parallel
 def fill_neighbors(xs, ys, order, rank, cell_sorted, cell_start, ncx, ncy, reach, periodic, period, r2_cut,
-                   ptr, idx, dx_out, dy_out, r_out):
+                   active, ptr, idx, dx_out, dy_out, r_out):
     """Pass 2: write row i (original order) of the CSR list, starting at ``ptr[i]``.
 
     ``idx`` (int32, j), ``dx_out``, ``dy_out`` (``x_j - x_i``, ``y_j - y_i``, minimum image
@@ -161,6 +166,8 @@ def fill_neighbors(xs, ys, order, rank, cell_sorted, cell_start, ncx, ncy, reach
     n = xs.shape[0]
     half = 0.5 * period
     for i in prange(n):
+        if active[i] == 0:
+            continue
         s = rank[i]
         xi = xs[s]
         yi = ys[s]

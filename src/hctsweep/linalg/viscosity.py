@@ -138,8 +138,11 @@ def viscous_boundary_rhs(nl, kind, u, v, re, n0, lam, nu, dt, wall_kinds=WALL_KI
     """
     role = _roles(kind, wall_kinds, prescribed)
     n = role.shape[0]
-    nu = _nu_array(nu, n)
     rows = np.flatnonzero(role == 1).astype(np.int64)
+    fixed = role == 2
+    if not (np.any(np.asarray(u)[fixed]) or np.any(np.asarray(v)[fixed])):  # (resting plates: every term is 0)
+        return np.zeros(rows.shape[0]), np.zeros(rows.shape[0])
+    nu = _nu_array(nu, n)
     scale = dt * laplacian_coefficient(n0, lam)
     bu = np.empty(rows.shape[0])
     bv = np.empty(rows.shape[0])

@@ -175,15 +175,24 @@ def _empty(n, radius):
                         dx=np.zeros(0), dy=np.zeros(0), r=np.zeros(0), radius=radius)
 
 
-def build(x, y, radius, *, periodic_x=False, x_min=0.0, x_max=None) -> NeighborList:
+def build(x, y, radius, *, periodic_x=False, x_min=0.0, x_max=None, rows=None) -> NeighborList:
     """Cell-list neighbour search: all pairs with ``|r_ij| < radius`` (strict).
 
     Two passes (count, then fill), so the arrays are allocated at their exact size.  Row
-    order is deterministic (cell traversal order), not sorted.  Raises ``ValueError`` on
-    bad input (see the module docstring for the periodic rules).
+    order is deterministic (cell traversal order), not sorted.  ``rows``: optional bool
+    mask of the particles whose rows are built; the others get empty rows but stay in the
+    rows of the rest (so the list is not symmetric: for particles nothing is computed on,
+    such as the dummy layers).  Raises ``ValueError`` on bad input (see the module
+    docstring for the periodic rules).
     """
     x, y, radius, x_min, period = _check_inputs(x, y, radius, periodic_x, x_min, x_max)
     n = x.shape[0]
+    if rows is None:
+        active = np.ones(n, dtype=np.uint8)
+    else:
+        active = np.ascontiguousarray(rows, dtype=np.uint8)
+        if active.shape != (n,):
+            raise ValueError(f"rows must have one entry per particle, got shape {active.shape}")
     if n < 2:
         return _empty(n, radius)
     x0, y0, hx, hy, ncx, ncy = _grid(x, y, radius, periodic_x, x_min, period)
@@ -203,10 +212,10 @@ def build(x, y, radius, *, periodic_x=False, x_min=0.0, x_max=None) -> NeighborL
     # (unsigned views: the candidate loops run without numba's negative-index checks)
     cs_u, order_u = cell_start.view(np.uint64), order.view(np.uint32)
     _k.count_neighbors(xs, ys, order_u, rank, cell_sorted, cs_u, ncx, ncy, _REACH, periodic, period, r2_cut,
-                       counts)
+                       active, counts)
     ptr, idx, dx, dy, r = _allocate(counts)
     _k.fill_neighbors(xs, ys, order_u, rank, cell_sorted, cs_u, ncx, ncy, _REACH, periodic, period, r2_cut,
-                      ptr, idx, dx, dy, r)
+                      active, ptr, idx, dx, dy, r)
     return NeighborList(ptr=ptr, idx=idx, dx=dx, dy=dy, r=r, radius=radius)
 
 
