@@ -297,7 +297,7 @@ def nearest_point(values: Mapping[str, float], candidates: Sequence[Mapping[str,
                   spec: Calibration) -> dict[str, float] | None:
     """The candidate closest to ``values`` in the fitted parameters (log10, each scaled by
     its bounds' span; the first of equals), or None without candidates.  A point's runs
-    start their H_D search from this earlier point's (docs/calibration.md#evaluations)."""
+    start their H_D search from this earlier point's (docs/calibration.md#running-it)."""
     if not candidates:
         return None
     keys = [k for k, _ in spec.parameters]
