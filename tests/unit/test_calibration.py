@@ -167,6 +167,27 @@ def test_nearest_point_scales_each_parameter_by_its_bounds():
     assert cal.nearest_point(a, [dict(b), dict(b)], spec) == b
 
 
+def test_a_point_starts_its_search_from_the_nearest_earlier_point():
+    ivr = "fluid.inner_viscosity_ratio"
+    pts = {r: [{ivr: v} for v in vals] for r, vals in enumerate([(1.0, 0.5), (0.3,), (0.25,)])}
+    records = {("search", r): {"points": p, "done": r == 2} for r, p in pts.items()}
+    records[("finish", 0)] = {"points": [{ivr: 0.25}, {ivr: 0.2}], "done": False}
+    records[("finish", 1)] = {"points": [{ivr: 0.21}], "done": True}
+
+    def record(stage, r):
+        return records[(stage, r)]
+
+    with_search = config_from_dict({"calibration": {"coarse_spacing": 3.5e-7}}).calibration
+    finish_only = config_from_dict({"calibration": {"coarse_spacing": 0.0}}).calibration
+    assert cal.search_start_point("search", "inner_viscosity_ratio=1", record, with_search) is None
+    assert cal.search_start_point("search", "inner_viscosity_ratio=0.25", record, with_search) == ("search", {ivr: 0.3})
+    # the finish's first round: from the search stage's points; later rounds: from its own
+    assert cal.search_start_point("finish", "inner_viscosity_ratio=0.2", record, with_search) == ("search", {ivr: 0.25})
+    assert cal.search_start_point("finish", "inner_viscosity_ratio=0.21", record, with_search) == ("finish", {ivr: 0.2})
+    assert cal.search_start_point("finish", "inner_viscosity_ratio=0.2", record, finish_only) is None
+    assert cal.search_start_point("finish", "inner_viscosity_ratio=0.7", record, with_search) is None
+
+
 def test_a_round_proposed_again_ignores_the_later_stale_records(tmp_path):
     # (the workflow reruns a round's proposal when its config changed, e.g. more rounds
     # allowed: it removes that round's record, and the later ones are about to be rewritten)

@@ -292,21 +292,12 @@ def cal_stage_files(stage, upto=None):
 
 def cal_search_start(w):
     """The run a calibration point's run starts its H_D search from: the same Hct at the
-    nearest point of the stage's earlier rounds (calib.nearest_point); none in round 0, in
-    the predict stage and in the channel scene (no search)."""
+    nearest earlier point (calib.search_start_point); none in the predict stage and in the
+    channel scene (no search)."""
     if w.stage == "predict" or config["workflow"]["rbc_scene"] != "periodic":
         return []
-    earlier, r = [], 0
-    while True:
-        _, rec = cal_record(w.stage, r)
-        if any(calib.point_label(v) == w.point for v in rec["points"]):
-            break
-        if rec["done"]:
-            return []
-        earlier += rec["points"]
-        r += 1
-    near = calib.nearest_point(cal_values(w.stage, w.point), earlier, CAL)
-    return [] if near is None else [f"{CDIR}/{w.stage}/runs/{calib.point_label(near)}/{w.tag}.nc"]
+    start = calib.search_start_point(w.stage, w.point, lambda s, r: cal_record(s, r)[1], CAL)
+    return [] if start is None else [f"{CDIR}/{start[0]}/runs/{calib.point_label(start[1])}/{w.tag}.nc"]
 
 
 def cal_round_inputs(w):

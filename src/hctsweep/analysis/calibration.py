@@ -42,7 +42,7 @@ import dataclasses
 import json
 import re
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 import xarray as xr
@@ -54,6 +54,7 @@ __all__ = [
     "Evaluation", "ratio_trend", "ratio_mean", "stage_ratio", "constraint_met", "stage_names", "stage_config",
     "continuum_equivalent", "point_label",
     "parse_point_label", "propose", "best_evaluation", "evaluation_from_sweep", "nearest_point",
+    "search_start_point",
     "load_stage", "calibration_dataset", "write_overlay", "read_overlay", "write_report",
 ]
 
@@ -305,6 +306,36 @@ def nearest_point(values: Mapping[str, float], candidates: Sequence[Mapping[str,
     z = _z(keys, values) / span
     dist = [float(np.sum((_z(keys, c) / span - z) ** 2)) for c in candidates]
     return dict(candidates[int(np.argmin(dist))])
+
+
+def search_start_point(stage: str, label: str, record: Callable[[str, int], Mapping],
+                       spec: Calibration) -> tuple[str, dict[str, float]] | None:
+    """Where the runs of point ``label`` of ``stage`` start their H_D search: ``(stage,
+    point)`` of the nearest point (:func:`nearest_point`) of the stage's earlier rounds; in
+    the finish stage's first round, of the search stage's points (the same cells at a
+    coarser spacing: its accepted u_RBC/ū lie within about 1 % of the finish's); None where
+    there is none (the first round without a search stage, a point of no round).  ``record(stage, r)`` is round
+    r's record."""
+    earlier, r = [], 0
+    while True:
+        rec = record(stage, r)
+        if any(point_label(v) == label for v in rec["points"]):
+            break
+        if rec["done"]:
+            return None  # (not a point of the stage's rounds, e.g. a run asked for by its path)
+        earlier += rec["points"]
+        r += 1
+    source = stage
+    if not earlier and stage == "finish" and "search" in stage_names(spec):
+        source, r = "search", 0
+        while True:
+            rec = record(source, r)
+            earlier += rec["points"]
+            if rec["done"]:
+                break
+            r += 1
+    near = nearest_point(parse_point_label(label, [k for k, _ in spec.parameters]), earlier, spec)
+    return None if near is None else (source, near)
 
 
 def _distinct(z, others, tol) -> bool:
