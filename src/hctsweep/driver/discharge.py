@@ -16,9 +16,10 @@ is found by the fixed-point iteration
 one full run per iterate, until the measured H_D is within ``analysis.hd_tolerance`` of the
 target.  A search may start from a related search instead (``start_ratio``: the ratio
 H_D / H_box that an earlier search accepted, e.g. at nearby parameters in a calibration):
-H_T^(0) = H_D^target / start_ratio, which is usually within the tolerance at once.  A proposal beyond the largest box hematocrit that fits (the pitch must hold the
-RBC's width plus one spacing, the box 8 particle columns) runs at that largest one; if even that delivers too little,
-the request is refused naming the largest H_D the box delivered.
+H_T^(0) = H_D^target / start_ratio, which is usually within the tolerance at once.  A
+proposal beyond the largest box hematocrit that fits (the pitch must hold the RBC's width
+plus one spacing, the box 8 particle columns) runs at that largest one; if even that
+delivers too little, the request is refused naming the largest H_D the box delivered.
 
 :func:`search` is the iteration with the run as a callable (testable without a
 simulation); :func:`run_at_discharge` runs it for the ``periodic`` scene, logs every
