@@ -313,7 +313,7 @@ def search_start_point(stage: str, label: str, record: Callable[[str, int], Mapp
     """Where the runs of point ``label`` of ``stage`` start their H_D search: ``(stage,
     point)`` of the nearest point (:func:`nearest_point`) of the stage's earlier rounds; in
     the finish stage's first round, of the search stage's points (the same cells at a
-    coarser spacing: its accepted u_RBC/ū lie 0.6–1.2 % above the finish's); None where
+    coarser spacing: its accepted u_RBC/ū lie 0.6–2.1 % above the finish's); None where
     there is none (the first round without a search stage, a point of no round).
     ``record(stage, r)`` is round r's record."""
     earlier, r = [], 0
