@@ -132,6 +132,29 @@ def test_the_ratio_counts_when_it_moves_beyond_its_errors():
     assert far.violation(spec) == 0.0 and synthetic("finish", 0, pts[0], eps_ratio0=0.9).violation(spec) > 0
 
 
+def test_a_ratio_that_moves_is_judged_on_the_stage_fit_not_on_a_run_scatter():
+    """k_b moves the ε̄_M ratio (0.72 + 0.2 log10(k_b/5e-10)): a point whose run's scatter
+    alone puts its ratio inside the band is judged on the fit there, outside it; a point
+    where the fit lies inside the band meets the constraint."""
+    spec = config_from_dict({"calibration": {"parameters": {"fluid.inner_viscosity_ratio": [0.2, 10.0],
+                                                            "membrane.k_b": [5e-11, 5e-9]}}}).calibration
+    pts = [{"fluid.inner_viscosity_ratio": ivr, "membrane.k_b": kb} for ivr in (1.0, 0.8) for kb in (2e-10, 5e-10, 1e-9)]
+    evals = [synthetic("finish", 0, v, eps_ratio0=0.72, eps_slope=0.2, noise=0.01) for v in pts]
+    lucky = synthetic("finish", 1, {"fluid.inner_viscosity_ratio": 0.9, "membrane.k_b": 5e-10}, eps_ratio0=0.72,
+                      eps_slope=0.2, noise=0.01)
+    lucky = cal.dataclasses.replace(lucky, eps=lucky.eps * np.array([1, 1, 1, 1, 0.675 / lucky.eps_ratio]))
+    evals.append(lucky)
+    assert cal.ratio_trend(evals, [k for k, _ in spec.parameters])
+    assert lucky.feasible(spec) and cal.fitted_ratio(lucky, evals, spec) > 0.69
+    assert not cal.constraint_met(lucky, evals, spec)
+    low = evals[0]  # k_b 2e-10: the fit ~0.64
+    assert abs(cal.fitted_ratio(low, evals, spec) - 0.64) < 0.02 and cal.constraint_met(low, evals, spec)
+    assert cal.best_evaluation(evals, spec).values["membrane.k_b"] == 2e-10  # (either inner viscosity)
+    lines = cal.summary_lines(low, evals, spec, [{"stage": "finish", "round": 1, "done": True, "reason": "test"}])
+    assert "judged on the finish stage's fit" in lines[2] and ": met)" in lines[2]
+    assert "weighted linear fit" in lines[-1]
+
+
 def test_start_outside_the_bounds_is_refused():
     spec = config_from_dict({"calibration": {"parameters": {"fluid.inner_viscosity_ratio": [2.0, 10.0]}}}).calibration
     with pytest.raises(cal.UserError, match="outside the bounds"):

@@ -17,23 +17,25 @@ viscosity.  This module does that fit openly (docs/calibration.md):
   own resolution started from the search's best point.
 * **Proposer**: rounds of evaluations.  Round 0 of a stage evaluates the start and one step
   below it along each fitted parameter; every later round fits a response surface (per
-  Hct error, the ε̄_M ratio and each ε̄_M: linear in log10 of the parameters, quadratic once
-  there are enough points) to the stage's evaluations, minimises the surrogate merit
+  Hct error and each ε̄_M: linear in log10 of the parameters, quadratic once there are
+  enough points; the ε̄_M ratio: below) to the stage's evaluations, minimises the surrogate merit
   ``objective + 10 v`` on a grid inside a trust region around the best evaluation, and
   proposes that point plus ``points_per_round - 1`` points between it and the best.  The
-  ε̄_M ratio enters the surrogate as a function of the parameters only if the evaluations
-  show a dependence beyond their standard errors (:func:`ratio_trend`); otherwise as their
-  weighted mean, so that a constraint the parameters cannot move does not steer the search
-  by its noise.  A stage ends when the surrogate's minimum is within ``tol`` (log10 units)
+  ε̄_M ratio enters the surrogate as the stage's model of it (:func:`ratio_model`): linear
+  in log10 of the parameters if the evaluations show a dependence beyond their standard
+  errors (:func:`ratio_trend`), otherwise their weighted mean, so that its noise does not
+  steer the search.  A stage ends when the surrogate's minimum is within ``tol`` (log10 units)
   of an evaluated point, or after its round limit.  Everything is a pure function of the
   evaluations so far, so a calibration is deterministic and resumable: each evaluation is
   its own workflow job.
-* **Choice**: the best evaluation is the feasible one (v = 0) with the smallest objective,
-  or, if none is feasible, the one with the smallest violation.  Where the ratio does not
-  move with the parameters, every point is judged on the stage's mean ratio
-  (:func:`stage_ratio`): the parachute-shaped point with the smallest objective is chosen,
-  and the constraint holds if the mean is inside the band.  The overlay
-  ``calibrated.yaml`` holds its values with the provenance in its header.
+* **Choice**: the best evaluation is the one that meets the constraints with the smallest
+  objective, or, if none does, the one with the smallest violation.  Each point is judged
+  on the stage's model of the ε̄_M ratio (:func:`fitted_ratio`), not on its own run's
+  scatter: the weighted linear fit where the ratio moves with the parameters, else the
+  weighted mean, so that every point has the same ratio and the parachute-shaped point
+  with the smallest objective is chosen.  The surrogate takes the ratio from the same
+  model.  The overlay ``calibrated.yaml`` holds its values with the provenance in its
+  header.
 """
 
 from __future__ import annotations
@@ -51,7 +53,8 @@ from ..config import Calibration, ConfigError, config_from_dict, key_meta, value
 from ..errors import UserError
 
 __all__ = [
-    "Evaluation", "ratio_trend", "ratio_mean", "stage_ratio", "constraint_met", "stage_names", "stage_config",
+    "Evaluation", "ratio_trend", "ratio_mean", "ratio_model", "fitted_ratio", "constraint_met", "stage_names",
+    "stage_config",
     "continuum_equivalent", "point_label",
     "parse_point_label", "propose", "best_evaluation", "evaluation_from_sweep", "nearest_point",
     "search_start_point",
@@ -227,35 +230,54 @@ def evaluation_from_sweep(path, stage: str, round_index: int, values: Mapping[st
                       eps_sem=eps_sem)
 
 
-def stage_ratio(evals: Sequence[Evaluation], spec: Calibration) -> float | None:
-    """The ε̄_M ratio that a stage's constraint is judged on when the ratio does not move
-    with the parameters (:func:`ratio_trend`): the weighted mean of ``evals``; None when it
-    does move (each point is judged on its own ratio)."""
-    if not evals or ratio_trend(evals, [k for k, _ in spec.parameters]):
+def ratio_model(evals: Sequence[Evaluation], keys: Sequence[str]) -> np.ndarray | None:
+    """The stage's model of the ε̄_M ratio, the coefficients of ``[1, log10 p_1, …]``: the
+    weighted linear fit where the ratio moves with the parameters beyond its standard
+    errors (:func:`ratio_trend`), else the weighted mean (slopes 0).  None with fewer
+    evaluations than coefficients (each point then counts with its own ratio)."""
+    if len(evals) < len(keys) + 1:
         return None
-    return ratio_mean(evals)
+    if not ratio_trend(evals, keys):
+        return np.concatenate([[ratio_mean(evals)], np.zeros(len(keys))])
+    z = np.array([_z(keys, e.values) for e in evals])
+    w = _ratio_weights(evals)
+    X = _features(z, False)
+    coef, *_ = np.linalg.lstsq(X * w[:, None], np.array([e.eps_ratio for e in evals]) * w, rcond=None)
+    return coef
+
+
+def fitted_ratio(e: Evaluation, evals: Sequence[Evaluation], spec: Calibration) -> float:
+    """The ε̄_M ratio that the constraint judges ``e`` (one of the stage's ``evals``) on:
+    the stage's model (:func:`ratio_model`) at its parameters, so that no point is chosen
+    for where its run's scatter put the ratio; its own ratio with too few evaluations."""
+    keys = [k for k, _ in spec.parameters]
+    coef = ratio_model(evals, keys)
+    if coef is None:
+        return float(e.eps_ratio)
+    return float(_features(_z(keys, e.values)[None, :], False)[0] @ coef)
+
+
+def judged_violation(e: Evaluation, evals: Sequence[Evaluation], spec: Calibration) -> float:
+    """The violation of ``e`` with its ratio taken from the stage's model (:func:`fitted_ratio`)."""
+    return float(violation(fitted_ratio(e, evals, spec), e.eps, spec, ratio=e.stage != "search"))
 
 
 def constraint_met(e: Evaluation, evals: Sequence[Evaluation], spec: Calibration) -> bool:
-    """Whether the constraints hold at ``e``, one of the stage's ``evals``: its own ε̄_M
-    ratio, or the stage's mean ratio where the ratio does not move (:func:`stage_ratio`)."""
-    mean = stage_ratio(evals, spec)
-    if mean is None:
-        return e.feasible(spec)
-    return float(violation(mean, e.eps, spec, ratio=e.stage != "search")) == 0.0
+    """Whether the constraints hold at ``e``, one of the stage's ``evals``: ε̄_M > 0 in its
+    runs and, outside the search stage, the stage's model of the ratio inside the band."""
+    return judged_violation(e, evals, spec) == 0.0
 
 
 def best_evaluation(evals: Sequence[Evaluation], spec: Calibration) -> Evaluation | None:
-    """The feasible evaluation with the smallest objective, else the least-violating one
-    (ties: the smaller objective, then the earlier evaluation).  ``evals``: one stage's.
-    Where the ε̄_M ratio does not move with the parameters (:func:`stage_ratio`), every
-    point has the stage's mean ratio, so the ratio ranks no point above another: the
-    smallest objective among the parachute-shaped points (ε̄_M > 0), else the least-violating."""
+    """The evaluation that meets the constraints (:func:`constraint_met`) with the smallest
+    objective, else the least-violating one (ties: the smaller objective, then the earlier
+    evaluation).  ``evals``: one stage's.  Where the ratio does not move with the
+    parameters, every point has the stage's mean ratio, so the ratio ranks no point above
+    another: the smallest objective among the parachute-shaped points (ε̄_M > 0) wins."""
     if not evals:
         return None
-    if stage_ratio(evals, spec) is None:
-        return min(evals, key=lambda e: (e.violation(spec) > 0, e.violation(spec), e.objective))
-    return min(evals, key=lambda e: (e.shape_violation() > 0, e.shape_violation(), e.objective))
+    v = {id(e): judged_violation(e, evals, spec) for e in evals}
+    return min(evals, key=lambda e: (v[id(e)] > 0, v[id(e)], e.objective))
 
 
 # ------------------------------------------------------------------------------------ proposer
@@ -384,11 +406,11 @@ def propose(spec: Calibration, stage: str, round_index: int, evals: Sequence[Eva
     use = order[: max(_n_terms(n, quadratic) + 1, min(len(evals), 2 * _n_terms(n, quadratic)))]
     y = np.array([np.concatenate([e.errors, [e.eps_ratio], e.eps]) for e in evals])
     coef = _fit(z_eval[use], y[use], quadratic)
-    used = [evals[j] for j in use]
-    trend = ratio_trend(used, keys)
-    if not trend:  # the ratio as a constant: it does not steer the search by its noise
+    model = ratio_model(evals, keys)
+    trend = model is None or bool(np.any(model[1:] != 0.0))
+    if model is not None:  # the ratio from the stage's model (linear at most): not steered by its noise
         coef[:, len(best.hct)] = 0.0
-        coef[0, len(best.hct)] = ratio_mean(used)
+        coef[: n + 1, len(best.hct)] = model
     spread = float(np.max(np.abs(z_eval[use] - z_best))) if len(use) > 1 else 0.0
     radius = max(2.0 * spread, FIRST_STEP[stage])
     grid = _grid(np.maximum(z_best - radius, zlo), np.minimum(z_best + radius, zhi))
@@ -615,11 +637,15 @@ def summary_lines(best: Evaluation, evals: Sequence[Evaluation], spec: Calibrati
     """What the calibration found, in words (the overlay's header, the report, the log)."""
     final = [e for e in evals if e.stage == best.stage]
     feasible = constraint_met(best, final, spec)
-    mean = stage_ratio(final, spec)
+    keys = [k for k, _ in spec.parameters]
+    model = ratio_model(final, keys)
+    moves = model is not None and bool(np.any(model[1:] != 0.0))
+    judged_on = fitted_ratio(best, final, spec)
     hct_lo, hct_hi = float(np.min(best.hct)), float(np.max(best.hct))
     errs = ", ".join(f"{h:.2f}: {e * 100:+.1f} %" for h, e in zip(best.hct, best.errors))
     stages = ", ".join(f"{s}: {sum(e.stage == s for e in evals)}" for s in dict.fromkeys(e.stage for e in evals))
-    judged = "" if mean is None else f", judged on the {best.stage} stage's mean {mean:.3f}"
+    judged = ("" if model is None else
+              f", judged on the {best.stage} stage's {'fit' if moves else 'mean'} {judged_on:.3f}")
     lines = [f"fitted: {point_label(best.values)} (stage {best.stage}, round {best.round})",
              f"objective max |Δp/Δp0 / Pries(D, H_D) - 1| = {best.objective:.4f}; per Hct {errs}",
              f"ε̄_M({hct_hi:g}) / ε̄_M({hct_lo:g}) = {best.eps_ratio:.3f} (constraint {spec.eps_ratio:g} ± "
@@ -628,18 +654,24 @@ def summary_lines(best: Evaluation, evals: Sequence[Evaluation], spec: Calibrati
              "min (without the H_D search's earlier iterates)",
              "stages: " + "; ".join(f"{r['stage']} ended at round {r['round']}: {r['reason']}" for r in records
                                      if r["done"])]
-    if mean is not None:
-        ratios = [e.eps_ratio for e in final]
+    ratios = [e.eps_ratio for e in final]
+    if model is not None and not moves:
         lines.append(f"the ε̄_M ratio does not move with the fitted parameters beyond its standard errors "
                      f"({min(ratios):.3f} … {max(ratios):.3f} over the {best.stage} stage's {len(final)} evaluations, "
-                     f"weighted mean {mean:.3f}), so no point is nearer the band than another: the overlay holds the "
+                     f"weighted mean {judged_on:.3f}), so no point is nearer the band than another: the overlay holds the "
                      "parachute-shaped point with the smallest objective"
                      + ("" if feasible else "; these parameters cannot meet the ratio constraint"))
     elif not feasible:
-        closest = min(final, key=lambda e: e.violation(spec))
+        fits = [fitted_ratio(e, final, spec) for e in final]
+        j = int(np.argmin([judged_violation(e, final, spec) for e in final]))
+        what = "fitted ratio" if moves else "ratio"
         lines.append(f"no evaluation inside the bounds {dict(spec.parameters)} meets the ε̄_M constraints; the "
-                     f"closest ratio of the {best.stage} stage is {closest.eps_ratio:.3f} at "
-                     f"{point_label(closest.values)}; the overlay holds the least-violating point")
+                     f"closest {what} of the {best.stage} stage is {fits[j]:.3f} at "
+                     f"{point_label(final[j].values)}; the overlay holds the least-violating point")
+    if moves:
+        lines.append(f"the ε̄_M ratio moves with the fitted parameters: each point is judged on the {best.stage} stage's "
+                     f"weighted linear fit of it over {len(final)} evaluations in log10 of the parameters "
+                     f"(their own runs: {min(ratios):.3f} … {max(ratios):.3f})")
     return lines
 
 
