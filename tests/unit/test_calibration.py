@@ -268,7 +268,7 @@ def test_unreachable_constraint_ends_with_a_message_and_keeps_every_evaluation(t
     assert "cannot meet the ratio constraint" in proc.stdout and "NOT met" in proc.stdout
     ds = xr.open_dataset(tmp_path / "evaluations.nc")
     assert ds.sizes["evaluation"] == made
-    assert np.all(ds.violation.values > 0)
+    assert np.all(ds.violation.values > 0) and np.allclose(ds.eps_ratio_judged.values, 0.9)
     assert len((tmp_path / "evaluations.csv").read_text().strip().splitlines()) == made + 1
     overlay = load_config(tmp_path / "calibrated.yaml")
     assert 0.5 <= overlay.fluid.inner_viscosity_ratio <= 2.0

@@ -394,8 +394,8 @@ def propose(spec: Calibration, stage: str, round_index: int, evals: Sequence[Eva
     if not evals:
         raise UserError(f"calibration stage {stage}, round {round_index}: no evaluations of the earlier rounds")
     best = best_evaluation(evals, spec)
-    record["best"] = dict(values=best.values, objective=best.objective, violation=best.violation(spec),
-                          eps_ratio=best.eps_ratio)
+    record["best"] = dict(values=best.values, objective=best.objective, violation=judged_violation(best, evals, spec),
+                          eps_ratio=best.eps_ratio, eps_ratio_judged=fitted_ratio(best, evals, spec))
     if round_index >= limit:
         record.update(done=True, reason=f"round limit ({limit}) reached")
         return record
@@ -508,6 +508,8 @@ def calibration_dataset(evals: Sequence[Evaluation], spec: Calibration) -> xr.Da
         if not np.allclose(e.hct, hct):
             raise UserError(f"evaluation {point_label(e.values)}: Hct {e.hct.tolist()} differs from {hct.tolist()}")
     dims = ("evaluation", "hct")
+    judged = [(fitted_ratio(e, same, spec), judged_violation(e, same, spec))
+              for e in evals for same in [[o for o in evals if o.stage == e.stage]]]
     ds = xr.Dataset(
         {
             **{_short(k): ("evaluation", [e.values[k] for e in evals],
@@ -519,8 +521,12 @@ def calibration_dataset(evals: Sequence[Evaluation], spec: Calibration) -> xr.Da
                           dict(units="1", long_name="max over Hct of |Δp/Δp0 / Pries(D, H_D) - 1|")),
             "eps_ratio": ("evaluation", [e.eps_ratio for e in evals],
                           dict(units="1", long_name="ε̄_M at the largest / at the smallest calibration Hct")),
-            "violation": ("evaluation", [e.violation(spec) for e in evals],
-                          dict(units="1", long_name="constraint violation (0: ε̄_M ratio within its band and ε̄_M > 0)")),
+            "eps_ratio_judged": ("evaluation", [j[0] for j in judged],
+                                 dict(units="1", long_name="the ε̄_M ratio the constraint judges it on: its stage's "
+                                                           "model of the ratio at its parameters")),
+            "violation": ("evaluation", [j[1] for j in judged],
+                          dict(units="1", long_name="constraint violation (0: the judged ε̄_M ratio within its band "
+                                                    "and ε̄_M > 0; the search stage: ε̄_M > 0 alone)")),
             "wall_time": ("evaluation", [e.wall_time for e in evals],
                           dict(units="s", long_name="summed wall time of the accepted runs (without the H_D search's "
                                                     "earlier iterates)")),
@@ -696,7 +702,7 @@ def write_report(cal_dir, spec: Calibration, out_dir=None, command: str = "snake
     ds = calibration_dataset(evals, spec)
     out_dir.mkdir(parents=True, exist_ok=True)
     write_netcdf(ds, out_dir / "evaluations.nc")
-    df = ds[[_short(k) for k, _ in spec.parameters] + ["stage", "round", "objective", "eps_ratio", "violation",
+    df = ds[[_short(k) for k, _ in spec.parameters] + ["stage", "round", "objective", "eps_ratio", "eps_ratio_judged", "violation",
                                                          "wall_time"]].to_dataframe()
     for j, h in enumerate(ds.hct.values):
         df[f"error_hct{h:.2f}"] = ds.error.values[:, j]
@@ -714,12 +720,13 @@ def write_report(cal_dir, spec: Calibration, out_dir=None, command: str = "snake
     write_overlay(out_dir / "calibrated.yaml", best.values, header)
     md = ["# Calibration", "", *[f"- {x}" for x in lines], "",
           "| # | stage | round | " + " | ".join(_short(k) for k, _ in spec.parameters)
-          + " | objective | ε̄_M ratio | violation | " + " | ".join(f"err {h:.2f}" for h in ds.hct.values)
+          + " | objective | ε̄_M ratio | judged on | violation | " + " | ".join(f"err {h:.2f}" for h in ds.hct.values)
           + " | wall (s) |",
-          "|" + "---:|" * (7 + len(spec.parameters) + ds.hct.size)]
+          "|" + "---:|" * (8 + len(spec.parameters) + ds.hct.size)]
     for i, e in enumerate(evals):
         md.append(f"| {i} | {e.stage} | {e.round} | " + " | ".join(f"{e.values[k]:.4g}" for k, _ in spec.parameters)
-                  + f" | {e.objective:.4f} | {e.eps_ratio:.3f} | {e.violation(spec):.3f} | "
+                  + f" | {e.objective:.4f} | {e.eps_ratio:.3f} | {float(ds.eps_ratio_judged[i]):.3f} | "
+                    f"{float(ds.violation[i]):.3f} | "
                   + " | ".join(f"{x * 100:+.1f} %" for x in e.errors) + f" | {e.wall_time:.0f} |")
     with atomic_path(out_dir / "calibration.md") as tmp:
         tmp.write_text("\n".join(md) + "\n", encoding="utf-8")
