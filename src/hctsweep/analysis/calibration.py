@@ -671,8 +671,8 @@ def summary_lines(best: Evaluation, evals: Sequence[Evaluation], spec: Calibrati
         fits = [fitted_ratio(e, final, spec) for e in final]
         j = int(np.argmin([judged_violation(e, final, spec) for e in final]))
         what = "fitted ratio" if moves else "ratio"
-        lines.append(f"no evaluation inside the bounds {dict(spec.parameters)} meets the ε̄_M constraints; the "
-                     f"closest {what} of the {best.stage} stage is {fits[j]:.3f} at "
+        lines.append(f"no evaluation of the {best.stage} stage (bounds {dict(spec.parameters)}) meets the ε̄_M "
+                     f"constraints; the closest {what} is {fits[j]:.3f} at "
                      f"{point_label(final[j].values)}; the overlay holds the least-violating point")
     if moves:
         lines.append(f"the ε̄_M ratio moves with the fitted parameters: each point is judged on the {best.stage} stage's "
