@@ -18,8 +18,8 @@ viscosity.  This module does that fit openly (docs/calibration.md):
 * **Proposer**: rounds of evaluations.  Round 0 of a stage evaluates the start and one step
   below it along each fitted parameter; every later round fits a response surface (per
   Hct error and each ε̄_M: linear in log10 of the parameters, quadratic once there are
-  enough points; the ε̄_M ratio: below) to the stage's evaluations, minimises the surrogate merit
-  ``objective + 10 v`` on a grid inside a trust region around the best evaluation, and
+  enough points; the ε̄_M ratio: below) to the stage's evaluations, minimises the surrogate
+  merit ``objective + 10 v`` on a grid inside a trust region around the best evaluation, and
   proposes that point plus ``points_per_round - 1`` points between it and the best.  The
   ε̄_M ratio enters the surrogate as the stage's model of it (:func:`ratio_model`): linear
   in log10 of the parameters if the evaluations show a dependence beyond their standard
@@ -32,9 +32,8 @@ viscosity.  This module does that fit openly (docs/calibration.md):
   objective, or, if none does, the one with the smallest violation.  Each point is judged
   on the stage's model of the ε̄_M ratio (:func:`fitted_ratio`), not on its own run's
   scatter: the weighted linear fit where the ratio moves with the parameters, else the
-  weighted mean, so that every point has the same ratio and the parachute-shaped point
-  with the smallest objective is chosen.  The surrogate takes the ratio from the same
-  model.  The overlay ``calibrated.yaml`` holds its values with the provenance in its
+  weighted mean (then every point has the same ratio, and the parachute-shaped point with
+  the smallest objective is chosen).  The surrogate takes the ratio from the same model.  The overlay ``calibrated.yaml`` holds its values with the provenance in its
   header.
 """
 
@@ -702,8 +701,8 @@ def write_report(cal_dir, spec: Calibration, out_dir=None, command: str = "snake
     ds = calibration_dataset(evals, spec)
     out_dir.mkdir(parents=True, exist_ok=True)
     write_netcdf(ds, out_dir / "evaluations.nc")
-    df = ds[[_short(k) for k, _ in spec.parameters] + ["stage", "round", "objective", "eps_ratio", "eps_ratio_judged", "violation",
-                                                         "wall_time"]].to_dataframe()
+    df = ds[[_short(k) for k, _ in spec.parameters] + ["stage", "round", "objective", "eps_ratio", "eps_ratio_judged",
+                                                         "violation", "wall_time"]].to_dataframe()
     for j, h in enumerate(ds.hct.values):
         df[f"error_hct{h:.2f}"] = ds.error.values[:, j]
         df[f"eps_hct{h:.2f}"] = ds.eps_M_mean.values[:, j]
