@@ -33,8 +33,8 @@ viscosity.  This module does that fit openly (docs/calibration.md):
   on the stage's model of the ε̄_M ratio (:func:`fitted_ratio`), not on its own run's
   scatter: the weighted linear fit where the ratio moves with the parameters, else the
   weighted mean (then every point has the same ratio, and the parachute-shaped point with
-  the smallest objective is chosen).  The surrogate takes the ratio from the same model.  The overlay ``calibrated.yaml`` holds its values with the provenance in its
-  header.
+  the smallest objective is chosen).  The surrogate takes the ratio from the same model.
+  The overlay ``calibrated.yaml`` holds its values with the provenance in its header.
 """
 
 from __future__ import annotations
@@ -198,6 +198,19 @@ def ratio_mean(evals: Sequence[Evaluation]) -> float:
     return float(np.sum(w2 * r) / np.sum(w2))
 
 
+def _ratio_fit(evals: Sequence[Evaluation], keys: Sequence[str]) -> tuple[np.ndarray, bool]:
+    """The weighted linear fit of the ε̄_M ratio in log10 of the parameters (coefficients of
+    ``[1, log10 p_1, …]``), and whether it lowers chi² against the weighted mean by at least
+    ``SIGNIFICANCE`` per slope (2 σ)."""
+    X = _features(np.array([_z(keys, e.values) for e in evals]), False)
+    r = np.array([e.eps_ratio for e in evals])
+    w = _ratio_weights(evals)
+    coef, *_ = np.linalg.lstsq(X * w[:, None], r * w, rcond=None)
+    chi_lin = float(np.sum((w * (r - X @ coef)) ** 2))
+    chi_const = float(np.sum((w * (r - ratio_mean(evals))) ** 2))
+    return coef, chi_const - chi_lin >= SIGNIFICANCE * len(keys)
+
+
 def ratio_trend(evals: Sequence[Evaluation], keys: Sequence[str]) -> bool:
     """Whether the ε̄_M ratio of ``evals`` moves with the fitted parameters beyond its
     standard errors: a weighted linear fit in log10 of the parameters lowers chi² against
@@ -205,14 +218,7 @@ def ratio_trend(evals: Sequence[Evaluation], keys: Sequence[str]) -> bool:
     slopes + 1 cannot tell: True (the ratio is taken as it is fitted)."""
     if len(evals) < len(keys) + 1:
         return True
-    z = np.array([_z(keys, e.values) for e in evals])
-    r = np.array([e.eps_ratio for e in evals])
-    w = _ratio_weights(evals)
-    X = _features(z, False)
-    coef, *_ = np.linalg.lstsq(X * w[:, None], r * w, rcond=None)
-    chi_lin = float(np.sum((w * (r - X @ coef)) ** 2))
-    chi_const = float(np.sum((w * (r - ratio_mean(evals))) ** 2))
-    return chi_const - chi_lin >= SIGNIFICANCE * len(keys)
+    return _ratio_fit(evals, keys)[1]
 
 
 def evaluation_from_sweep(path, stage: str, round_index: int, values: Mapping[str, float]) -> Evaluation:
@@ -236,28 +242,40 @@ def ratio_model(evals: Sequence[Evaluation], keys: Sequence[str]) -> np.ndarray 
     evaluations than coefficients (each point then counts with its own ratio)."""
     if len(evals) < len(keys) + 1:
         return None
-    if not ratio_trend(evals, keys):
-        return np.concatenate([[ratio_mean(evals)], np.zeros(len(keys))])
-    z = np.array([_z(keys, e.values) for e in evals])
-    w = _ratio_weights(evals)
-    X = _features(z, False)
-    coef, *_ = np.linalg.lstsq(X * w[:, None], np.array([e.eps_ratio for e in evals]) * w, rcond=None)
-    return coef
+    coef, moves = _ratio_fit(evals, keys)
+    return coef if moves else np.concatenate([[ratio_mean(evals)], np.zeros(len(keys))])
 
 
-def fitted_ratio(e: Evaluation, evals: Sequence[Evaluation], spec: Calibration) -> float:
-    """The ε̄_M ratio that the constraint judges ``e`` (one of the stage's ``evals``) on:
-    the stage's model (:func:`ratio_model`) at its parameters, so that no point is chosen
-    for where its run's scatter put the ratio; its own ratio with too few evaluations."""
+def _ratio_at(points: Sequence[Evaluation], evals: Sequence[Evaluation], spec: Calibration) -> np.ndarray:
+    """The stage's model of the ratio (:func:`ratio_model` of ``evals``) at ``points``;
+    their own ratios with too few evaluations."""
     keys = [k for k, _ in spec.parameters]
     coef = ratio_model(evals, keys)
     if coef is None:
-        return float(e.eps_ratio)
-    return float(_features(_z(keys, e.values)[None, :], False)[0] @ coef)
+        return np.array([e.eps_ratio for e in points], dtype=float)
+    return _features(np.array([_z(keys, e.values) for e in points]), False) @ coef
+
+
+def judged_ratios(evals: Sequence[Evaluation], spec: Calibration) -> np.ndarray:
+    """The ε̄_M ratio that the constraint judges each of one stage's ``evals`` on: the
+    stage's model (:func:`ratio_model`) at its parameters, so that no point is chosen for
+    where its run's scatter put the ratio; their own ratios with too few evaluations."""
+    return _ratio_at(evals, evals, spec)
+
+
+def judged_violations(evals: Sequence[Evaluation], spec: Calibration) -> np.ndarray:
+    """The violation of each of one stage's ``evals`` with the ratio of :func:`judged_ratios`."""
+    return np.array([float(violation(r, e.eps, spec, ratio=e.stage != "search"))
+                     for r, e in zip(judged_ratios(evals, spec), evals)])
+
+
+def fitted_ratio(e: Evaluation, evals: Sequence[Evaluation], spec: Calibration) -> float:
+    """:func:`judged_ratios` for one evaluation ``e`` of the stage whose evaluations are ``evals``."""
+    return float(_ratio_at([e], evals, spec)[0])
 
 
 def judged_violation(e: Evaluation, evals: Sequence[Evaluation], spec: Calibration) -> float:
-    """The violation of ``e`` with its ratio taken from the stage's model (:func:`fitted_ratio`)."""
+    """:func:`judged_violations` for one evaluation ``e`` of the stage whose evaluations are ``evals``."""
     return float(violation(fitted_ratio(e, evals, spec), e.eps, spec, ratio=e.stage != "search"))
 
 
@@ -275,8 +293,8 @@ def best_evaluation(evals: Sequence[Evaluation], spec: Calibration) -> Evaluatio
     another: the smallest objective among the parachute-shaped points (ε̄_M > 0) wins."""
     if not evals:
         return None
-    v = {id(e): judged_violation(e, evals, spec) for e in evals}
-    return min(evals, key=lambda e: (v[id(e)] > 0, v[id(e)], e.objective))
+    v = judged_violations(evals, spec)
+    return evals[min(range(len(evals)), key=lambda i: (v[i] > 0, v[i], evals[i].objective))]
 
 
 # ------------------------------------------------------------------------------------ proposer
@@ -337,24 +355,26 @@ def search_start_point(stage: str, label: str, record: Callable[[str, int], Mapp
     coarser spacing: its accepted u_RBC/ū lie 0.6–2.1 % above the finish's); None where
     there is none (the first round without a search stage, a point of no round).
     ``record(stage, r)`` is round r's record."""
-    earlier, r = [], 0
-    while True:
-        rec = record(stage, r)
+    def rounds(name):  # the stage's round records in order, up to the one that ended it
+        r = 0
+        while True:
+            rec = record(name, r)
+            yield rec
+            if rec["done"]:
+                return
+            r += 1
+
+    earlier = []
+    for rec in rounds(stage):
         if any(point_label(v) == label for v in rec["points"]):
             break
-        if rec["done"]:
-            return None  # (not a point of the stage's rounds, e.g. a run asked for by its path)
         earlier += rec["points"]
-        r += 1
+    else:
+        return None  # (not a point of the stage's rounds, e.g. a run asked for by its path)
     source = stage
     if not earlier and stage == "finish" and "search" in stage_names(spec):
-        source, r = "search", 0
-        while True:
-            rec = record(source, r)
-            earlier += rec["points"]
-            if rec["done"]:
-                break
-            r += 1
+        source = "search"
+        earlier = [v for rec in rounds(source) for v in rec["points"]]
     near = nearest_point(parse_point_label(label, [k for k, _ in spec.parameters]), earlier, spec)
     return None if near is None else (source, near)
 
@@ -507,8 +527,11 @@ def calibration_dataset(evals: Sequence[Evaluation], spec: Calibration) -> xr.Da
         if not np.allclose(e.hct, hct):
             raise UserError(f"evaluation {point_label(e.values)}: Hct {e.hct.tolist()} differs from {hct.tolist()}")
     dims = ("evaluation", "hct")
-    judged = [(fitted_ratio(e, same, spec), judged_violation(e, same, spec))
-              for e in evals for same in [[o for o in evals if o.stage == e.stage]]]
+    judged_r, judged_v = np.empty(len(evals)), np.empty(len(evals))
+    for stage in dict.fromkeys(e.stage for e in evals):
+        idx = [i for i, e in enumerate(evals) if e.stage == stage]
+        same = [evals[i] for i in idx]
+        judged_r[idx], judged_v[idx] = judged_ratios(same, spec), judged_violations(same, spec)
     ds = xr.Dataset(
         {
             **{_short(k): ("evaluation", [e.values[k] for e in evals],
@@ -520,10 +543,10 @@ def calibration_dataset(evals: Sequence[Evaluation], spec: Calibration) -> xr.Da
                           dict(units="1", long_name="max over Hct of |Δp/Δp0 / Pries(D, H_D) - 1|")),
             "eps_ratio": ("evaluation", [e.eps_ratio for e in evals],
                           dict(units="1", long_name="ε̄_M at the largest / at the smallest calibration Hct")),
-            "eps_ratio_judged": ("evaluation", [j[0] for j in judged],
+            "eps_ratio_judged": ("evaluation", judged_r,
                                  dict(units="1", long_name="the ε̄_M ratio the constraint judges it on: its stage's "
                                                            "model of the ratio at its parameters")),
-            "violation": ("evaluation", [j[1] for j in judged],
+            "violation": ("evaluation", judged_v,
                           dict(units="1", long_name="constraint violation (0: the judged ε̄_M ratio within its band "
                                                     "and ε̄_M > 0; the search stage: ε̄_M > 0 alone)")),
             "wall_time": ("evaluation", [e.wall_time for e in evals],
@@ -667,8 +690,8 @@ def summary_lines(best: Evaluation, evals: Sequence[Evaluation], spec: Calibrati
                      "parachute-shaped point with the smallest objective"
                      + ("" if feasible else "; these parameters cannot meet the ratio constraint"))
     elif not feasible:
-        fits = [fitted_ratio(e, final, spec) for e in final]
-        j = int(np.argmin([judged_violation(e, final, spec) for e in final]))
+        fits = judged_ratios(final, spec)
+        j = int(np.argmin(judged_violations(final, spec)))
         what = "fitted ratio" if moves else "ratio"
         lines.append(f"no evaluation of the {best.stage} stage (bounds {dict(spec.parameters)}) meets the ε̄_M "
                      f"constraints; the closest {what} is {fits[j]:.3f} at "
