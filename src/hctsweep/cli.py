@@ -466,6 +466,10 @@ def _add_compare_integrators(sub) -> None:
                    help="config override for both integrators, e.g. numerics.pressure=full (repeatable)")
     s.add_argument("--dt-series", type=float, nargs="+", default=None, metavar="DT",
                    help="run only the production integrator at each of these dt (its dt-convergence)")
+    s.add_argument("--placements", type=float, nargs="+", default=None, metavar="O",
+                   help="run every case at each of these RBC offsets along x (geometry.rbc_offset, in d0, "
+                        "0 ... 1) and print the mean and s.d. over them; the comparison's differences then use "
+                        "the means (default: the configured placement only)")
     s.add_argument("--pressure-stats", action="store_true",
                    help="with --dt-series: also the per-step pressure increments, the plasma pressure's spread and "
                         "the divergence left in the corrected velocity, over the last tenth of the window")

@@ -31,11 +31,18 @@ set from each step's velocity deficit, which is noise at the reference's small s
 The explicit reference is itself only as converged as its dt; ``--reference-dt`` reruns it
 at another dt to show that spread.
 
+One window of one RBC is one trajectory: the placement of the RBC on the particle lattice
+alone moves the production's dp by ~0.7 % (s.d.) at Hct 0.49, paper resolution, which is
+most of the 1 % target.  ``--placements O ...`` runs every case at each RBC offset
+(``geometry.rbc_offset``, in d0) and adds the mean and standard deviation over them; the
+comparison's differences then use the means (the reference's cost multiplies by the
+number of placements).
+
     hctsweep compare-integrators [--threads 1]
         [--resolution coarse|paper] [--window 0.05] [--dt 2.5e-6] [--hct 0.245 0.49]
         [--relaxation-time 12.5e-6] [--reference-dt DT] [--drive flow_rate|body_force]
-        [--stability] [--solver-stats] [--dt-series DT ...] [--set KEY=VALUE ...]
-        [--reference-set KEY=VALUE ...] [--shape results/shape/rbc_shape.nc]
+        [--stability] [--solver-stats] [--dt-series DT ...] [--placements O ...]
+        [--set KEY=VALUE ...] [--reference-set KEY=VALUE ...] [--shape results/shape/rbc_shape.nc]
 
 The printed table goes to stdout; the paper resolution uses the rest shape ``--shape`` if
 that file exists (relative to the working directory), else relaxes one.
@@ -50,6 +57,7 @@ coupled viscous-spring solve at the paper's resolution.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 from dataclasses import dataclass
@@ -57,7 +65,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import metrics
-from ..config import load_config
+from ..config import ConfigError, load_config
 from .calibration import continuum_equivalent
 from ..scheme.coupling import explicit_spring_dt_limit
 from ..errors import SimulationError
@@ -90,6 +98,24 @@ class Setup:
     extra_reference: tuple[str, ...] = ()
     drive: str = "flow_rate"
     shape: str | None = DEFAULT_SHAPE
+
+
+def placed(setup, offset):
+    """``setup`` with every RBC shifted by ``offset`` d0 along x (``geometry.rbc_offset``;
+    None: as configured)."""
+    if offset is None:
+        return setup
+    return dataclasses.replace(setup, extra=setup.extra + (f"geometry.rbc_offset={offset:g}",))
+
+
+def placement_mean(rows, keys):
+    """Mean and standard deviation (ddof 1; 0 for one row) of each of ``keys`` over ``rows``."""
+    out = {}
+    for key in keys:
+        a = np.array([r[key] for r in rows], float)
+        out[key] = float(a.mean())
+        out[key + "_sd"] = float(a.std(ddof=1)) if a.size > 1 else 0.0
+    return out
 
 
 def config(setup, resolution, integrator, extra=(), dt=None, tau=None):
@@ -172,9 +198,24 @@ def summary(sim, info, cfg, full=True):
                 area_drift=float(np.abs(m["area"] / info.area0 - 1.0).max()))
 
 
+def _offsets(args):
+    """The RBC offsets of ``--placements`` (d0), or [None]: the configured placement."""
+    return list(args.placements) if args.placements else [None]
+
+
+def _relative(i, e, drive):
+    """Relative differences implicit vs explicit of the tail means, printed on one line."""
+    d = {k: i[k + "_mean"] / e[k + "_mean"] - 1 for k in ("eps", "u_rbc", "dp", "flux")}
+    third = (f"dp {d['dp']:+.2%}" if drive == "flow_rate" else
+             f"mean velocity (flux; at fixed g the stand-in for dp) {d['flux']:+.2%}")
+    return f"eps {d['eps']:+.2%} (target 5 %), u_RBC {d['u_rbc']:+.2%} (target 1 %), {third} (target 1 %)"
+
+
 def compare(args, setup):
     T0 = load_config().T0
     t_end = args.window * T0
+    offsets = _offsets(args)
+    tail_keys = ("eps_mean", "u_rbc_mean", "dp_mean", "flux_mean")
     for hct in args.hct:
         tau = args.relaxation_time
         cfg_i = config(setup, args.resolution, "implicit", dt=args.dt, tau=tau)
@@ -185,39 +226,52 @@ def compare(args, setup):
         print(f"\n== Hct {hct}, {args.resolution} resolution, window {args.window} T0 = {t_end * 1e3:.4g} ms, from rest, "
               f"flow rate u0 = {cfg_i.fluid.inlet_velocity} m/s, density relaxation time {tau:.3g} s "
               f"(alpha {cfg_i.mps.relaxation:.3g} / {cfg_e.mps.relaxation:.3g})")
-        res = {}
-        for name, cfg, dt in (("implicit", cfg_i, args.dt), ("explicit", cfg_e, dt_ref)):
-            try:
-                res[name] = run(setup, cfg, args.resolution, hct, dt, t_end)
-            except SimulationError as exc:
-                print(f"{name}: stopped: {exc}")
-                res[name] = None
-        print(f"{'integrator':10s} {'dt (s)':>9s} {'steps':>6s} {'wall (s)':>8s} {'eps':>8s} {'eps_mean':>8s} "
-              f"{'u_RBC':>9s} {'u_RBC_mean':>10s} {'dp (Pa)':>8s} {'dp_mean':>8s} {'area drift':>10s} {'CG it':>6s}")
-        for name in ("explicit", "implicit"):
-            r = res[name]
-            if r is None:
-                continue
-            print(f"{name:10s} {r['dt']:9.3g} {r['steps']:6d} {r['wall']:8.1f} {r['eps']:8.5f} {r['eps_mean']:8.5f} "
-                  f"{r['u_rbc']:9.6f} {r['u_rbc_mean']:10.6f} {r['dp']:8.2f} {r['dp_mean']:8.2f} "
-                  f"{r['area_drift']:10.2e} {r['coupled_it']:6.1f}")
-        if res["explicit"] and res["implicit"]:
-            e, i = res["explicit"], res["implicit"]
-            d = {k: i[k + "_mean"] / e[k + "_mean"] - 1 for k in ("eps", "u_rbc", "dp", "flux")}
-            third = (f"dp {d['dp']:+.2%}" if setup.drive == "flow_rate" else
-                     f"mean velocity (flux; at fixed g the stand-in for dp) {d['flux']:+.2%}")
-            print("relative difference implicit vs explicit (means over the last tenth): "
-                  f"eps {d['eps']:+.2%} (target 5 %), u_RBC {d['u_rbc']:+.2%} (target 1 %), {third} "
-                  f"(target 1 %); {e['steps'] / i['steps']:.0f}x fewer steps, {e['wall'] / max(i['wall'], 1e-9):.0f}x "
-                  "less wall time")
+        runs = {"explicit": [], "implicit": []}
+        for off in offsets:
+            here = placed(setup, off)
+            res = {}
+            for name, dt in (("implicit", args.dt), ("explicit", dt_ref)):
+                cfg = config(here, args.resolution, name, dt=dt, tau=tau)
+                try:
+                    res[name] = run(here, cfg, args.resolution, hct, dt, t_end)
+                except SimulationError as exc:
+                    print(f"{name}: stopped: {exc}")
+                    res[name] = None
+            if off is not None:
+                print(f"-- RBC offset {off:g} d0")
+            print(f"{'integrator':10s} {'dt (s)':>9s} {'steps':>6s} {'wall (s)':>8s} {'eps':>8s} {'eps_mean':>8s} "
+                  f"{'u_RBC':>9s} {'u_RBC_mean':>10s} {'dp (Pa)':>8s} {'dp_mean':>8s} {'area drift':>10s} {'CG it':>6s}")
+            for name in ("explicit", "implicit"):
+                r = res[name]
+                if r is None:
+                    continue
+                runs[name].append(r)
+                print(f"{name:10s} {r['dt']:9.3g} {r['steps']:6d} {r['wall']:8.1f} {r['eps']:8.5f} {r['eps_mean']:8.5f} "
+                      f"{r['u_rbc']:9.6f} {r['u_rbc_mean']:10.6f} {r['dp']:8.2f} {r['dp_mean']:8.2f} "
+                      f"{r['area_drift']:10.2e} {r['coupled_it']:6.1f}")
+            if res["explicit"] and res["implicit"]:
+                e, i = res["explicit"], res["implicit"]
+                print("relative difference implicit vs explicit (means over the last tenth): "
+                      f"{_relative(i, e, setup.drive)}; {e['steps'] / i['steps']:.0f}x fewer steps, "
+                      f"{e['wall'] / max(i['wall'], 1e-9):.0f}x less wall time")
+        if len(offsets) > 1 and len(runs["explicit"]) == len(runs["implicit"]) == len(offsets):
+            m = {name: placement_mean(rows, tail_keys) for name, rows in runs.items()}
+            for name in ("explicit", "implicit"):
+                r = m[name]
+                print(f"{name:10s} mean over {len(offsets)} placements: eps {r['eps_mean']:.5f} ± {r['eps_mean_sd']:.5f}, "
+                      f"u_RBC {r['u_rbc_mean']:.6f} ± {r['u_rbc_mean_sd']:.6f}, dp {r['dp_mean']:.2f} ± "
+                      f"{r['dp_mean_sd']:.2f} Pa (s.d.)")
+            print(f"relative difference of the placement means: {_relative(m['implicit'], m['explicit'], setup.drive)}")
 
 
 def dt_series(args, setup):
-    """The production (implicit) integrator alone at each dt of ``--dt-series`` (same tau)."""
+    """The production (implicit) integrator alone at each dt of ``--dt-series`` (same tau),
+    at each placement of ``--placements`` with their mean and s.d."""
     T0 = load_config().T0
+    offsets = _offsets(args)
     print(f"production integrator, {args.resolution}, window {args.window} T0 from rest, tau "
           f"{args.relaxation_time:.3g} s; means over the last tenth")
-    head = f"{'Hct':>5s} {'dt (s)':>9s} {'steps':>6s} {'wall (s)':>8s} {'eps_mean':>9s} {'u_RBC_mean':>10s} {'dp_mean':>8s}"
+    head = f"{'Hct':>5s} {'dt (s)':>9s} {'offset':>6s} {'steps':>6s} {'wall (s)':>8s} {'eps_mean':>9s} {'u_RBC_mean':>10s} {'dp_mean':>8s}"
     if args.pressure_stats:
         print("pressure stats: rms per-step increment p^{n+1} - p^n (Pa) on plasma / membrane / inner particles, "
               "std of the plasma pressure (Pa), rms divergence of u^{n+1} at r^{n+1} (u0/d0)")
@@ -225,14 +279,24 @@ def dt_series(args, setup):
     print(head)
     for hct in args.hct:
         for dt in args.dt_series:
-            cfg = config(setup, args.resolution, "implicit", dt=dt, tau=args.relaxation_time)
-            r = run(setup, cfg, args.resolution, hct, dt, args.window * T0, pressure_stats=args.pressure_stats)
-            line = (f"{hct:5.3g} {dt:9.3g} {r['steps']:6d} {r['wall']:8.1f} {r['eps_mean']:9.5f} {r['u_rbc_mean']:10.6f} "
-                    f"{r['dp_mean']:8.2f}")
-            if args.pressure_stats:
-                line += (f" {r['dp_plasma']:9.4f} {r['dp_membrane']:9.4f} {r['dp_inner']:9.4f} {r['p_std']:6.2f} "
-                         f"{r['div_fluid']:7.4f}")
-            print(line, flush=True)
+            rows = []
+            for off in offsets:
+                here = placed(setup, off)
+                cfg = config(here, args.resolution, "implicit", dt=dt, tau=args.relaxation_time)
+                r = run(here, cfg, args.resolution, hct, dt, args.window * T0, pressure_stats=args.pressure_stats)
+                rows.append(r)
+                where = "-" if off is None else f"{off:g}"
+                line = (f"{hct:5.3g} {dt:9.3g} {where:>6s} {r['steps']:6d} {r['wall']:8.1f} {r['eps_mean']:9.5f} "
+                        f"{r['u_rbc_mean']:10.6f} {r['dp_mean']:8.2f}")
+                if args.pressure_stats:
+                    line += (f" {r['dp_plasma']:9.4f} {r['dp_membrane']:9.4f} {r['dp_inner']:9.4f} {r['p_std']:6.2f} "
+                             f"{r['div_fluid']:7.4f}")
+                print(line, flush=True)
+            if len(rows) > 1:
+                m = placement_mean(rows, ("eps_mean", "u_rbc_mean", "dp_mean"))
+                print(f"{hct:5.3g} {dt:9.3g} {'mean':>6s} {'':6s} {'':8s} {m['eps_mean']:9.5f} {m['u_rbc_mean']:10.6f} "
+                      f"{m['dp_mean']:8.2f}   (s.d. {m['eps_mean_sd']:.5f}, {m['u_rbc_mean_sd']:.6f}, "
+                      f"{m['dp_mean_sd']:.2f})", flush=True)
 
 
 def is_stable(setup, resolution, integrator_mode, dt, probe_time, hct):
@@ -300,6 +364,10 @@ def solver_stats(args, setup):
 def compare_integrators(args) -> None:
     """``hctsweep compare-integrators``: the comparison, or ``--stability``, ``--solver-stats``
     or ``--dt-series`` instead (``args``: the parsed command line; tables to stdout)."""
+    if args.placements and any(o.split("=", 1)[0].strip() == "geometry.rbc_offset"
+                               for o in list(args.overrides) + list(args.reference_set)):
+        raise ConfigError("compare-integrators: --placements sets geometry.rbc_offset itself; "
+                          "drop --set geometry.rbc_offset=...")
     setup = Setup(extra=tuple(args.overrides), extra_reference=tuple(args.reference_set), drive=args.drive,
                   shape=args.shape)
     if args.stability:
