@@ -166,9 +166,11 @@ class Evaluation:
         hi, lo = np.argmax(self.hct), np.argmin(self.hct)
         return float(self.eps_ratio * np.hypot(self.eps_sem[hi] / self.eps[hi], self.eps_sem[lo] / self.eps[lo]))
 
-    def violation(self, spec: Calibration) -> float:
-        """The violation of the constraints that act in this evaluation's stage."""
-        return violation(self.eps_ratio, self.eps, spec, ratio=self.stage != "search")
+    def violation(self, spec: Calibration, eps_ratio: float | None = None) -> float:
+        """The violation of the constraints that act in this evaluation's stage, with its own
+        ε̄_M ratio or the one given (e.g. its stage's model of it)."""
+        r = self.eps_ratio if eps_ratio is None else eps_ratio
+        return float(violation(r, self.eps, spec, ratio=self.stage != "search"))
 
     def shape_violation(self) -> float:
         """The parachute part of the violation alone (sum of the negative ε̄_M)."""
@@ -235,54 +237,69 @@ def evaluation_from_sweep(path, stage: str, round_index: int, values: Mapping[st
                       eps_sem=eps_sem)
 
 
+def _stage_model(evals: Sequence[Evaluation], keys: Sequence[str]) -> tuple[np.ndarray | None, bool]:
+    """:func:`ratio_model` and whether it moves with the parameters (False without a model)."""
+    if len(evals) < len(keys) + 1:
+        return None, False
+    coef, moves = _ratio_fit(evals, keys)
+    return (coef if moves else np.concatenate([[ratio_mean(evals)], np.zeros(len(keys))])), moves
+
+
 def ratio_model(evals: Sequence[Evaluation], keys: Sequence[str]) -> np.ndarray | None:
     """The stage's model of the ε̄_M ratio, the coefficients of ``[1, log10 p_1, …]``: the
     weighted linear fit where the ratio moves with the parameters beyond its standard
     errors (:func:`ratio_trend`), else the weighted mean (slopes 0).  None with fewer
     evaluations than coefficients (each point then counts with its own ratio)."""
-    if len(evals) < len(keys) + 1:
-        return None
-    coef, moves = _ratio_fit(evals, keys)
-    return coef if moves else np.concatenate([[ratio_mean(evals)], np.zeros(len(keys))])
+    return _stage_model(evals, keys)[0]
 
 
-def _ratio_at(points: Sequence[Evaluation], evals: Sequence[Evaluation], spec: Calibration) -> np.ndarray:
-    """The stage's model of the ratio (:func:`ratio_model` of ``evals``) at ``points``;
-    their own ratios with too few evaluations."""
-    keys = [k for k, _ in spec.parameters]
-    coef = ratio_model(evals, keys)
+def _model_at(points: Sequence[Evaluation], keys: Sequence[str], coef: np.ndarray | None) -> np.ndarray:
+    """The ratio model ``coef`` at ``points``; their own ratios without a model."""
     if coef is None:
         return np.array([e.eps_ratio for e in points], dtype=float)
     return _features(np.array([_z(keys, e.values) for e in points]), False) @ coef
+
+
+def _judge(points: Sequence[Evaluation], evals: Sequence[Evaluation], spec: Calibration):
+    """One fit of the stage's ratio model (``evals``) and what it says of ``points``: their
+    judged ratios, their violations, the model's coefficients (or None) and whether it moves."""
+    keys = [k for k, _ in spec.parameters]
+    coef, moves = _stage_model(evals, keys)
+    ratios = _model_at(points, keys, coef)
+    return ratios, np.array([e.violation(spec, r) for e, r in zip(points, ratios)]), coef, moves
 
 
 def judged_ratios(evals: Sequence[Evaluation], spec: Calibration) -> np.ndarray:
     """The ε̄_M ratio that the constraint judges each of one stage's ``evals`` on: the
     stage's model (:func:`ratio_model`) at its parameters, so that no point is chosen for
     where its run's scatter put the ratio; their own ratios with too few evaluations."""
-    return _ratio_at(evals, evals, spec)
+    return _judge(evals, evals, spec)[0]
 
 
 def judged_violations(evals: Sequence[Evaluation], spec: Calibration) -> np.ndarray:
     """The violation of each of one stage's ``evals`` with the ratio of :func:`judged_ratios`."""
-    return np.array([float(violation(r, e.eps, spec, ratio=e.stage != "search"))
-                     for r, e in zip(judged_ratios(evals, spec), evals)])
+    return _judge(evals, evals, spec)[1]
 
 
 def fitted_ratio(e: Evaluation, evals: Sequence[Evaluation], spec: Calibration) -> float:
     """:func:`judged_ratios` for one evaluation ``e`` of the stage whose evaluations are ``evals``."""
-    return float(_ratio_at([e], evals, spec)[0])
+    return float(_judge([e], evals, spec)[0][0])
 
 
 def judged_violation(e: Evaluation, evals: Sequence[Evaluation], spec: Calibration) -> float:
     """:func:`judged_violations` for one evaluation ``e`` of the stage whose evaluations are ``evals``."""
-    return float(violation(fitted_ratio(e, evals, spec), e.eps, spec, ratio=e.stage != "search"))
+    return float(_judge([e], evals, spec)[1][0])
 
 
 def constraint_met(e: Evaluation, evals: Sequence[Evaluation], spec: Calibration) -> bool:
     """Whether the constraints hold at ``e``, one of the stage's ``evals``: ε̄_M > 0 in its
     runs and, outside the search stage, the stage's model of the ratio inside the band."""
     return judged_violation(e, evals, spec) == 0.0
+
+
+def _best_index(evals: Sequence[Evaluation], violations: np.ndarray) -> int:
+    """:func:`best_evaluation`'s choice among ``evals`` with their judged ``violations``."""
+    return min(range(len(evals)), key=lambda i: (violations[i] > 0, violations[i], evals[i].objective))
 
 
 def best_evaluation(evals: Sequence[Evaluation], spec: Calibration) -> Evaluation | None:
@@ -293,8 +310,7 @@ def best_evaluation(evals: Sequence[Evaluation], spec: Calibration) -> Evaluatio
     another: the smallest objective among the parachute-shaped points (ε̄_M > 0) wins."""
     if not evals:
         return None
-    v = judged_violations(evals, spec)
-    return evals[min(range(len(evals)), key=lambda i: (v[i] > 0, v[i], evals[i].objective))]
+    return evals[_best_index(evals, judged_violations(evals, spec))]
 
 
 # ------------------------------------------------------------------------------------ proposer
@@ -412,9 +428,11 @@ def propose(spec: Calibration, stage: str, round_index: int, evals: Sequence[Eva
         return record
     if not evals:
         raise UserError(f"calibration stage {stage}, round {round_index}: no evaluations of the earlier rounds")
-    best = best_evaluation(evals, spec)
-    record["best"] = dict(values=best.values, objective=best.objective, violation=judged_violation(best, evals, spec),
-                          eps_ratio=best.eps_ratio, eps_ratio_judged=fitted_ratio(best, evals, spec))
+    judged, viols, model, moves = _judge(evals, evals, spec)
+    ib = _best_index(evals, viols)
+    best = evals[ib]
+    record["best"] = dict(values=best.values, objective=best.objective, violation=float(viols[ib]),
+                          eps_ratio=best.eps_ratio, eps_ratio_judged=float(judged[ib]))
     if round_index >= limit:
         record.update(done=True, reason=f"round limit ({limit}) reached")
         return record
@@ -425,8 +443,7 @@ def propose(spec: Calibration, stage: str, round_index: int, evals: Sequence[Eva
     use = order[: max(_n_terms(n, quadratic) + 1, min(len(evals), 2 * _n_terms(n, quadratic)))]
     y = np.array([np.concatenate([e.errors, [e.eps_ratio], e.eps]) for e in evals])
     coef = _fit(z_eval[use], y[use], quadratic)
-    model = ratio_model(evals, keys)
-    trend = model is None or bool(np.any(model[1:] != 0.0))
+    trend = model is None or moves
     if model is not None:  # the ratio from the stage's model (linear at most): not steered by its noise
         coef[:, len(best.hct)] = 0.0
         coef[: n + 1, len(best.hct)] = model
@@ -531,7 +548,7 @@ def calibration_dataset(evals: Sequence[Evaluation], spec: Calibration) -> xr.Da
     for stage in dict.fromkeys(e.stage for e in evals):
         idx = [i for i, e in enumerate(evals) if e.stage == stage]
         same = [evals[i] for i in idx]
-        judged_r[idx], judged_v[idx] = judged_ratios(same, spec), judged_violations(same, spec)
+        judged_r[idx], judged_v[idx] = _judge(same, same, spec)[:2]
     ds = xr.Dataset(
         {
             **{_short(k): ("evaluation", [e.values[k] for e in evals],
@@ -664,11 +681,9 @@ def _commit() -> str:
 def summary_lines(best: Evaluation, evals: Sequence[Evaluation], spec: Calibration, records: Sequence[dict]) -> list[str]:
     """What the calibration found, in words (the overlay's header, the report, the log)."""
     final = [e for e in evals if e.stage == best.stage]
-    feasible = constraint_met(best, final, spec)
-    keys = [k for k, _ in spec.parameters]
-    model = ratio_model(final, keys)
-    moves = model is not None and bool(np.any(model[1:] != 0.0))
-    judged_on = fitted_ratio(best, final, spec)
+    fits, viols, model, moves = _judge(final, final, spec)
+    judged_on = float(_model_at([best], [k for k, _ in spec.parameters], model)[0])
+    feasible = best.violation(spec, judged_on) == 0.0
     hct_lo, hct_hi = float(np.min(best.hct)), float(np.max(best.hct))
     errs = ", ".join(f"{h:.2f}: {e * 100:+.1f} %" for h, e in zip(best.hct, best.errors))
     stages = ", ".join(f"{s}: {sum(e.stage == s for e in evals)}" for s in dict.fromkeys(e.stage for e in evals))
@@ -690,8 +705,7 @@ def summary_lines(best: Evaluation, evals: Sequence[Evaluation], spec: Calibrati
                      "parachute-shaped point with the smallest objective"
                      + ("" if feasible else "; these parameters cannot meet the ratio constraint"))
     elif not feasible:
-        fits = judged_ratios(final, spec)
-        j = int(np.argmin(judged_violations(final, spec)))
+        j = int(np.argmin(viols))
         what = "fitted ratio" if moves else "ratio"
         lines.append(f"no evaluation of the {best.stage} stage (bounds {dict(spec.parameters)}) meets the ε̄_M "
                      f"constraints; the closest {what} is {fits[j]:.3f} at "
